@@ -1,7 +1,19 @@
-"""exosmc: robust control of the ETS-MARSE upper-limb rehabilitation exoskeleton."""
+"""exosmc: robust control of the ETS-MARSE upper-limb rehabilitation exoskeleton.
 
+Layers, data flowing one way: robots (data) -> model -> plant -> control -> task -> sim ->
+metrics, plots, report -> experiments -> cli.
+"""
+
+from exosmc.control import ComputedTorquePD, ConventionalSMC, GainError, PPFTSMC, make_controller
 from exosmc.model import Robot, RobotFileError, RobotParameters, load_robot
+from exosmc.plant import Plant, make_plant
+from exosmc.sim import Result, SimulationDiverged, simulate
+from exosmc.task import RectangleTask
 
 __version__ = "0.1.0"
 
-__all__ = ["Robot", "RobotFileError", "RobotParameters", "load_robot", "__version__"]
+__all__ = [
+    "ComputedTorquePD", "ConventionalSMC", "GainError", "PPFTSMC", "Plant", "RectangleTask", "Result", "Robot",
+    "RobotFileError", "RobotParameters", "SimulationDiverged", "__version__", "load_robot", "make_controller",
+    "make_plant", "simulate",
+]

@@ -29,7 +29,8 @@ def _joint_transforms(params: RobotParameters):
 def robot_to_urdf(params: RobotParameters) -> str:
     """URDF with links ``base``, ``link1``..``linkN`` and ``end_effector`` (a fixed, massless link).
 
-    URDF has no gravity element; the robot file's gravity must be set in the loading tool.
+    URDF has no gravity or armature element; the robot file's gravity and rotor inertias must be
+    set in the loading tool.
     """
     lines = [f'<robot name="{params.name}">', '  <link name="base"/>']
     parent = "base"
@@ -89,7 +90,7 @@ def robot_to_mjcf(params: RobotParameters, timestep: float = 1e-3) -> str:
         lines += [
             f'{pad}<body name="link{depth - 1}" pos="{_fmt(T[:3, 3])}" quat="{_fmt(quat)}">',
             f'{pad}  <inertial pos="{_fmt(link.com)}" mass="{_fmt(link.mass)}" fullinertia="{_fmt(full)}"/>',
-            f'{pad}  <joint name="{link.name}" type="hinge" axis="0 0 1" range="{_fmt([link.lower, link.upper])}" limited="false"/>',
+            f'{pad}  <joint name="{link.name}" type="hinge" axis="0 0 1" armature="{_fmt(link.armature)}" range="{_fmt([link.lower, link.upper])}" limited="false"/>',
         ]
         depth += 1
     pad = "  " * depth

@@ -6,7 +6,7 @@ import numpy as np
 
 
 def mdh_transform(alpha: float, a: float, d: float, theta: float) -> np.ndarray:
-    """Homogeneous transform of frame i in frame i-1: Rx(alpha) Tx(a) Rz(theta) Tz(d).
+    """Homogeneous transform of frame i in frame i-1: Rx(alpha) Tx(a) Tz(d) Rz(theta) (Tz, Rz commute).
 
     Parameters
     ----------

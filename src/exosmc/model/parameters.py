@@ -32,6 +32,9 @@ class LinkParameters:
         Joint limits, rad.
     effort : float
         Actuator torque limit, N m.
+    armature : float
+        Reflected rotor inertia of the actuator (rotor inertia times gear ratio squared), added to
+        D(q)'s diagonal, kg m^2.
     mass : float
         Link mass, kg.
     com : (3,) ndarray
@@ -48,6 +51,7 @@ class LinkParameters:
     lower: float
     upper: float
     effort: float
+    armature: float
     mass: float
     com: np.ndarray
     inertia: np.ndarray
@@ -122,6 +126,7 @@ _LINK_KEYS = {
     "lower": float,
     "upper": float,
     "effort": float,
+    "armature": float,
     "mass": float,
     "com": (3,),
     "inertia": (6,),
@@ -194,6 +199,8 @@ def _link_from_table(table, index: int) -> LinkParameters:
         raise RobotFileError(f"{where}mass: must be > 0 kg, got {values['mass']}")
     if values["effort"] <= 0:
         raise RobotFileError(f"{where}effort: must be > 0 N m, got {values['effort']}")
+    if values["armature"] < 0:
+        raise RobotFileError(f"{where}armature: must be >= 0 kg m^2, got {values['armature']}")
     if values["lower"] >= values["upper"]:
         raise RobotFileError(
             f"{where}lower: must be < upper ({values['lower']} >= {values['upper']})"

@@ -23,7 +23,8 @@ def build_pinocchio_model(params: RobotParameters) -> pin.Model:
     """A Pinocchio model with one revolute-z joint per MDH row and an ``end_effector`` frame.
 
     Joint i is placed in its parent at Rx(alpha) Tx(a) Tz(d) Rz(theta_offset); link i's inertia is
-    attached to joint i, centre of mass and inertia expressed in MDH frame i.
+    attached to joint i, centre of mass and inertia expressed in MDH frame i; the actuators'
+    reflected rotor inertias are the model's armature (added to D's diagonal by crba, rnea, aba).
     """
     model = pin.Model()
     model.name = params.name
@@ -56,6 +57,7 @@ def build_pinocchio_model(params: RobotParameters) -> pin.Model:
         )
     )
     model.gravity.linear = np.array(params.gravity)
+    model.armature = np.array([link.armature for link in params.links])
     return model
 
 
@@ -185,7 +187,10 @@ class Robot:
 
     # -- export --------------------------------------------------------------------------------
     def to_urdf(self) -> str:
-        """This robot as URDF text (loadable by Pinocchio, ROS and other URDF tools)."""
+        """This robot as URDF text (loadable by Pinocchio, ROS and other URDF tools).
+
+        URDF has no element for gravity or rotor inertia: set the loading tool's gravity and armature
+        from :attr:`params` (``[link.armature for link in params.links]``)."""
         from exosmc.model.export import robot_to_urdf
 
         return robot_to_urdf(self._params)

@@ -1,0 +1,28 @@
+"""Range checks shared by every layer: each error names the option and its allowed range."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def check_range(name: str, value, low: float, high: float, *, low_open: bool = False, high_open: bool = False):
+    """Raise ValueError unless every element of ``value`` lies in the given interval.
+
+    The message names ``name`` and the interval in the usual notation, e.g. ``(0, 1]``.
+    """
+    arr = np.asarray(value, dtype=float)
+    lo_ok = arr > low if low_open else arr >= low
+    hi_ok = arr < high if high_open else arr <= high
+    if not (np.all(np.isfinite(arr)) and np.all(lo_ok) and np.all(hi_ok)):
+        interval = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+        raise ValueError(f"{name} = {value!r} is out of range; allowed: {interval}")
+
+
+def per_joint(name: str, value, n: int) -> np.ndarray:
+    """A scalar broadcast to (n,), or an (n,) array as given; anything else is refused."""
+    arr = np.array(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name}: expected a number or {n} numbers, got shape {arr.shape}")
+    return arr

@@ -1,0 +1,185 @@
+"""Prescribed-performance fast terminal sliding mode control (PPF-FTSMC), paper eqs. (6)-(23).
+
+Per joint i (all gains diagonal, so everything is element-wise):
+
+    e      = q - q_d                                   tracking error, rad
+    phi(t) = phi_f - (phi_f - phi_0) exp(-alpha t)     funnel, rad      (7)
+    eps    = atanh(e / (delta phi))                    transformed error (10)
+    r      = delta / (delta^2 phi^2 - e^2)
+    deps   = r (phi de - dphi e)                                        (11)
+    s      = deps + k eps + lambda |eps|^gamma sign(eps)                 (12)
+    gamma  = 1 + gamma_u if |eps| > 1 else 1 - gamma_l                   (13)
+    tau0   = dr (phi de - dphi e) - r ddphi e + k deps + lambda gamma sat(|eps|^(gamma-1) deps, mu)  (20)
+    w      = 1 / (phi r)
+    tau    = D0 (ddq_d - w (tau0 + beta_1 s + beta_2 sig^nu_1(s) + beta_3 sig^nu_2(s)
+                            + beta_4 sign(s))) + F                       (19), (22), (23)
+
+Numerical points the paper leaves open (spec, points 1-3):
+
+1. eps = 0: |eps|^(gamma-1) is infinite; its saturated product has the limit mu sign(deps) (0 when
+   deps = 0 too), which is what we use. No inf or NaN is formed.
+2. |e| >= delta phi (the error leaves the funnel): eps is undefined. We evaluate the whole law at
+   the error clipped to +-(1 - funnel_margin) delta phi, the de term unchanged, so the controller
+   keeps pushing the error back with a large but finite torque. Every exit (a joint going from
+   inside to outside) is counted, with the time of the first, in :attr:`PPFTSMC.diagnostics`.
+   Inside the clipped band the law is exactly the paper's.
+3. The initial error must satisfy |e(0)| < delta phi_0; the closed loop checks it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exosmc.control.gains import GainError, GainRule, resolve_gains
+from exosmc.model.robot import Robot
+
+_POSITIVE = GainRule(0.0)
+_RULES = {
+    "k": _POSITIVE,
+    "lambda": _POSITIVE,
+    "phi_f": _POSITIVE,
+    "phi_0": _POSITIVE,
+    "delta": GainRule(0.0, 1.0, high_open=False),
+    "alpha": _POSITIVE,
+    "mu": _POSITIVE,
+    "gamma_u": _POSITIVE,
+    "gamma_l": GainRule(0.0, 0.5),
+    "nu_1": GainRule(1.0),
+    "nu_2": GainRule(0.5, 1.0),
+    "beta_1": GainRule(0.0, low_open=False),
+    "beta_2": GainRule(0.0, low_open=False),
+    "beta_3": GainRule(0.0, low_open=False),
+    "beta_4": _POSITIVE,
+    "funnel_margin": GainRule(0.0, 0.5),
+}
+
+
+class PPFTSMC:
+    """The paper's PPF-FTSMC on the nominal robot model.
+
+    Parameters
+    ----------
+    robot : Robot
+        Nominal model (D0, C0, G0). The true plant is never seen.
+    **gains
+        Any of ``k, lambda (or lambda_), phi_f, phi_0, delta, alpha, mu, gamma_u, gamma_l, nu_1, nu_2,
+        beta_1, beta_2, beta_3, beta_4, funnel_margin``, each a number or (n,) array; defaults are
+        paper eq. (27) (``exosmc/control/defaults.toml``). Ranges: delta in (0, 1],
+        0 < phi_f < phi_0, alpha, k, lambda, mu, gamma_u, beta_4 > 0, gamma_l in (0, 0.5),
+        nu_1 > 1, nu_2 in (0.5, 1), beta_1..beta_3 >= 0, funnel_margin in (0, 0.5).
+
+    Raises
+    ------
+    exosmc.control.GainError
+        Naming the gain and its allowed range.
+    """
+
+    name = "ppf-ftsmc"
+
+    def __init__(self, robot: Robot, **gains):
+        self.robot = robot
+        self.gains = resolve_gains(self.name, _RULES, robot.n, gains)
+        g = self.gains
+        if np.any(g["phi_f"] >= g["phi_0"]):
+            raise GainError(f"{self.name}.phi_f must be < phi_0 (allowed: 0 < phi_f < phi_0)")
+        self.reset()
+
+    # -- funnel ------------------------------------------------------------------------------------
+    def funnel(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(phi, dphi, ddphi) at time t s, each (n,) rad, rad/s, rad/s^2 (eq. 7 and derivatives)."""
+        g = self.gains
+        decay = np.exp(-g["alpha"] * t)
+        gap = g["phi_0"] - g["phi_f"]
+        return g["phi_f"] + gap * decay, -g["alpha"] * gap * decay, g["alpha"] ** 2 * gap * decay
+
+    def funnel_bound(self, t) -> np.ndarray:
+        """delta phi(t): the prescribed error bound, rad; (n,) for scalar t, (len(t), n) for arrays."""
+        t = np.asarray(t, dtype=float)
+        g = self.gains
+        phi = g["phi_f"] + (g["phi_0"] - g["phi_f"]) * np.exp(-np.multiply.outer(t, g["alpha"]))
+        return g["delta"] * phi
+
+    # -- control law -------------------------------------------------------------------------------
+    def torque(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
+        """Torque command, (n,) N m; see the module docstring for the law."""
+        g = self.gains
+        delta = g["delta"]
+        phi, dphi, ddphi = self.funnel(t)
+        e = q - q_d
+        de = dq - dq_d
+        bound = delta * phi
+
+        outside = np.abs(e) >= bound
+        if outside.any():
+            self._count_exits(t, outside)
+        self._outside = outside
+        limit = (1.0 - g["funnel_margin"]) * bound
+        e = np.clip(e, -limit, limit)
+
+        gap = bound * bound - e * e  # delta^2 phi^2 - e^2 > 0
+        r = delta / gap
+        eps = np.arctanh(e / bound)
+        v = phi * de - dphi * e
+        deps = r * v
+        dr = 2.0 * delta * (e * de - delta * delta * phi * dphi) / (gap * gap)
+
+        abs_eps = np.abs(eps)
+        sign_eps = np.sign(eps)
+        gamma = np.where(abs_eps > 1.0, 1.0 + g["gamma_u"], 1.0 - g["gamma_l"])
+        s = deps + g["k"] * eps + g["lambda"] * abs_eps**gamma * sign_eps
+
+        # sat(|eps|^(gamma-1) deps, mu); at eps = 0 its limit is mu sign(deps) (point 1).
+        nonzero = abs_eps > 0.0
+        star = np.where(nonzero, np.where(nonzero, abs_eps, 1.0) ** (gamma - 1.0) * deps, g["mu"] * np.sign(deps))
+        sat = np.clip(star, -g["mu"], g["mu"])
+        self._saturated = np.abs(star) >= g["mu"]
+
+        tau0 = dr * v - r * ddphi * e + g["k"] * deps + g["lambda"] * gamma * sat
+        abs_s = np.abs(s)
+        sign_s = np.sign(s)
+        reaching = (
+            g["beta_1"] * s
+            + g["beta_2"] * abs_s ** g["nu_1"] * sign_s
+            + g["beta_3"] * abs_s ** g["nu_2"] * sign_s
+            + g["beta_4"] * sign_s
+        )
+        w = 1.0 / (phi * r)
+        D0, F = self.robot.mass_matrix_and_bias(q, dq)
+        self._last = (eps, s, phi, r)
+        return D0 @ (ddq_d - w * (tau0 + reaching)) + F
+
+    # -- bookkeeping -------------------------------------------------------------------------------
+    def _count_exits(self, t: float, outside: np.ndarray) -> None:
+        new = outside & ~self._outside
+        if new.any():
+            self._exits += new
+            if self._first_exit_time is None:
+                self._first_exit_time = float(t)
+
+    def reset(self) -> None:
+        """Zero the exit counters; forget the last signals."""
+        n = self.robot.n
+        self._exits = np.zeros(n, dtype=int)
+        self._outside = np.zeros(n, dtype=bool)
+        self._saturated = np.zeros(n, dtype=bool)
+        self._first_exit_time = None
+        nan = np.full(n, np.nan)
+        self._last = (nan, nan, nan, nan)
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """eps (transformed error), s (sliding variable), phi (funnel, rad), r (1/rad) of the last call."""
+        eps, s, phi, r = self._last
+        return {"eps": eps, "s": s, "phi": phi, "r": r}
+
+    @property
+    def diagnostics(self) -> dict:
+        """Last eps, s, phi, r; funnel exits per joint and in all; first exit time s; which joints
+        are outside now; which joints' sat() term is saturated."""
+        return {
+            **self.signals(),
+            "funnel_exits": int(self._exits.sum()),
+            "funnel_exits_per_joint": self._exits.copy(),
+            "first_exit_time": self._first_exit_time,
+            "outside_funnel": self._outside.copy(),
+            "saturated": self._saturated.copy(),
+        }

@@ -1,0 +1,116 @@
+"""External perturbation tau_p(t): what the wearer and the environment add to the joint torques.
+
+Three parts, each per joint: sums of sinusoids (tremor, periodic effort), steps (a push or a spasm)
+and band-limited noise. The noise is a random-phase sum of sinusoids drawn once from a seeded
+``numpy.random.Generator``, so tau_p is a deterministic, smooth function of t: the same seed gives
+the same bits at any sampling time, and adaptive or fixed-step integrators see the same signal.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from exosmc.checks import check_range
+
+NOISE_COMPONENTS = 32
+
+
+def _array(value, ndmin=1) -> np.ndarray:
+    arr = np.array(value, dtype=float, ndmin=ndmin)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class ExternalPerturbation:
+    """tau_p(t), (n,) N m.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    sine_amplitude : (k,) or (k, n) array
+        Amplitude of each sinusoid, N m, |a| <= 50.
+    sine_frequency : (k,) array
+        Hz, in [0, 100].
+    sine_phase : (k,) or (k, n) array
+        rad.
+    step_time : (m,) array
+        Onset of each step, s, >= 0.
+    step_amplitude : (m,) or (m, n) array
+        N m, |a| <= 50.
+    noise_rms : float or (n,) array
+        RMS of the band-limited noise per joint, N m, in [0, 10].
+    noise_cutoff : float
+        Highest noise frequency, Hz, in (0, 500].
+    rng : numpy.random.Generator or None
+        Draws the noise frequencies and phases once, at construction; needed when ``noise_rms`` is
+        non-zero.
+    scale : float
+        Multiplies the whole signal (for sensitivity studies), in [0, 10].
+    """
+
+    n: int
+    sine_amplitude: np.ndarray = field(default_factory=lambda: _array([]))
+    sine_frequency: np.ndarray = field(default_factory=lambda: _array([]))
+    sine_phase: np.ndarray | None = None
+    step_time: np.ndarray = field(default_factory=lambda: _array([]))
+    step_amplitude: np.ndarray = field(default_factory=lambda: _array([]))
+    noise_rms: np.ndarray | float = 0.0
+    noise_cutoff: float = 20.0
+    rng: np.random.Generator | None = field(default=None, repr=False, compare=False)
+    scale: float = 1.0
+
+    def __post_init__(self):
+        n = self.n
+        freq = _array(self.sine_frequency)
+        amp = np.broadcast_to(np.array(self.sine_amplitude, dtype=float).reshape(len(freq), -1), (len(freq), n))
+        phase = np.zeros((len(freq), n)) if self.sine_phase is None else self.sine_phase
+        phase = np.broadcast_to(np.array(phase, dtype=float).reshape(len(freq), -1), (len(freq), n))
+        t_step = _array(self.step_time)
+        a_step = np.broadcast_to(np.array(self.step_amplitude, dtype=float).reshape(len(t_step), -1), (len(t_step), n))
+        check_range("perturbation.sine_amplitude", amp, -50.0, 50.0)
+        check_range("perturbation.sine_frequency", freq, 0.0, 100.0)
+        check_range("perturbation.step_time", t_step, 0.0, 1e6)
+        check_range("perturbation.step_amplitude", a_step, -50.0, 50.0)
+        noise_rms = np.broadcast_to(np.array(self.noise_rms, dtype=float), (n,))
+        check_range("perturbation.noise_rms", noise_rms, 0.0, 10.0)
+        check_range("perturbation.noise_cutoff", self.noise_cutoff, 0.0, 500.0, low_open=True)
+        check_range("perturbation.scale", self.scale, 0.0, 10.0)
+        for name, value in (("sine_amplitude", amp), ("sine_frequency", freq), ("sine_phase", phase),
+                            ("step_time", t_step), ("step_amplitude", a_step), ("noise_rms", noise_rms)):
+            object.__setattr__(self, name, _array(value))
+        # All sinusoids (deterministic and noise) as one table: tau = sum_k A_k sin(w_k t + p_k).
+        omega = [2 * np.pi * freq]
+        amps, phases = [amp], [phase]
+        if np.any(noise_rms > 0):
+            if self.rng is None:
+                raise ValueError("perturbation.noise_rms > 0 needs a numpy.random.Generator (rng)")
+            k = NOISE_COMPONENTS
+            f_noise = self.rng.uniform(0.0, self.noise_cutoff, (k, n))
+            p_noise = self.rng.uniform(0.0, 2 * np.pi, (k, n))
+            # each component has variance A^2 / 2, so A = rms sqrt(2 / k) gives the asked RMS
+            amps.append(np.broadcast_to(noise_rms * np.sqrt(2.0 / k), (k, n)))
+            omega.append(2 * np.pi * f_noise)
+            phases.append(p_noise)
+        omega_table = np.concatenate([np.broadcast_to(np.reshape(w, (len(w), -1)), (len(w), n)) for w in omega])
+        object.__setattr__(self, "_omega", omega_table)
+        object.__setattr__(self, "_amplitude", np.concatenate(amps))
+        object.__setattr__(self, "_phase", np.concatenate(phases))
+
+    def __call__(self, t: float) -> np.ndarray:
+        """tau_p at time t (s), (n,) N m."""
+        tau = (self._amplitude * np.sin(self._omega * t + self._phase)).sum(axis=0)
+        if len(self.step_time):
+            tau = tau + self.step_amplitude[self.step_time <= t].sum(axis=0)
+        return self.scale * tau
+
+    def scaled(self, factor: float) -> "ExternalPerturbation":
+        """The same signal (same noise realisation), factor times as large."""
+        check_range("factor", factor, 0.0, 10.0)
+        scaled = copy.copy(self)  # no __post_init__: the noise is not drawn again
+        object.__setattr__(scaled, "scale", self.scale * factor)
+        return scaled

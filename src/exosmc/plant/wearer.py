@@ -1,0 +1,125 @@
+"""The wearer's arm as a load on the exoskeleton links (passive rehabilitation: the arm is relaxed).
+
+Segment masses, centres of mass and radii of gyration come from de Leva (1996), scaled by body mass
+and stature (``exosmc/robots/de_leva_1996_male.toml``). Each segment is strapped to the exoskeleton
+link that carries it, its joints aligned with the robot's:
+
+- upper arm -> link 3 (frame 3 at the elbow, upper arm along z3 from -d3 to 0),
+- forearm   -> link 5 (frame 5 at the wrist, forearm along z5 from -d5 to 0),
+- hand      -> link 7 (frame 7 at the wrist, hand along the end-effector offset).
+
+The centre of mass is placed at de Leva's fraction of the robot's link length (the straps force the
+arm to the robot's geometry); the inertia uses the wearer's own segment length, from stature.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from importlib.resources import files
+
+import numpy as np
+
+from exosmc.model.parameters import RobotParameters
+from exosmc.plant.inertia import combine_bodies
+from exosmc.checks import check_range
+
+_TABLE = tomllib.loads((files("exosmc.robots") / "de_leva_1996_male.toml").read_text(encoding="utf-8"))
+
+#: Which link carries each segment (0-based index into the 7 links).
+SEGMENT_LINK = {"upper_arm": 2, "forearm": 4, "hand": 6}
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One arm segment as attached to its link.
+
+    Attributes
+    ----------
+    name : str
+    link : int
+        0-based index of the carrying link.
+    mass : float
+        kg.
+    com : (3,) ndarray
+        Centre of mass in the carrying link's frame, m.
+    inertia : (3, 3) ndarray
+        About the centre of mass, link-frame axes, kg m^2.
+    """
+
+    name: str
+    link: int
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+
+@dataclass(frozen=True)
+class WearerArm:
+    """A wearer described by body mass and stature.
+
+    Parameters
+    ----------
+    body_mass : float
+        kg, in [30, 150].
+    height : float
+        Stature, m, in [1.3, 2.1].
+    scale : float
+        Multiplies the segments' masses and inertias, in [0, 3] (sensitivity studies; 1 = the
+        anthropometric arm, 0 = no load).
+    """
+
+    body_mass: float = 75.0
+    height: float = 1.75
+    scale: float = 1.0
+
+    def __post_init__(self):
+        check_range("wearer.body_mass", self.body_mass, 30.0, 150.0)
+        check_range("wearer.height", self.height, 1.3, 2.1)
+        check_range("wearer.scale", self.scale, 0.0, 3.0)
+
+    def segments(self, params: RobotParameters) -> list[Segment]:
+        """The three segments placed on the links of ``params`` (a 7-joint ETS-MARSE-like arm)."""
+        if params.n != 7:
+            raise ValueError("the wearer's arm is defined for a 7-joint arm (links 3, 5 and 7)")
+        scale = self.height / _TABLE["reference_stature"]
+        out = []
+        for name, link_index in SEGMENT_LINK.items():
+            row = _TABLE[name]
+            mass = row["mass_fraction"] * self.body_mass * self.scale
+            length = row["length"] * scale
+            if name == "hand":
+                axis = params.ee_offset / np.linalg.norm(params.ee_offset)
+                com = row["com_fraction"] * length * axis
+                # longitudinal axis = hand axis (x7 for the default file); the others take the
+                # sagittal and transverse radii in frame order.
+                radii = np.array([row["radius_longitudinal"], row["radius_sagittal"], row["radius_transverse"]])
+                order = np.argsort(-np.abs(axis))  # the hand axis first
+                moments = np.empty(3)
+                moments[order] = mass * (radii * length) ** 2
+                inertia = np.diag(moments)
+            else:
+                link_length = params.links[link_index].d
+                com = np.array([0.0, 0.0, -(1.0 - row["com_fraction"]) * link_length])
+                # x_i points forward at q = 0 (transverse axis), y_i is mediolateral (sagittal
+                # plane rotation), z_i is the segment's long axis.
+                radii = np.array([row["radius_transverse"], row["radius_sagittal"], row["radius_longitudinal"]])
+                inertia = np.diag(mass * (radii * length) ** 2)
+            out.append(Segment(name, link_index, mass, com, inertia))
+        return out
+
+    def total_mass(self) -> float:
+        """Mass of upper arm, forearm and hand, kg."""
+        return sum(_TABLE[name]["mass_fraction"] for name in SEGMENT_LINK) * self.body_mass * self.scale
+
+    def attach(self, params: RobotParameters) -> RobotParameters:
+        """New parameters with the arm's segments added to their links' inertia."""
+        for segment in self.segments(params):
+            if segment.mass == 0.0:
+                continue
+            link = params.links[segment.link]
+            mass, com, inertia = combine_bodies(
+                link.mass, link.com, link.inertia, segment.mass, segment.com, segment.inertia
+            )
+            params = params.replace_link(segment.link, mass=mass, com=com, inertia=inertia)
+        return params

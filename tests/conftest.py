@@ -1,0 +1,68 @@
+"""Shared fixtures for the model tests."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import exosmc
+
+# Make the helper module tests/mdh_oracle.py importable as ``mdh_oracle`` whatever the rootdir.
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+SEED = 20230611
+
+
+@pytest.fixture(scope="session")
+def robot():
+    """The default robot (ETS-MARSE, estimated parameters)."""
+    return exosmc.load_robot()
+
+
+@pytest.fixture
+def rng():
+    """A seeded generator, fresh for each test so tests do not depend on their order."""
+    return np.random.default_rng(SEED)
+
+
+def random_q(robot, rng, margin: float = 0.0) -> np.ndarray:
+    """A joint vector drawn uniformly within the joint limits (shrunk by ``margin`` rad each side)."""
+    lower, upper = robot.joint_limits
+    return rng.uniform(lower + margin, upper - margin)
+
+
+def random_dq(robot, rng, scale: float = 2.0) -> np.ndarray:
+    """A joint velocity vector, uniform in [-scale, scale] rad/s."""
+    return rng.uniform(-scale, scale, robot.n)
+
+
+def random_states(robot, rng, count: int, scale: float = 2.0):
+    """``count`` (q, dq) pairs."""
+    return [(random_q(robot, rng), random_dq(robot, rng, scale)) for _ in range(count)]
+
+
+def rk4(f, x0: np.ndarray, dt: float, steps: int) -> np.ndarray:
+    """Classic fixed-step fourth-order Runge-Kutta for x' = f(x); returns the final state."""
+    x = np.array(x0, dtype=float)
+    for _ in range(steps):
+        k1 = f(x)
+        k2 = f(x + 0.5 * dt * k1)
+        k3 = f(x + 0.5 * dt * k2)
+        k4 = f(x + dt * k3)
+        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def state_derivative(robot, tau=None):
+    """x = [q, dq] -> [dq, ddq] with ddq = robot.forward_dynamics(q, dq, tau) (tau = 0 by default)."""
+    n = robot.n
+    torque = np.zeros(n) if tau is None else np.asarray(tau, dtype=float)
+
+    def f(x):
+        q, dq = x[:n], x[n:]
+        return np.concatenate([dq, robot.forward_dynamics(q, dq, torque)])
+
+    return f

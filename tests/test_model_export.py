@@ -1,0 +1,181 @@
+"""URDF and MJCF exports, loaded back by Pinocchio's URDF parser and by MuJoCo (an independent engine)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial.transform import Rotation
+
+from conftest import random_q, random_states, rk4, state_derivative
+from exosmc.model.export import matrix_to_rpy
+
+
+# -- URDF through Pinocchio's parser ---------------------------------------------------------------
+@pytest.fixture(scope="module")
+def urdf_model(robot):
+    model = pin.buildModelFromXML(robot.to_urdf())
+    model.gravity.linear = np.array(robot.params.gravity)  # URDF has no gravity element
+    model.armature = np.array([link.armature for link in robot.params.links])  # nor armature
+    return model
+
+
+def test_urdf_structure(robot, urdf_model):
+    assert urdf_model.nq == urdf_model.nv == 7
+    names = [urdf_model.names[j] for j in range(1, urdf_model.njoints)]
+    assert names == [link.name for link in robot.params.links]
+    assert urdf_model.existFrame("end_effector")
+    lower, upper = robot.joint_limits
+    np.testing.assert_allclose(urdf_model.lowerPositionLimit, lower, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(urdf_model.upperPositionLimit, upper, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(urdf_model.effortLimit, robot.effort_limits, rtol=0, atol=1e-15)
+
+
+def test_urdf_dynamics_and_kinematics_match(robot, urdf_model, rng):
+    data = urdf_model.createData()
+    ee = urdf_model.getFrameId("end_effector")
+    for q, dq in random_states(robot, rng, 30):
+        M = pin.crba(urdf_model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        np.testing.assert_allclose(M, robot.mass_matrix(q), rtol=0, atol=1e-10)
+        np.testing.assert_allclose(pin.nonLinearEffects(urdf_model, data, q, dq), robot.bias(q, dq), rtol=0, atol=1e-10)
+        np.testing.assert_allclose(
+            pin.computeGeneralizedGravity(urdf_model, data, q), robot.gravity(q), rtol=0, atol=1e-10
+        )
+        pin.forwardKinematics(urdf_model, data, q)
+        x = pin.updateFramePlacement(urdf_model, data, ee).translation
+        np.testing.assert_allclose(x, robot.forward_kinematics(q), rtol=0, atol=1e-10)
+        J = pin.computeFrameJacobian(urdf_model, data, q, ee, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        np.testing.assert_allclose(J, robot.jacobian(q), rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize(
+    "R",
+    [
+        np.eye(3),
+        Rotation.from_euler("x", -np.pi / 2).as_matrix(),
+        # the wrist joint 6 placement Rx(-pi/2) Rz(-pi/2): pitch = -pi/2, gimbal lock
+        Rotation.from_euler("xz", [-np.pi / 2, -np.pi / 2]).as_matrix(),
+        Rotation.from_euler("ZYX", [0.4, np.pi / 2, -0.3]).as_matrix(),
+        Rotation.from_euler("ZYX", [-1.0, -np.pi / 2, 2.0]).as_matrix(),
+        *Rotation.random(20, random_state=1).as_matrix(),
+    ],
+)
+def test_matrix_to_rpy_round_trip(R):
+    """URDF rpy means R = Rz(yaw) Ry(pitch) Rx(roll) (fixed axes x, y, z)."""
+    roll, pitch, yaw = matrix_to_rpy(R)
+    back = Rotation.from_euler("xyz", [roll, pitch, yaw]).as_matrix()  # extrinsic x, y, z
+    np.testing.assert_allclose(back, R, rtol=0, atol=1e-12)
+
+
+# -- MJCF through MuJoCo ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def mj_model(robot):
+    return mujoco.MjModel.from_xml_string(robot.to_mjcf())
+
+
+def _mj_state(mj_model, q, dq, ctrl=None):
+    data = mujoco.MjData(mj_model)
+    data.qpos[:] = q
+    data.qvel[:] = dq
+    if ctrl is not None:
+        data.ctrl[:] = ctrl
+    mujoco.mj_forward(mj_model, data)
+    return data
+
+
+def test_mjcf_structure(robot, mj_model):
+    m = mj_model
+    assert m.nq == m.nv == m.nu == 7
+    assert [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody)] == [
+        f"link{i}" for i in range(1, 8)
+    ]
+    assert [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)] == [
+        link.name for link in robot.params.links
+    ]
+    assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "end_effector") == 0
+    np.testing.assert_array_equal(m.opt.gravity, robot.params.gravity)
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert m.opt.timestep == 1e-3
+    assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    # the rotor inertias, and nothing that our model does not have: no damping, friction, springs, limits
+    np.testing.assert_array_equal(m.dof_armature, [link.armature for link in robot.params.links])
+    for field in ("dof_damping", "dof_frictionloss", "jnt_stiffness"):
+        np.testing.assert_array_equal(getattr(m, field), 0.0, err_msg=field)
+    np.testing.assert_array_equal(m.jnt_limited, 0)
+    np.testing.assert_array_equal(m.body_mass[1:], [link.mass for link in robot.params.links])
+    np.testing.assert_array_equal(m.actuator_gear[:, 0], 1.0)
+
+
+def test_mjcf_dynamics_and_kinematics_match(robot, mj_model, rng):
+    m = mj_model
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "end_effector")
+    M = np.zeros((m.nv, m.nv))
+    jacp = np.zeros((3, m.nv))
+    jacr = np.zeros((3, m.nv))
+    for q, dq in random_states(robot, rng, 30):
+        d = _mj_state(m, q, dq)
+        mujoco.mj_fullM(m, d, M)
+        np.testing.assert_allclose(M, robot.mass_matrix(q), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(d.qfrc_bias, robot.bias(q, dq), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(d.site_xpos[site], robot.forward_kinematics(q), rtol=0, atol=1e-9)
+        mujoco.mj_jacSite(m, d, jacp, jacr, site)
+        np.testing.assert_allclose(jacp, robot.jacobian(q), rtol=0, atol=1e-9)
+        # link frames: MuJoCo's body frames are the MDH frames
+        poses = robot.link_poses(q)
+        np.testing.assert_allclose(d.xpos[1:], poses[1:8, :3, 3], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(d.xmat[1:].reshape(-1, 3, 3), poses[1:8, :3, :3], rtol=0, atol=1e-9)
+
+
+def test_mjcf_forward_dynamics_with_motor_torques(robot, mj_model, rng):
+    """ctrl = tau (gear 1) gives MuJoCo's qacc = robot.forward_dynamics(q, dq, tau)."""
+    for q, dq in random_states(robot, rng, 20):
+        tau = rng.uniform(-5.0, 5.0, 7)
+        d = _mj_state(mj_model, q, dq, ctrl=tau)
+        np.testing.assert_allclose(d.qacc, robot.forward_dynamics(q, dq, tau), rtol=1e-9, atol=1e-9)
+
+
+def _mujoco_rollout(mj_model, q, dq, duration):
+    d = mujoco.MjData(mj_model)
+    d.qpos[:] = q
+    d.qvel[:] = dq
+    d.ctrl[:] = 0.0
+    for _ in range(round(duration / mj_model.opt.timestep)):
+        mujoco.mj_step(mj_model, d)
+    return d.qpos.copy(), d.qvel.copy()
+
+
+# MuJoCo's RK4 and ours integrate the same ODE with the same classic tableau and the same step, so
+# they differ only by round-off in each acceleration (~1e-15), amplified by this chaotic falling
+# 7-link chain (wrist speeds reach ~40 rad/s). Measured over six seeds after 0.5 s: <= 5e-14 rad in
+# q and <= 1.3e-12 rad/s in dq. Tolerances 1e-9 rad / 1e-8 rad/s leave a >1000x margin, yet a
+# 1e-6 relative change of one link mass already moves the 0.5 s state by ~2e-5 rad (tested below).
+Q_TOL, DQ_TOL, DURATION = 1e-9, 1e-8, 0.5
+
+
+@pytest.fixture
+def start(robot, rng):
+    return random_q(robot, rng), rng.uniform(-1.0, 1.0, 7)
+
+
+def test_mujoco_rk4_rollout_matches_our_rk4(robot, mj_model, start):
+    q0, dq0 = start
+    qm, dqm = _mujoco_rollout(mj_model, q0, dq0, DURATION)
+    x = rk4(state_derivative(robot), np.concatenate([q0, dq0]), mj_model.opt.timestep,
+            round(DURATION / mj_model.opt.timestep))
+    assert np.abs(x[7:]).max() > 1.0  # the arm really moved
+    np.testing.assert_allclose(qm, x[:7], rtol=0, atol=Q_TOL)
+    np.testing.assert_allclose(dqm, x[7:], rtol=0, atol=DQ_TOL)
+
+
+def test_rollout_comparison_detects_a_tiny_model_change(robot, start):
+    """Sensitivity of the comparison above: a 1e-6 relative change of the hand mass fails it."""
+    link = robot.params.links[6]
+    other = robot.with_parameters(robot.params.replace_link(6, mass=link.mass * (1 + 1e-6)))
+    m = mujoco.MjModel.from_xml_string(other.to_mjcf())
+    q0, dq0 = start
+    qm, dqm = _mujoco_rollout(m, q0, dq0, DURATION)
+    x = rk4(state_derivative(robot), np.concatenate([q0, dq0]), m.opt.timestep, round(DURATION / m.opt.timestep))
+    assert np.abs(qm - x[:7]).max() > 100 * Q_TOL
+    assert np.abs(dqm - x[7:]).max() > 100 * DQ_TOL

@@ -1,4 +1,4 @@
-"""Shared fixtures for the model tests."""
+"""Shared fixtures: the robot, a seeded generator, helpers, and closed-loop runs made once per session."""
 
 from __future__ import annotations
 
@@ -66,3 +66,41 @@ def state_derivative(robot, tau=None):
         return np.concatenate([dq, robot.forward_dynamics(q, dq, torque)])
 
     return f
+
+
+# -- closed-loop fixtures (shared by test_task, test_closed_loop, test_stability) -------------------
+# Each full 8 s run at dt = 1e-3 takes about 1 s: run each one once per session.
+
+#: Initial error of the nominal PPF-FTSMC run, rad, on every joint (inside delta phi_0 = 0.1).
+NOMINAL_INITIAL_ERROR = 0.05
+
+
+@pytest.fixture(scope="session")
+def task(robot):
+    """The default rectangle task (8 s), built once."""
+    return exosmc.RectangleTask(robot)
+
+
+@pytest.fixture(scope="session")
+def paper_plant(robot):
+    """The "paper" scenario plant with the default seed."""
+    return exosmc.make_plant(robot, "paper")
+
+
+@pytest.fixture(scope="session")
+def nominal_ppf_run(robot, task):
+    """PPF-FTSMC (paper gains) on the nominal plant, 0.05 rad initial error on every joint."""
+    plant = exosmc.make_plant(robot, "nominal")
+    return exosmc.simulate(plant, exosmc.PPFTSMC(robot), task, initial_error=NOMINAL_INITIAL_ERROR)
+
+
+@pytest.fixture(scope="session")
+def paper_ppf_run(robot, task, paper_plant):
+    """PPF-FTSMC (paper gains) on the "paper" plant, starting on the reference."""
+    return exosmc.simulate(paper_plant, exosmc.PPFTSMC(robot), task)
+
+
+@pytest.fixture(scope="session")
+def paper_smc_run(robot, task, paper_plant):
+    """Conventional SMC (paper gains) on the "paper" plant, starting on the reference."""
+    return exosmc.simulate(paper_plant, exosmc.ConventionalSMC(robot), task)

@@ -24,6 +24,14 @@ def _array(value, ndmin=1) -> np.ndarray:
     return arr
 
 
+def _rows(value, k: int, n: int) -> np.ndarray:
+    """(k,) or (k, n) values as a (k, n) array; k may be 0 (no sinusoid or no step)."""
+    arr = np.array(value, dtype=float)
+    if k == 0 and arr.size == 0:
+        return np.zeros((0, n))
+    return np.broadcast_to(arr.reshape(k, -1), (k, n))
+
+
 @dataclass(frozen=True)
 class ExternalPerturbation:
     """tau_p(t), (n,) N m.
@@ -67,11 +75,11 @@ class ExternalPerturbation:
     def __post_init__(self):
         n = self.n
         freq = _array(self.sine_frequency)
-        amp = np.broadcast_to(np.array(self.sine_amplitude, dtype=float).reshape(len(freq), -1), (len(freq), n))
+        amp = _rows(self.sine_amplitude, len(freq), n)
         phase = np.zeros((len(freq), n)) if self.sine_phase is None else self.sine_phase
-        phase = np.broadcast_to(np.array(phase, dtype=float).reshape(len(freq), -1), (len(freq), n))
+        phase = _rows(phase, len(freq), n)
         t_step = _array(self.step_time)
-        a_step = np.broadcast_to(np.array(self.step_amplitude, dtype=float).reshape(len(t_step), -1), (len(t_step), n))
+        a_step = _rows(self.step_amplitude, len(t_step), n)
         check_range("perturbation.sine_amplitude", amp, -50.0, 50.0)
         check_range("perturbation.sine_frequency", freq, 0.0, 100.0)
         check_range("perturbation.step_time", t_step, 0.0, 1e6)
@@ -96,7 +104,7 @@ class ExternalPerturbation:
             amps.append(np.broadcast_to(noise_rms * np.sqrt(2.0 / k), (k, n)))
             omega.append(2 * np.pi * f_noise)
             phases.append(p_noise)
-        omega_table = np.concatenate([np.broadcast_to(np.reshape(w, (len(w), -1)), (len(w), n)) for w in omega])
+        omega_table = np.concatenate([_rows(w, len(w), n) for w in omega])
         object.__setattr__(self, "_omega", omega_table)
         object.__setattr__(self, "_amplitude", np.concatenate(amps))
         object.__setattr__(self, "_phase", np.concatenate(phases))

@@ -11,10 +11,12 @@
 - the wearer's relaxed arm, never in the nominal model: 75 kg, 1.75 m adult, de Leva (1996)
   segments (upper arm 2.0 kg, forearm 1.2 kg, hand 0.46 kg);
 - joint friction of harmonic-drive actuators: viscous 0.5 .. 0.05 N m s/rad and Coulomb
-  0.8 .. 0.1 N m from shoulder to wrist;
-- tau_p: a slow 0.5 Hz effort of the wearer (1 .. 0.1 N m), a 5 Hz tremor (0.3 .. 0.05 N m), a
+  0.8 .. 0.08 N m from shoulder to wrist;
+- tau_p: a slow 0.5 Hz effort of the wearer (1 .. 0.1 N m), a 5 Hz tremor (0.3 .. 0.03 N m), a
   step at t = 4 s (a push or a spasm: 1 N m at the shoulder) and 20 Hz band-limited noise
   (0.2 .. 0.02 N m RMS) drawn from the seeded generator.
+
+Shoulder to wrist, every part tapers by joint as 1, 1, 0.6, 0.6, 0.25, 0.1, 0.1.
 """
 
 from __future__ import annotations
@@ -37,21 +39,25 @@ DEFAULT_SEED = 2023
 
 def _paper_parts(n: int) -> dict:
     joint_taper = np.array([1.0, 1.0, 0.6, 0.6, 0.25, 0.1, 0.1])[:n]
+
+    def sized(peak):
+        return np.round(peak * joint_taper, 6).tolist()
+
     return {
         "uncertainty": {"mass_scale": 1.15, "inertia_scale": 1.15, "com_shift": [0.005, 0.005, 0.005]},
         "wearer": {"body_mass": 75.0, "height": 1.75},
         "friction": {
-            "viscous": (0.5 * joint_taper).tolist(),
-            "coulomb": (0.8 * joint_taper).tolist(),
+            "viscous": sized(0.5),
+            "coulomb": sized(0.8),
             "smoothing_velocity": 0.01,
         },
         "perturbation": {
-            "sine_amplitude": [(1.0 * joint_taper).tolist(), (0.3 * joint_taper).tolist()],
+            "sine_amplitude": [sized(1.0), sized(0.3)],
             "sine_frequency": [0.5, 5.0],
-            "sine_phase": [(np.arange(n) * np.pi / 4).tolist(), (np.arange(n) * np.pi / 3).tolist()],
+            "sine_phase": [np.round(np.arange(n) * np.pi / 4, 6).tolist(), np.round(np.arange(n) * np.pi / 3, 6).tolist()],
             "step_time": [4.0],
             "step_amplitude": [[1.0, -1.0, 0.5, 0.5, 0.0, 0.0, 0.0][:n]],
-            "noise_rms": (0.2 * joint_taper).tolist(),
+            "noise_rms": sized(0.2),
             "noise_cutoff": 20.0,
         },
     }
@@ -96,7 +102,12 @@ def _build_part(name: str, default, option, rng, n: int):
         raise ValueError(f"{name}.{unknown[0]}: unknown option (allowed: {', '.join(sorted(allowed))})")
     if kind is ExternalPerturbation:
         return kind(n=n, rng=rng, **fields)
-    return kind(**fields)
+    built = kind(**fields)
+    for key in ("mass_scale", "inertia_scale", "viscous", "coulomb"):
+        value = getattr(built, key, None)
+        if value is not None and np.ndim(value) and np.shape(value) != (n,):
+            raise ValueError(f"{name}.{key}: expected a number or {n} numbers, got {np.shape(value)[0]}")
+    return built
 
 
 def make_plant(

@@ -67,6 +67,7 @@ class PositionIK:
         q = np.array(q_seed, dtype=float)
         n = self.robot.n
         eye_task = np.eye(3) * self.damping**2
+        gain, previous, polish = 1.0, np.zeros(n), 0
         for _ in range(self.max_iterations):
             error = x - self.robot.forward_kinematics(q)
             J = self.robot.jacobian(q)
@@ -74,10 +75,23 @@ class PositionIK:
             null = np.eye(n) - J_pinv @ J
             gradient, hessian = self.cost_gradient(q)
             step_null = -null @ (gradient / hessian)  # a Newton step on the diagonal Hessian
-            step = J_pinv @ error + step_null
-            q += step
+            if polish:
+                # Two full steps past the tolerance: the solution is then smooth in x to far
+                # below it, which the splines' second derivatives (ddq_d) need.
+                q += J_pinv @ error + step_null
+                polish -= 1
+                if polish == 0:
+                    return q
+                continue
+            # Where the null space turns quickly with q (near-aligned wrist axes) the full step
+            # flips between two postures; halving the gain whenever the step reverses damps that.
+            gain = 0.5 * gain if step_null @ previous < 0.0 else min(1.0, 2.0 * gain)
+            previous = step_null
+            q += J_pinv @ error + gain * step_null
+            # Converged when the task is met and the posture cost is stationary on the
+            # self-motion manifold (the un-scaled null-space step vanishes).
             if np.linalg.norm(error) < self.tolerance and np.linalg.norm(step_null) < 1e-9:
-                return q
+                polish = 2
         raise IKError(
             f"inverse kinematics did not converge for x = {np.round(x, 4).tolist()} m "
             f"(residual {np.linalg.norm(x - self.robot.forward_kinematics(q)):.2e} m)"

@@ -1,0 +1,205 @@
+"""``exosmc``: simulate, paper, sweep and export from the command line.
+
+User errors (bad options, bad config or robot files, unwritable output) end with exit status 2 and
+one line naming the problem; a run that diverges ends with status 1 after saving what it has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from exosmc.cli.progress import ProgressBar
+
+EXIT_USER_ERROR = 2
+
+
+class UserError(Exception):
+    """A problem with what the user asked for; printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage block
+        raise UserError(message)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _float_list(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from exosmc.control import CONTROLLERS
+    from exosmc.plant import SCENARIOS
+
+    parser = _Parser(prog="exosmc", description="Robust control of the ETS-MARSE exoskeleton: the PEDS 2023 "
+                     "PPF-FTSMC, its comparison SMC, and the paper's experiment.")
+    from exosmc import __version__
+
+    parser.add_argument("--version", action="version", version=f"exosmc {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def common(p, out_default):
+        p.add_argument("--scenario", choices=SCENARIOS, default=None,
+                       help="plant scenario (default: the config's, else 'paper')")
+        p.add_argument("--config", type=Path, help="TOML config file (gains, plant, task, sim)")
+        p.add_argument("--duration", type=_positive_float, help="length of the run, s (default: the task's 8 s)")
+        p.add_argument("--seed", type=int, help="seed of the perturbation noise (default: the config's, else 2023)")
+        p.add_argument("--out", type=Path, default=out_default, required=out_default is None,
+                       help="output directory" + (f" (default: {out_default})" if out_default else ""))
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("simulate", help="one closed-loop run; writes timeseries.csv, metrics.json, config.toml")
+    p.add_argument("--controller", choices=list(CONTROLLERS), required=True)
+    p.add_argument("--dt", type=_positive_float, help="controller sampling time, s (default 0.001)")
+    common(p, None)
+
+    p = sub.add_parser("paper", help="the paper's experiment: Table II, Figures 2-5, summary.json, report.html")
+    common(p, Path("results/paper"))
+
+    p = sub.add_parser("sweep", help="MSE against uncertainty scale and sampling time, for both controllers")
+    common(p, Path("results/sweep"))
+    p.add_argument("--scales", type=_float_list, help="uncertainty scales, comma-separated (default 0..2)")
+    p.add_argument("--dts", type=_float_list, help="sampling times in ms, comma-separated (default 0.25..4)")
+    p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+
+    p = sub.add_parser("export", help="write the robot as URDF or MJCF")
+    p.add_argument("format", choices=("urdf", "mjcf"))
+    p.add_argument("--robot", type=Path, help="robot TOML file (default: ETS-MARSE)")
+    p.add_argument("--out", type=Path, help="output file (default: standard output)")
+    return parser
+
+
+def _setup(args):
+    from exosmc.experiments import build, read_config
+
+    document = read_config(args.config)
+    return document, build(document, scenario=args.scenario, seed=args.seed,
+                           dt=getattr(args, "dt", None), duration=args.duration)
+
+
+def _writable(directory: Path) -> Path:
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UserError(f"--out {directory}: cannot create directory ({error.strerror})") from None
+    return directory
+
+
+def cmd_simulate(args) -> int:
+    from exosmc.experiments.runs import run_controller
+    from exosmc.experiments.toml_writer import dumps
+
+    _, setup = _setup(args)
+    out = _writable(args.out)
+    bar = ProgressBar(enabled=not args.no_progress)
+    run = run_controller(setup, args.controller, progress=lambda d, t: bar(args.controller, d, t))
+    bar.close()
+    run.result.save(out)
+    (out / "config.toml").write_text(dumps(setup.merged))
+    m = run.result.metrics()
+    print(f"{args.controller}: mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
+          f"  funnel exits {m['funnel_exits']}  -> {out}")
+    if run.diverged:
+        print(f"exosmc: {run.diverged}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_paper(args) -> int:
+    from exosmc.experiments import run_paper
+
+    _, setup = _setup(args)
+    out = _writable(args.out)
+    bar = ProgressBar(enabled=not args.no_progress)
+    summary = run_paper(setup, out, progress=bar)
+    bar.close()
+    for name, entry in summary["controllers"].items():
+        m = entry["metrics"]
+        print(f"{name:<17} mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
+              + (f"  DIVERGED: {entry['diverged']}" if entry["diverged"] else ""))
+    ratio = summary["ratio_conventional_over_proposed"]
+    print("ratio conventional/proposed: " + "  ".join(f"{k} {v:.3g}" for k, v in ratio.items()))
+    print(f"wrote {len(summary['files'])} files to {out} (open {out / 'report.html'})")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from exosmc.experiments import run_sweep
+    from exosmc.experiments.sweep import DEFAULT_DTS, DEFAULT_SCALES
+
+    document, setup = _setup(args)
+    out = _writable(args.out)
+    scales = DEFAULT_SCALES if args.scales is None else args.scales
+    dts = DEFAULT_DTS if args.dts is None else [d * 1e-3 for d in args.dts]
+    for k in scales:
+        if not 0.0 <= k <= 3.0:
+            raise UserError(f"--scales: {k:g} is out of range; allowed: [0, 3]")
+    for d in dts:
+        if not 0.0 < d <= 0.05:
+            raise UserError(f"--dts: {d * 1e3:g} ms is out of range; allowed: (0, 50] ms")
+    if not 1 <= args.workers <= 64:
+        raise UserError(f"--workers: {args.workers} is out of range; allowed: [1, 64]")
+    bar = ProgressBar(enabled=not args.no_progress)
+    rows = run_sweep(document, out, scenario=setup.plant.scenario, seed=setup.seed, scales=scales, dts=dts,
+                     duration=args.duration, workers=args.workers, progress=bar)
+    bar.close()
+    for kind, batch in rows.items():
+        for row in batch:
+            flag = " DIVERGED" if row["diverged"] else (f" exits {row['funnel_exits']}" if row["funnel_exits"] else "")
+            print(f"{kind:<5} {row['controller']:<17} scale {row['scale']:<5g} dt {row['dt'] * 1e3:<5g} ms  "
+                  f"mse {row['mse_x']:.2e} {row['mse_y']:.2e} {row['mse_z']:.2e}{flag}")
+    print(f"wrote sweep results to {out}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from exosmc.model import load_robot
+
+    robot = load_robot(args.robot)
+    text = robot.to_urdf() if args.format == "urdf" else robot.to_mjcf()
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        try:
+            args.out.write_text(text)
+        except OSError as error:
+            raise UserError(f"--out {args.out}: cannot write ({error.strerror})") from None
+    return 0
+
+
+COMMANDS = {"simulate": cmd_simulate, "paper": cmd_paper, "sweep": cmd_sweep, "export": cmd_export}
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``exosmc`` console script; returns the exit status."""
+    from exosmc.control import GainError
+    from exosmc.experiments import ConfigError
+    from exosmc.model import RobotFileError
+
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except (UserError, ConfigError, RobotFileError, GainError) as error:
+        print(f"exosmc: error: {error}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("exosmc: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""``exosmc sweep``: each controller's workspace MSE against the uncertainty scale and the sampling
+time, to show where each holds and where it fails (funnel exits, divergence)."""
+
+from __future__ import annotations
+
+import csv
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from exosmc.experiments.config import build
+from exosmc.experiments.runs import run_controller
+from exosmc.experiments.toml_writer import dumps
+
+DEFAULT_SCALES = (0.0, 0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
+DEFAULT_DTS = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 4e-3)
+CONTROLLERS = ("ppf-ftsmc", "conventional-smc")
+COLUMNS = ("controller", "scale", "dt", "mse_x", "mse_y", "mse_z", "joint_max", "funnel_exits", "diverged",
+           "diverged_at", "wall_s")
+
+_SETUPS: dict = {}  # per worker process: setups by (scale,), so each task's IK runs once
+
+
+def _setup(document, scenario, seed, scale):
+    key = (scale,)
+    if key not in _SETUPS:
+        _SETUPS[key] = build(document, scenario=scenario, seed=seed, plant_scale=scale)
+    return _SETUPS[key]
+
+
+def run_point(job: dict) -> dict:
+    """One sweep point: ``job`` has document, scenario, seed, scale, dt, controller, duration."""
+    started = time.perf_counter()
+    setup = _setup(job["document"], job["scenario"], job["seed"], job["scale"])
+    overrides = {"dt": job["dt"]}
+    if job["duration"] is not None:
+        overrides["duration"] = job["duration"]
+    run = run_controller(setup, job["controller"], **overrides)
+    result = run.result
+    m = result.metrics() if len(result.t) > 1 else {"mse_x": np.nan, "mse_y": np.nan, "mse_z": np.nan,
+                                                     "joint_max": [np.nan], "funnel_exits": 0}
+    return {
+        "controller": job["controller"], "scale": job["scale"], "dt": job["dt"],
+        "mse_x": m["mse_x"], "mse_y": m["mse_y"], "mse_z": m["mse_z"],
+        "joint_max": float(np.max(m["joint_max"])), "funnel_exits": m["funnel_exits"],
+        "diverged": run.diverged is not None,
+        "diverged_at": float(result.t[-1]) if run.diverged is not None and len(result.t) else None,
+        "wall_s": time.perf_counter() - started,
+    }
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if row[k] is None else row[k]) for k in COLUMNS})
+
+
+def run_sweep(document: dict, out_dir, *, scenario: str = "paper", seed: int | None = None,
+              scales=DEFAULT_SCALES, dts=DEFAULT_DTS, duration: float | None = None, workers: int = 2,
+              progress=None) -> dict:
+    """Run both sweeps and write ``sweep_scale.csv``, ``sweep_dt.csv``, ``fig_sweep_scale.png``,
+    ``fig_sweep_dt.png``, ``config.toml`` (the configuration at scale 1) and ``sweep_settings.toml``
+    into ``out_dir``.
+
+    Parameters
+    ----------
+    document : dict
+        A checked config (see :mod:`exosmc.experiments.config`).
+    scales : sequence of float
+        Multipliers of the scenario's uncertainty (parameter error, wearer, friction, tau_p), each in [0, 3].
+    dts : sequence of float
+        Sampling times, s, each in (0, 0.05]; run at scale 1.
+    workers : int
+        Processes (1: in this process).
+    progress : callable or None
+        ``progress(label, done, total)`` after each point.
+
+    Returns
+    -------
+    dict
+        ``{"scale": rows, "dt": rows}``.
+    """
+    from exosmc.plots import plot_sweep
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    base = build(document, scenario=scenario, seed=seed)
+    seed = base.seed
+    dt0 = base.sim["dt"]
+    common = {"document": document, "scenario": scenario, "seed": seed, "duration": duration}
+    jobs = {
+        "scale": [{**common, "scale": float(k), "dt": dt0, "controller": c} for k in scales for c in CONTROLLERS],
+        "dt": [{**common, "scale": 1.0, "dt": float(dt), "controller": c} for dt in dts for c in CONTROLLERS],
+    }
+    total = sum(len(v) for v in jobs.values())
+    done = 0
+    rows: dict[str, list] = {}
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    try:
+        for kind, batch in jobs.items():
+            mapped = pool.map(run_point, batch) if pool else map(run_point, batch)
+            rows[kind] = []
+            for row in mapped:
+                rows[kind].append(row)
+                done += 1
+                if progress is not None:
+                    progress(f"sweep {kind}", done, total)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    _write_csv(out / "sweep_scale.csv", rows["scale"])
+    _write_csv(out / "sweep_dt.csv", rows["dt"])
+    plot_sweep(rows["scale"], out / "fig_sweep_scale.png", "scale", "uncertainty scale (x the scenario)")
+    dt_rows = [{**r, "dt_ms": r["dt"] * 1e3} for r in rows["dt"]]
+    plot_sweep(dt_rows, out / "fig_sweep_dt.png", "dt_ms", "sampling time (ms)")
+    (out / "config.toml").write_text(dumps(base.merged))
+    (out / "sweep_settings.toml").write_text(dumps({"sweep": {
+        "scales": [float(k) for k in scales], "dts": [float(d) for d in dts], "controllers": list(CONTROLLERS),
+        "duration": duration if duration is not None else base.task.duration}}))
+    return rows

@@ -1,0 +1,95 @@
+"""Performance measures of a closed-loop run (Table II and the paper's other claims, measured).
+
+Every function takes a :class:`exosmc.sim.Result` (or its arrays) and returns plain numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Time after which a run counts as past its transient, s (the funnel has shrunk to within 2 % of
+#: phi_f after 5/alpha = 2.5 s with the paper's alpha = 2; 1 s already removes the reaching phase).
+DEFAULT_TRANSIENT = 1.0
+#: Error band of the paper's phi_f, rad, used for every controller so that all are judged alike.
+DEFAULT_BAND = 0.01
+
+
+def workspace_mse(x: np.ndarray, x_d: np.ndarray) -> np.ndarray:
+    """Mean square of x - x_d per axis, (3,) m^2 (the form of the paper's Table II)."""
+    return np.mean((np.asarray(x) - np.asarray(x_d)) ** 2, axis=0)
+
+
+def chattering_index(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Total variation of each torque per second of run, (n,) N m/s: sum |tau_k+1 - tau_k| / T."""
+    span = float(t[-1] - t[0])
+    return np.abs(np.diff(tau, axis=0)).sum(axis=0) / span if span > 0 else np.zeros(tau.shape[1])
+
+
+def settling_time(t: np.ndarray, e: np.ndarray, band: float) -> np.ndarray:
+    """First time from which |e_i| <= band until the end, (n,) s; NaN if it never settles."""
+    inside = np.abs(e) <= band
+    out = np.full(e.shape[1], np.nan)
+    for j in range(e.shape[1]):
+        bad = np.flatnonzero(~inside[:, j])
+        if bad.size == 0:
+            out[j] = t[0]
+        elif bad[-1] + 1 < len(t):
+            out[j] = t[bad[-1] + 1]
+    return out
+
+
+def compute_metrics(result, transient: float = DEFAULT_TRANSIENT, band: float = DEFAULT_BAND) -> dict:
+    """All metrics of one run, as plain data (lists per joint).
+
+    Parameters
+    ----------
+    result : exosmc.sim.Result
+    transient : float
+        s; "steady" metrics use samples with t >= transient.
+    band : float
+        rad; the error band for ``time_in_band``.
+
+    Returns
+    -------
+    dict
+        ``mse_x, mse_y, mse_z`` (m^2); ``workspace_rms``, ``workspace_max`` (m);
+        ``joint_rms``, ``joint_max`` and ``steady_joint_rms``, ``steady_joint_max`` (rad, per joint);
+        ``funnel_exits``, ``first_exit_time`` (s or None); ``torque_rms``, ``torque_peak`` (N m, per
+        joint); ``chattering_index`` (N m/s, per joint) and its sum ``chattering_total``;
+        ``time_in_band`` (s, per joint: enter and stay within ``band``) and its worst
+        ``time_in_band_all``; ``saturated_samples``; ``duration``.
+    """
+    t, e, tau = result.t, result.e, result.tau
+    x_err = result.workspace_error
+    mse = workspace_mse(result.x, result.x_d)
+    steady = t >= transient
+    if not steady.any():
+        steady = np.ones_like(t, dtype=bool)
+    settle = settling_time(t, e, band)
+    diag = result.info.get("diagnostics", {})
+    radial = np.linalg.norm(x_err, axis=1)
+    chatter = chattering_index(t, tau)
+    return {
+        "controller": result.controller,
+        "duration": float(t[-1] - t[0]),
+        "mse_x": float(mse[0]),
+        "mse_y": float(mse[1]),
+        "mse_z": float(mse[2]),
+        "workspace_rms": float(np.sqrt(np.mean(radial**2))),
+        "workspace_max": float(radial.max()),
+        "joint_rms": np.sqrt(np.mean(e**2, axis=0)).tolist(),
+        "joint_max": np.abs(e).max(axis=0).tolist(),
+        "steady_joint_rms": np.sqrt(np.mean(e[steady] ** 2, axis=0)).tolist(),
+        "steady_joint_max": np.abs(e[steady]).max(axis=0).tolist(),
+        "transient": transient,
+        "funnel_exits": int(diag.get("funnel_exits", 0) or 0),
+        "first_exit_time": diag.get("first_exit_time"),
+        "torque_rms": np.sqrt(np.mean(tau**2, axis=0)).tolist(),
+        "torque_peak": np.abs(tau).max(axis=0).tolist(),
+        "chattering_index": chatter.tolist(),
+        "chattering_total": float(chatter.sum()),
+        "band": band,
+        "time_in_band": [None if np.isnan(v) else float(v) for v in settle],
+        "time_in_band_all": None if np.isnan(settle).any() else float(settle.max()),
+        "saturated_samples": int(np.sum(result.info.get("saturated_samples", 0))),
+    }

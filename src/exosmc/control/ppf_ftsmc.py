@@ -24,14 +24,23 @@ Numerical points the paper leaves open (spec, points 1-3):
    inside to outside) is counted, with the time of the first, in :attr:`PPFTSMC.diagnostics`.
    Inside the clipped band the law is exactly the paper's.
 3. The initial error must satisfy |e(0)| < delta phi_0; the closed loop checks it.
+
+The torque is D0 a + F with a = ddq_d - w (tau0 + reaching), computed as one recursive Newton-Euler
+pass, rnea(q, dq, a), which is the same quantity without forming D0. The law itself has two
+implementations: :meth:`PPFTSMC.law_numpy`, the readable reference, and a Numba kernel
+(:mod:`exosmc.control.ppf_kernel`, the ``fast`` extra) that the ``"auto"`` backend uses when Numba
+is installed; the two agree to 1e-12 relative (tested).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from exosmc.control import ppf_kernel
 from exosmc.control.gains import GainError, GainRule, resolve_gains
 from exosmc.model.robot import Robot
+
+BACKENDS = ("auto", "numpy", "numba")
 
 _POSITIVE = GainRule(0.0)
 _RULES = {
@@ -67,6 +76,8 @@ class PPFTSMC:
         paper eq. (27) (``exosmc/control/defaults.toml``). Ranges: delta in (0, 1],
         0 < phi_f < phi_0, alpha, k, lambda, mu, gamma_u, beta_4 > 0, gamma_l in (0, 0.5),
         nu_1 > 1, nu_2 in (0.5, 1), beta_1..beta_3 >= 0, funnel_margin in (0, 0.5).
+    backend : {"auto", "numpy", "numba"}
+        Implementation of the law: "auto" takes Numba when installed, else NumPy.
 
     Raises
     ------
@@ -76,12 +87,20 @@ class PPFTSMC:
 
     name = "ppf-ftsmc"
 
-    def __init__(self, robot: Robot, **gains):
+    def __init__(self, robot: Robot, backend: str = "auto", **gains):
         self.robot = robot
         self.gains = resolve_gains(self.name, _RULES, robot.n, gains)
         g = self.gains
         if np.any(g["phi_f"] >= g["phi_0"]):
             raise GainError(f"{self.name}.phi_f must be < phi_0 (allowed: 0 < phi_f < phi_0)")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend {backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
+        if backend == "numba" and not ppf_kernel.AVAILABLE:
+            raise ValueError("backend 'numba' needs the numba package (pip install 'exosmc[fast]')")
+        self.backend = "numba" if backend == "auto" and ppf_kernel.AVAILABLE else ("numpy" if backend == "auto" else backend)
+        if self.backend == "numba":
+            self._gain_table = ppf_kernel.gain_table(g)
+            self._out = np.zeros((len(ppf_kernel.OUT_ROWS), robot.n))
         self.reset()
 
     # -- funnel ------------------------------------------------------------------------------------
@@ -101,20 +120,56 @@ class PPFTSMC:
 
     # -- control law -------------------------------------------------------------------------------
     def torque(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
-        """Torque command, (n,) N m; see the module docstring for the law."""
+        """Torque command, (n,) N m: rnea(q, dq, a) = D0 a + C0 dq + G0 with a the law's acceleration."""
+        e = q - q_d
+        de = dq - dq_d
+        if self.backend == "numba":
+            out = self._out
+            if ppf_kernel.ppf_ftsmc_law(float(t), e, de, ddq_d, self._gain_table, out):
+                self._count_exits(t, out[6] > 0.5)
+            else:
+                self._outside = self._inside
+            a = out[0]
+        else:
+            a, eps, s, phi, r, star, outside = self.law_numpy(t, e, de, ddq_d)
+            if outside.any():
+                self._count_exits(t, outside)
+            else:
+                self._outside = self._inside
+            self._signals = {"eps": eps, "s": s, "phi": phi, "r": r}
+            self._star = star
+        return self.robot.inverse_dynamics(q, dq, a)
+
+    def law_numpy(self, t: float, e: np.ndarray, de: np.ndarray, ddq_d: np.ndarray):
+        """The law of eqs. (6)-(23) in NumPy, per joint (the reference implementation).
+
+        Parameters
+        ----------
+        t : float
+            s.
+        e, de : (n,)
+            q - q_d rad, dq - dq_d rad/s.
+        ddq_d : (n,)
+            rad/s^2.
+
+        Returns
+        -------
+        a : (n,)
+            The commanded nominal acceleration ddq_d - w (tau0 + reaching), rad/s^2.
+        eps, s, phi, r, star : (n,)
+            Transformed error, sliding variable, funnel (rad), r (1/rad^2 * delta), and the
+            unsaturated |eps|^(gamma-1) deps.
+        outside : (n,) bool
+            |e| >= delta phi (before clipping).
+        """
         g = self.gains
         delta = g["delta"]
         phi, dphi, ddphi = self.funnel(t)
-        e = q - q_d
-        de = dq - dq_d
         bound = delta * phi
 
         outside = np.abs(e) >= bound
-        if outside.any():
-            self._count_exits(t, outside)
-        self._outside = outside
         limit = (1.0 - g["funnel_margin"]) * bound
-        e = np.clip(e, -limit, limit)
+        e = np.clip(e, -limit, limit)  # point 2: outside the funnel, evaluate at its clipped edge
 
         gap = bound * bound - e * e  # delta^2 phi^2 - e^2 > 0
         r = delta / gap
@@ -132,7 +187,6 @@ class PPFTSMC:
         nonzero = abs_eps > 0.0
         star = np.where(nonzero, np.where(nonzero, abs_eps, 1.0) ** (gamma - 1.0) * deps, g["mu"] * np.sign(deps))
         sat = np.clip(star, -g["mu"], g["mu"])
-        self._saturated = np.abs(star) >= g["mu"]
 
         tau0 = dr * v - r * ddphi * e + g["k"] * deps + g["lambda"] * gamma * sat
         abs_s = np.abs(s)
@@ -144,9 +198,7 @@ class PPFTSMC:
             + g["beta_4"] * sign_s
         )
         w = 1.0 / (phi * r)
-        D0, F = self.robot.mass_matrix_and_bias(q, dq)
-        self._last = (eps, s, phi, r)
-        return D0 @ (ddq_d - w * (tau0 + reaching)) + F
+        return ddq_d - w * (tau0 + reaching), eps, s, phi, r, star, outside
 
     # -- bookkeeping -------------------------------------------------------------------------------
     def _count_exits(self, t: float, outside: np.ndarray) -> None:
@@ -155,31 +207,42 @@ class PPFTSMC:
             self._exits += new
             if self._first_exit_time is None:
                 self._first_exit_time = float(t)
+        self._outside = outside.copy()
 
     def reset(self) -> None:
         """Zero the exit counters; forget the last signals."""
         n = self.robot.n
         self._exits = np.zeros(n, dtype=int)
-        self._outside = np.zeros(n, dtype=bool)
-        self._saturated = np.zeros(n, dtype=bool)
+        self._inside = np.zeros(n, dtype=bool)
+        self._inside.setflags(write=False)
+        self._outside = self._inside
         self._first_exit_time = None
-        nan = np.full(n, np.nan)
-        self._last = (nan, nan, nan, nan)
+        if self.backend == "numba":
+            # The kernel writes its outputs in place, so these views always hold the last call's.
+            self._out[:] = np.nan
+            out = self._out
+            self._signals = {"eps": out[1], "s": out[2], "phi": out[3], "r": out[4]}
+            self._star = out[5]
+        else:
+            nan = np.full(n, np.nan)
+            self._signals = {"eps": nan, "s": nan, "phi": nan, "r": nan}
+            self._star = nan
 
     def signals(self) -> dict[str, np.ndarray]:
-        """eps (transformed error), s (sliding variable), phi (funnel, rad), r (1/rad) of the last call."""
-        eps, s, phi, r = self._last
-        return {"eps": eps, "s": s, "phi": phi, "r": r}
+        """eps (transformed error), s (sliding variable), phi (funnel, rad), r of the last call.
+
+        The arrays may be overwritten by the next call: copy them to keep them."""
+        return self._signals
 
     @property
     def diagnostics(self) -> dict:
         """Last eps, s, phi, r; funnel exits per joint and in all; first exit time s; which joints
         are outside now; which joints' sat() term is saturated."""
         return {
-            **self.signals(),
+            **{name: value.copy() for name, value in self.signals().items()},
             "funnel_exits": int(self._exits.sum()),
             "funnel_exits_per_joint": self._exits.copy(),
             "first_exit_time": self._first_exit_time,
             "outside_funnel": self._outside.copy(),
-            "saturated": self._saturated.copy(),
+            "saturated": np.abs(self._star) >= self.gains["mu"],
         }

@@ -39,9 +39,9 @@ class ConventionalSMC:
         de = dq - dq_d
         beta = self.gains["beta"]
         sigma = de + beta * e
-        D0, F = self.robot.mass_matrix_and_bias(q, dq)
         self._sigma = sigma
-        return D0 @ (ddq_d - beta * de - self.gains["M"] * np.sign(sigma)) + F
+        # D0 a + F in one recursive Newton-Euler pass, without forming D0
+        return self.robot.inverse_dynamics(q, dq, ddq_d - beta * de - self.gains["M"] * np.sign(sigma))
 
     def reset(self) -> None:
         """Forget the last sliding variable."""
@@ -81,8 +81,7 @@ class ComputedTorquePD:
 
     def torque(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
         """Torque command, (n,) N m."""
-        D0, F = self.robot.mass_matrix_and_bias(q, dq)
-        return D0 @ (ddq_d - self.gains["kp"] * (q - q_d) - self.gains["kd"] * (dq - dq_d)) + F
+        return self.robot.inverse_dynamics(q, dq, ddq_d - self.gains["kp"] * (q - q_d) - self.gains["kd"] * (dq - dq_d))
 
     def reset(self) -> None:
         """Stateless: nothing to forget."""

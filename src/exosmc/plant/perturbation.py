@@ -109,6 +109,19 @@ class ExternalPerturbation:
         object.__setattr__(self, "_amplitude", np.concatenate(amps))
         object.__setattr__(self, "_phase", np.concatenate(phases))
 
+    def sample(self, times: np.ndarray, chunk: int = 2048) -> np.ndarray:
+        """tau_p at many times at once, (m, n) N m (vectorised; equal to calling it at each time
+        to rounding, about 1e-16 relative)."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        out = np.empty((len(times), self.n))
+        for start in range(0, len(times), chunk):
+            t = times[start:start + chunk, None, None]
+            out[start:start + chunk] = (self._amplitude * np.sin(self._omega * t + self._phase)).sum(axis=1)
+        if len(self.step_time):
+            on = self.step_time[None, :] <= times[:, None]  # (m, steps)
+            out += on.astype(float) @ self.step_amplitude
+        return self.scale * out
+
     def __call__(self, t: float) -> np.ndarray:
         """tau_p at time t (s), (n,) N m."""
         tau = (self._amplitude * np.sin(self._omega * t + self._phase)).sum(axis=0)

@@ -55,12 +55,23 @@ class Plant:
 
     def acceleration(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ddq of the true plant, (n,) rad/s^2, for actuator torque tau (n,) N m at time t s."""
-        total = tau
         if self.perturbation is not None:
-            total = total + self.perturbation(t)
+            tau = tau + self.perturbation(t)
+        return self.forced_acceleration(q, dq, tau)
+
+    def forced_acceleration(self, q: np.ndarray, dq: np.ndarray, tau_total: np.ndarray) -> np.ndarray:
+        """ddq for a given total joint torque tau + tau_p (n,) N m; friction is applied here.
+
+        With :meth:`external_torques` sampled in advance, this lets the closed loop integrate
+        without evaluating tau_p inside each Runge-Kutta stage.
+        """
         if self.friction is not None:
-            total = total - self.friction.torque(dq)
-        return self.robot.forward_dynamics(q, dq, total)
+            tau_total = tau_total - self.friction.torque(dq)
+        return self.robot.forward_dynamics(q, dq, tau_total)
+
+    def external_torques(self, times: np.ndarray) -> np.ndarray | None:
+        """tau_p at each of ``times`` s, (m, n) N m, or None when there is no perturbation."""
+        return None if self.perturbation is None else self.perturbation.sample(times)
 
     def lumped_uncertainty(self, nominal: Robot, t: float, q, dq, tau) -> np.ndarray:
         """N of spec eq. (2): ddq_true - D0^-1 (tau - F0), (n,) rad/s^2, as the controller sees it."""

@@ -7,7 +7,7 @@ from typing import Callable
 import numpy as np
 
 from exosmc.checks import check_range
-from exosmc.sim.integrators import rk4_step
+from exosmc.sim.integrators import rk4_step, rk4_step_forced
 from exosmc.sim.result import Result
 
 
@@ -115,7 +115,21 @@ def simulate(
     controller.reset()
     signals = None
     h = dt / substeps
-    acceleration = plant.acceleration
+    # tau_p is a known function of time: sample it once, vectorised, at every Runge-Kutta stage
+    # time, formed with the same floating-point operations as rk4_step forms them, instead of
+    # inside each stage. The result equals the plain loop's bit for bit (tested).
+    forced = getattr(plant, "forced_acceleration", None)
+    stage_tau_p = None
+    if forced is not None and hasattr(plant, "external_torques"):
+        start = (t[:-1, None] + np.arange(substeps)[None, :] * h).reshape(-1)  # t_k + j h
+        stages = np.concatenate([start, start + 0.5 * h, start + h])
+        unique, where = np.unique(stages, return_inverse=True)  # a step's end is mostly the next's start
+        sampled = plant.external_torques(unique)
+        if sampled is not None:
+            rows = list(sampled)
+            stage_tau_p = [[rows[i] for i in part] for part in np.split(where.reshape(-1), 3)]
+    else:
+        forced = None
 
     def partial(upto: int) -> Result:
         return _result(t[:upto], Q[:upto], DQ[:upto], q_d[:upto], dq_d[:upto], ddq_d[:upto], TAU[:upto],
@@ -140,9 +154,11 @@ def simulate(
         return Result(t=tt, q=qq, dq=dqq, q_d=qd, dq_d=dqd, ddq_d=ddqd, tau=tau, x=x,
                       x_d=np.asarray(task.position(tt)).reshape(-1, 3), diagnostics=sig, info=meta)
 
+    # Python floats and per-sample row views, made once: indexing them in the loop is cheaper.
+    times, ref_q, ref_dq, ref_ddq = t.tolist(), list(q_d), list(dq_d), list(ddq_d)
     for k in range(steps + 1):
-        tau = controller.torque(t[k], q, dq, q_d[k], dq_d[k], ddq_d[k])
-        if not np.all(np.isfinite(tau)):
+        tau = controller.torque(times[k], q, dq, ref_q[k], ref_dq[k], ref_ddq[k])
+        if not np.isfinite(tau @ tau) and not np.all(np.isfinite(tau)):
             bad = (np.flatnonzero(~np.isfinite(tau)) + 1).tolist()
             raise SimulationDiverged(f"{controller.name} returned a non-finite torque at t = {t[k]:.4f} s, "
                                      f"joint(s) {bad}", float(t[k]), bad, partial(k))
@@ -159,11 +175,23 @@ def simulate(
             signals[name][k] = value
         if k == steps:
             break
-        tk = t[k]
-        for j in range(substeps):
-            q, dq = rk4_step(acceleration, tk + j * h, q, dq, tau, h)
-        if not (np.all(np.isfinite(q)) and np.all(np.abs(dq) < max_speed)):
+        if forced is None:
+            for j in range(substeps):
+                q, dq = rk4_step(plant.acceleration, t[k] + j * h, q, dq, tau, h)
+        else:
+            for j in range(substeps):
+                if stage_tau_p is None:
+                    q, dq = rk4_step_forced(forced, q, dq, tau, tau, tau, h)
+                else:
+                    i = k * substeps + j
+                    p_start, p_mid, p_end = stage_tau_p[0][i], stage_tau_p[1][i], stage_tau_p[2][i]
+                    q, dq = rk4_step_forced(forced, q, dq, tau + p_start, tau + p_mid, tau + p_end, h)
+        # one cheap test per sample; the joints are named only when it fails
+        if not (dq @ dq < max_speed**2 and np.isfinite(q @ q)):
             bad = (np.flatnonzero(~(np.isfinite(q) & (np.abs(dq) < max_speed))) + 1).tolist()
+        else:
+            bad = None
+        if bad:
             raise SimulationDiverged(
                 f"the state diverged at t = {t[k + 1]:.4f} s: joint(s) {bad} non-finite or faster than "
                 f"{max_speed:g} rad/s (controller {controller.name})",

@@ -67,6 +67,8 @@ def main() -> int:
 
     controller = exosmc.PPFTSMC(robot)
     t_ctrl = median_us(lambda: controller.torque(1.0, q, dq, q_d, dq_d, ddq_d))
+    plain = exosmc.PPFTSMC(robot, backend="numpy")
+    t_plain = median_us(lambda: plain.torque(1.0, q, dq, q_d, dq_d, ddq_d))
     t_dyn = median_us(lambda: (pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, dq)))
     smc = exosmc.ConventionalSMC(robot)
     t_smc = median_us(lambda: smc.torque(1.0, q, dq, q_d, dq_d, ddq_d))
@@ -88,14 +90,22 @@ def main() -> int:
     t_bare = timed(lambda: bare_loop(plant.robot.model, *refs, dt))
     t_loop = timed(lambda: exosmc.simulate(plant, exosmc.PPFTSMC(robot), task, dt=dt))
     t_loop_ct = timed(lambda: exosmc.simulate(plant, exosmc.ComputedTorquePD(robot), task, dt=dt))
+    nominal = exosmc.make_plant(robot, "nominal")
+    t_bare_nominal = timed(lambda: bare_loop(nominal.robot.model, *refs, dt))
+    t_loop_nominal = timed(lambda: exosmc.simulate(nominal, exosmc.PPFTSMC(robot), task, dt=dt))
 
     print(f"{'measurement':<46} {'time':>12} {'ratio':>8} {'target':>8}")
     print(f"{'bare crba + nonLinearEffects (one call)':<46} {t_dyn:9.2f} us {1.0:8.2f}")
-    print(f"{'PPFTSMC.torque (one call)':<46} {t_ctrl:9.2f} us {t_ctrl / t_dyn:8.2f} {'<= 8':>8}")
+    print(f"{'PPFTSMC.torque, ' + controller.backend + ' backend (one call)':<46} {t_ctrl:9.2f} us "
+          f"{t_ctrl / t_dyn:8.2f} {'<= 8':>8}")
+    print(f"{'PPFTSMC.torque, numpy backend (one call)':<46} {t_plain:9.2f} us {t_plain / t_dyn:8.2f}")
     print(f"{'ConventionalSMC.torque (one call)':<46} {t_smc:9.2f} us {t_smc / t_dyn:8.2f}")
     print(f"{'bare computed-torque loop, 8 s at 1 kHz, RK4':<46} {t_bare:10.3f} s {1.0:8.2f}")
     print(f"{'exosmc.simulate PPF-FTSMC, paper scenario':<46} {t_loop:10.3f} s {t_loop / t_bare:8.2f} {'<= 1.5':>8}")
+    print(f"{'  (the bare loop has no friction, no tau_p, records nothing)':<46}")
     print(f"{'exosmc.simulate computed torque, paper':<46} {t_loop_ct:10.3f} s {t_loop_ct / t_bare:8.2f}")
+    print(f"{'exosmc.simulate PPF-FTSMC, nominal plant':<46} {t_loop_nominal:10.3f} s "
+          f"{t_loop_nominal / t_bare_nominal:8.2f} {'<= 1.5':>8}")
     print(f"real-time factor of the PPF-FTSMC loop: {task.duration / t_loop:.1f}x")
     return 0
 

@@ -26,3 +26,26 @@ def per_joint(name: str, value, n: int) -> np.ndarray:
     if arr.shape != (n,):
         raise ValueError(f"{name}: expected a number or {n} numbers, got shape {arr.shape}")
     return arr
+
+
+def held_from(t: np.ndarray, holds: np.ndarray) -> np.ndarray:
+    """Per column, the first time from which ``holds`` is true until the end, (n,) s.
+
+    Parameters
+    ----------
+    t : (m,) s
+    holds : (m, n) bool
+
+    Returns
+    -------
+    (n,) ndarray
+        ``t[0]`` where it always held, NaN where it does not hold at the last sample.
+    """
+    out = np.full(holds.shape[1], np.nan)
+    for j in range(holds.shape[1]):
+        failed = np.flatnonzero(~holds[:, j])
+        if failed.size == 0:
+            out[j] = t[0]
+        elif failed[-1] + 1 < len(t):
+            out[j] = t[failed[-1] + 1]
+    return out

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from exosmc.checks import held_from
+
 #: Time after which a run counts as past its transient, s (the funnel has shrunk to within 2 % of
 #: phi_f after 5/alpha = 2.5 s with the paper's alpha = 2; 1 s already removes the reaching phase).
 DEFAULT_TRANSIENT = 1.0
@@ -27,15 +29,7 @@ def chattering_index(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
 
 def settling_time(t: np.ndarray, e: np.ndarray, band: float) -> np.ndarray:
     """First time from which |e_i| <= band until the end, (n,) s; NaN if it never settles."""
-    inside = np.abs(e) <= band
-    out = np.full(e.shape[1], np.nan)
-    for j in range(e.shape[1]):
-        bad = np.flatnonzero(~inside[:, j])
-        if bad.size == 0:
-            out[j] = t[0]
-        elif bad[-1] + 1 < len(t):
-            out[j] = t[bad[-1] + 1]
-    return out
+    return held_from(t, np.abs(e) <= band)
 
 
 def compute_metrics(result, transient: float = DEFAULT_TRANSIENT, band: float = DEFAULT_BAND) -> dict:

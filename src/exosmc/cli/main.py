@@ -36,9 +36,12 @@ def _positive_float(text: str) -> float:
 
 def _float_list(text: str) -> list[float]:
     try:
-        return [float(v) for v in text.split(",") if v.strip()]
+        values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+    if not values:
+        raise argparse.ArgumentTypeError(f"expected at least one number, got {text!r}")
+    return values
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -100,10 +103,11 @@ def _writable(directory: Path) -> Path:
 
 
 def cmd_simulate(args) -> int:
-    from exosmc.experiments.runs import run_controller
+    from exosmc.experiments.runs import check_initial_error, run_controller
     from exosmc.experiments.toml_writer import dumps
 
     _, setup = _setup(args)
+    check_initial_error(setup, args.controller)
     out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
     run = run_controller(setup, args.controller, progress=lambda d, t: bar(args.controller, d, t))
@@ -121,8 +125,12 @@ def cmd_simulate(args) -> int:
 
 def cmd_paper(args) -> int:
     from exosmc.experiments import run_paper
+    from exosmc.experiments.paper import CONTROLLERS
+    from exosmc.experiments.runs import check_initial_error
 
     _, setup = _setup(args)
+    for name in CONTROLLERS:
+        check_initial_error(setup, name)
     out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
     summary = run_paper(setup, out, progress=bar)
@@ -141,8 +149,6 @@ def cmd_sweep(args) -> int:
     from exosmc.experiments import run_sweep
     from exosmc.experiments.sweep import DEFAULT_DTS, DEFAULT_SCALES
 
-    document, setup = _setup(args)
-    out = _writable(args.out)
     scales = DEFAULT_SCALES if args.scales is None else args.scales
     dts = DEFAULT_DTS if args.dts is None else [d * 1e-3 for d in args.dts]
     for k in scales:
@@ -153,6 +159,8 @@ def cmd_sweep(args) -> int:
             raise UserError(f"--dts: {d * 1e3:g} ms is out of range; allowed: (0, 50] ms")
     if not 1 <= args.workers <= 64:
         raise UserError(f"--workers: {args.workers} is out of range; allowed: [1, 64]")
+    document, setup = _setup(args)
+    out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
     rows = run_sweep(document, out, scenario=setup.plant.scenario, seed=setup.seed, scales=scales, dts=dts,
                      duration=args.duration, workers=args.workers, progress=bar)

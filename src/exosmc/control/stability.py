@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from exosmc.checks import held_from
+
 
 def stability_condition(t: np.ndarray, r: np.ndarray, phi: np.ndarray, n_bar, beta_4) -> dict:
     """Check beta_4,i >= N_bar,i |r_i phi_i| (eq. 26) at every sample.
@@ -32,19 +34,12 @@ def stability_condition(t: np.ndarray, r: np.ndarray, phi: np.ndarray, n_bar, be
     n_bar = np.broadcast_to(np.asarray(n_bar, dtype=float), r_phi.shape[1:])
     beta_4 = np.broadcast_to(np.asarray(beta_4, dtype=float), r_phi.shape[1:])
     holds = beta_4 >= n_bar * r_phi
-    held_from = np.full(r_phi.shape[1], np.nan)
-    for j in range(r_phi.shape[1]):
-        failed = np.flatnonzero(~holds[:, j])
-        if failed.size == 0:
-            held_from[j] = t[0]
-        elif failed[-1] + 1 < len(t):
-            held_from[j] = t[failed[-1] + 1]
     peak = r_phi.max(axis=0)
     return {
         "holds": holds,
         "fraction_held": holds.mean(axis=0),
         "always_held": holds.all(axis=0),
-        "held_from": held_from,
+        "held_from": held_from(t, holds),
         "required_beta_4": n_bar * peak,
         "max_n_bar_covered": beta_4 / peak,
     }

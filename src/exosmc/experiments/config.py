@@ -137,6 +137,8 @@ def read_config(path: str | Path | None) -> dict:
         raise ConfigError(f"{path}: config file not found") from None
     except OSError as error:
         raise ConfigError(f"{path}: cannot read config file ({error.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not valid TOML (not UTF-8 text)") from None
     try:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
@@ -215,7 +217,10 @@ def build(document: dict, *, scenario: str | None = None, seed: int | None = Non
     scenario = scenario or plant_cfg.get("scenario", "paper")
     if scenario not in SCENARIOS:
         raise ConfigError(f"--scenario: {scenario!r} is unknown (allowed: {', '.join(SCENARIOS)})")
+    seed_key = "plant.seed" if seed is None else "--seed"
     seed = plant_cfg.get("seed", DEFAULT_SEED) if seed is None else seed
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"{seed_key} = {seed!r} is out of range; allowed: integers >= 0")
     scale = plant_cfg.get("scale", 1.0) if plant_scale is None else plant_scale
     defaults = scenario_defaults(scenario, robot.n)
     parts, merged_parts = {}, {}
@@ -254,6 +259,16 @@ def build(document: dict, *, scenario: str | None = None, seed: int | None = Non
         raise ConfigError(f"sim.substeps = {sim_kwargs['substeps']!r} is out of range; allowed: integers in [1, 100]")
     if "duration" in sim_kwargs and not (0.0 < sim_kwargs["duration"] <= 600.0):
         raise ConfigError(f"sim.duration = {sim_kwargs['duration']!r} is out of range; allowed: (0, 600] s")
+    for key in ("initial_error", "torque_limit"):
+        value = sim_kwargs[key]
+        if value is None or isinstance(value, str):
+            continue
+        if np.ndim(value) and np.shape(value) != (robot.n,):
+            raise ConfigError(f"sim.{key}: expected a number or {robot.n} numbers, got {np.size(value)}")
+    limit = sim_kwargs["torque_limit"]
+    if limit is not None and not isinstance(limit, str) and not np.all(
+            (np.asarray(limit, dtype=float) > 0.0) & (np.asarray(limit, dtype=float) <= 1e4)):
+        raise ConfigError(f"sim.torque_limit = {limit!r} is out of range; allowed: (0, 10000] N m")
 
     gains = document.get("controller", {})
     # Build each controller once so that bad gains are refused before any run starts.

@@ -14,6 +14,7 @@ from exosmc.control import stability_condition
 from exosmc.experiments.runs import run_controller
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.versions import versions
+from exosmc.plots import display_name
 
 #: Table II of the paper, workspace MSE in m^2 (Abdallah et al., IEEE PEDS 2023, Table II).
 PAPER_TABLE_II = {
@@ -21,8 +22,6 @@ PAPER_TABLE_II = {
     "conventional-smc": (8.3e-5, 8.03e-4, 4.2e-4),
 }
 CONTROLLERS = ("ppf-ftsmc", "conventional-smc")
-DISPLAY = {"ppf-ftsmc": "PPF-FTSMC (proposed)", "conventional-smc": "Conventional SMC",
-           "computed-torque": "Computed torque PD"}
 AXES = ("x", "y", "z")
 
 
@@ -56,7 +55,7 @@ def claims_rows(metrics: dict) -> list[list[str]]:
     for name in CONTROLLERS:
         m = metrics[name]
         rows.append([
-            DISPLAY[name],
+            display_name(name),
             _fmt(m["chattering_total"]),
             _fmt(float(np.sqrt(np.mean(np.square(m["torque_rms"]))))),
             _fmt(max(m["torque_peak"])),
@@ -81,7 +80,7 @@ def table2_markdown(metrics: dict) -> str:
              "|---|---|---|---|---|---|---|"]
     for name in CONTROLLERS:
         ours = [metrics[name][f"mse_{a}"] for a in AXES]
-        lines.append(f"| {DISPLAY[name]} | " + " | ".join(_fmt(v) for v in ours) + " | "
+        lines.append(f"| {display_name(name)} | " + " | ".join(_fmt(v) for v in ours) + " | "
                      + " | ".join(_fmt(v) for v in PAPER_TABLE_II[name]) + " |")
     ratio_ours = [metrics["conventional-smc"][f"mse_{a}"] / metrics["ppf-ftsmc"][f"mse_{a}"] for a in AXES]
     ratio_paper = [c / p for c, p in zip(PAPER_TABLE_II["conventional-smc"], PAPER_TABLE_II["ppf-ftsmc"])]

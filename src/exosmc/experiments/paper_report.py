@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from exosmc.experiments.paper import (AXES, CLAIMS_HEADER, CONTROLLERS, DISPLAY, PAPER_TABLE_II, _fmt,
-                                      claims_rows)
+from exosmc.experiments.paper import AXES, CLAIMS_HEADER, CONTROLLERS, PAPER_TABLE_II, _fmt, claims_rows
+from exosmc.plots import display_name
 from exosmc.report import Figure, Heading, Paragraph, Table, write_report
 
 _FIGURES = (
@@ -38,11 +38,11 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
     ratio = summary["ratio_conventional_over_proposed"]
     sim = summary["sim"]
     smc_j12 = max(smc["joint_max"][0], smc["joint_max"][1])
-    diverged = [DISPLAY[n] for n in CONTROLLERS if summary["controllers"][n]["diverged"]]
+    diverged = [display_name(n) for n in CONTROLLERS if summary["controllers"][n]["diverged"]]
 
     table2_rows = []
     for name in CONTROLLERS:
-        table2_rows.append([DISPLAY[name]] + [_fmt(metrics[name][f"mse_{a}"]) for a in AXES]
+        table2_rows.append([display_name(name)] + [_fmt(metrics[name][f"mse_{a}"]) for a in AXES]
                            + [_fmt(v) for v in PAPER_TABLE_II[name]])
     paper_ratio = [c / p for c, p in zip(PAPER_TABLE_II["conventional-smc"], PAPER_TABLE_II["ppf-ftsmc"])]
     table2_rows.append(["ratio conventional / proposed"] + [_fmt(ratio[f"mse_{a}"]) for a in AXES]

@@ -4,6 +4,7 @@ time, to show where each holds and where it fails (funnel exits, divergence)."""
 from __future__ import annotations
 
 import csv
+import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -11,20 +12,21 @@ from pathlib import Path
 import numpy as np
 
 from exosmc.experiments.config import build
+from exosmc.experiments.paper import PAPER_TABLE_II
 from exosmc.experiments.runs import run_controller
 from exosmc.experiments.toml_writer import dumps
 
-DEFAULT_SCALES = (0.0, 0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
+DEFAULT_SCALES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0)
 DEFAULT_DTS = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 4e-3)
 CONTROLLERS = ("ppf-ftsmc", "conventional-smc")
 COLUMNS = ("controller", "scale", "dt", "mse_x", "mse_y", "mse_z", "joint_max", "funnel_exits", "diverged",
            "diverged_at", "wall_s")
 
-_SETUPS: dict = {}  # per worker process: setups by (scale,), so each task's IK runs once
+_SETUPS: dict = {}  # per process: setups by (document, scenario, seed, scale), so each task's IK runs once
 
 
 def _setup(document, scenario, seed, scale):
-    key = (scale,)
+    key = (json.dumps(document, sort_keys=True, default=repr), scenario, seed, scale)
     if key not in _SETUPS:
         _SETUPS[key] = build(document, scenario=scenario, seed=seed, plant_scale=scale)
     return _SETUPS[key]
@@ -114,9 +116,11 @@ def run_sweep(document: dict, out_dir, *, scenario: str = "paper", seed: int | N
             pool.shutdown()
     _write_csv(out / "sweep_scale.csv", rows["scale"])
     _write_csv(out / "sweep_dt.csv", rows["dt"])
-    plot_sweep(rows["scale"], out / "fig_sweep_scale.png", "scale", "uncertainty scale (x the scenario)")
+    paper = {name: dict(zip(("mse_x", "mse_y", "mse_z"), levels)) for name, levels in PAPER_TABLE_II.items()}
+    plot_sweep(rows["scale"], out / "fig_sweep_scale.png", "scale", "uncertainty scale (-)",
+               references=paper)
     dt_rows = [{**r, "dt_ms": r["dt"] * 1e3} for r in rows["dt"]]
-    plot_sweep(dt_rows, out / "fig_sweep_dt.png", "dt_ms", "sampling time (ms)")
+    plot_sweep(dt_rows, out / "fig_sweep_dt.png", "dt_ms", "sampling time (ms)", references=paper)
     (out / "config.toml").write_text(dumps(base.merged))
     (out / "sweep_settings.toml").write_text(dumps({"sweep": {
         "scales": [float(k) for k in scales], "dts": [float(d) for d in dts], "controllers": list(CONTROLLERS),

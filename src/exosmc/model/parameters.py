@@ -18,6 +18,14 @@ class RobotFileError(ValueError):
     """A robot file is missing a key, has a value of the wrong kind, or is physically impossible."""
 
 
+def _freeze(obj, fields) -> None:
+    """Store read-only float copies of the named array fields of a frozen dataclass."""
+    for field in fields:
+        value = np.array(getattr(obj, field), dtype=float)
+        value.setflags(write=False)
+        object.__setattr__(obj, field, value)
+
+
 @dataclass(frozen=True)
 class LinkParameters:
     """One joint and the link it moves.
@@ -57,10 +65,7 @@ class LinkParameters:
     inertia: np.ndarray
 
     def __post_init__(self):
-        for field in ("com", "inertia"):
-            value = np.array(getattr(self, field), dtype=float)
-            value.setflags(write=False)
-            object.__setattr__(self, field, value)
+        _freeze(self, ("com", "inertia"))
 
 
 @dataclass(frozen=True)
@@ -84,10 +89,7 @@ class RobotParameters:
     ee_offset: np.ndarray
 
     def __post_init__(self):
-        for field in ("gravity", "ee_offset"):
-            value = np.array(getattr(self, field), dtype=float)
-            value.setflags(write=False)
-            object.__setattr__(self, field, value)
+        _freeze(self, ("gravity", "ee_offset"))
         object.__setattr__(self, "links", tuple(self.links))
 
     @property

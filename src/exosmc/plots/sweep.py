@@ -36,7 +36,7 @@ def _finite_positive(value) -> bool:
 
 @styled
 def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str | None = None, *,
-               x_log: bool | None = None) -> Figure:
+               x_log: bool | None = None, references: dict | None = None) -> Figure:
     """Workspace MSE per axis (three log-scale panels) against a swept parameter, per controller.
 
     Parameters
@@ -52,7 +52,11 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
     x_label : str, optional
         Label of the x axis, with units; default ``x_key``.
     x_log : bool, optional
-        Logarithmic x axis; default: when all values are positive numbers spanning a factor >= 20.
+        Logarithmic x axis; default: when the positive values span a factor >= 20 (symmetric-log,
+        linear near 0, when 0 is among them).
+    references : dict, optional
+        ``{controller: {"mse_x": v, "mse_y": v, "mse_z": v}}``: levels drawn as dashed lines in
+        the controller's colour (e.g. the paper's Table II).
 
     Returns
     -------
@@ -74,9 +78,11 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
     else:
         categories = list(dict.fromkeys(str(v) for v in values))
         position = {v: float(categories.index(str(v))) for v in values}
+    xs = np.array([position[v] for v in values])
+    positive = xs[xs > 0]
     if x_log is None:
-        xs = np.array([position[v] for v in values])
-        x_log = bool(numeric and np.all(xs > 0) and xs.max() >= 20 * xs.min())
+        x_log = bool(numeric and np.all(xs >= 0) and positive.size and positive.max() >= 20 * positive.min())
+    symlog = bool(x_log and numeric and np.any(xs == 0))
 
     controllers = list(dict.fromkeys(str(row["controller"]) for row in rows))
     fig = new_figure(FIG_WIDTH, 2.9)
@@ -113,8 +119,15 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
                 mark, = ax.plot(x, [DIVERGED_Y - c * DIVERGED_STEP] * len(x), ls="none", marker="x", ms=6,
                                 mew=1.5, color=color, transform=marks, clip_on=False, zorder=4)
                 mark.set_gid("diverged")
+        for controller, levels in (references or {}).items():
+            if key in levels:
+                ax.axhline(levels[key], color=controller_color(controller), ls="--", lw=0.8, zorder=1,
+                           label=f"{display_name(controller)}: paper's Table II")
+                low, high = min(low, levels[key]), max(high, levels[key])
         ax.set_yscale("log")
-        if x_log:
+        if symlog:
+            ax.set_xscale("symlog", linthresh=float(positive.min()), linscale=0.5)
+        elif x_log:
             ax.set_xscale("log")
         ax.set_title(f"MSE of {key[-1].upper()}", fontsize=SMALL_FONT_SIZE + 1)
         ax.set_xlabel(x_label or x_key)
@@ -139,7 +152,7 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
     if any_diverged:
         handles.append(Line2D([], [], ls="none", marker="x", ms=6, mew=1.5, color="#555555"))
         labels.append("diverged (no MSE; marked at top)")
-    fig.legend(handles, labels, loc="outside upper center", ncol=min(len(labels), 3), frameon=False,
+    fig.legend(handles, labels, loc="outside upper center", ncol=2 if len(labels) > 3 else len(labels), frameon=False,
                fontsize=SMALL_FONT_SIZE)
     save(fig, path)
     return fig

@@ -1,0 +1,177 @@
+"""The package's layers, read from the source with ``ast``: data flows one way.
+
+    robots < checks < model < plant < control < task < sim < metrics, plots, report < experiments < cli
+
+A lower layer never imports a higher one at module level. Function-level (lazy) imports of a higher
+layer are allowed only where documented: ``exosmc.sim.result.Result.metrics`` and ``.plot``.
+Controllers never see the plant: nothing in ``exosmc.control`` imports ``exosmc.plant``, lazily or not.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import exosmc
+
+PACKAGE_DIR = Path(exosmc.__file__).resolve().parent
+
+#: Layer rank of each top-level part of the package (lower number = lower layer).
+LAYERS = {
+    "robots": 0,
+    "checks": 1,
+    "model": 2,
+    "plant": 3,
+    "control": 4,
+    "task": 5,
+    "sim": 6,
+    "metrics": 7, "plots": 7, "report": 7,
+    "experiments": 8,
+    "cli": 9,
+}
+
+#: The documented lazy upward imports: (importing module, function, imported module).
+ALLOWED_LAZY = {
+    ("exosmc.sim.result", "metrics", "exosmc.metrics"),
+    ("exosmc.sim.result", "plot", "exosmc.plots"),
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE_DIR.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+MODULES = {_module_name(p): p for p in sorted(PACKAGE_DIR.rglob("*.py"))}
+
+
+def _layer(module: str) -> int | None:
+    """Layer of a module of the package; None for the package root (the public facade)."""
+    parts = module.split(".")
+    if parts[0] != "exosmc":
+        raise ValueError(module)
+    if len(parts) == 1:
+        return None
+    return LAYERS[parts[1]]
+
+
+def _resolve(node: ast.ImportFrom, importer: str, is_package: bool) -> str:
+    if node.level == 0:
+        return node.module or ""
+    base = importer.split(".")
+    if not is_package:
+        base = base[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _imported(node, importer: str, is_package: bool) -> list[str]:
+    """Modules of the package an import statement imports (``from exosmc import plant`` -> exosmc.plant)."""
+    if isinstance(node, ast.Import):
+        names = [alias.name for alias in node.names]
+    else:
+        module = _resolve(node, importer, is_package)
+        names = []
+        for alias in node.names:
+            candidate = f"{module}.{alias.name}"
+            names.append(candidate if candidate in MODULES else module)
+    return [n for n in names if n == "exosmc" or n.startswith("exosmc.")]
+
+
+def _imports(module: str):
+    """(imported module, enclosing function or None, line) for every import in ``module``."""
+    path = MODULES[module]
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    is_package = path.name == "__init__.py"
+    found = []
+
+    def visit(node, function):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.Import, ast.ImportFrom)):
+                for name in _imported(child, module, is_package):
+                    found.append((name, function, child.lineno))
+            elif isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                visit(child, getattr(child, "name", "<lambda>") if function is None else function)
+            else:
+                visit(child, function)
+
+    visit(tree, None)
+    return found
+
+
+def _root_layer() -> int:
+    """The package root re-exports parts of the package: importing it costs its highest import."""
+    return max(_layer(name) for name, function, _ in _imports("exosmc") if function is None and name != "exosmc")
+
+
+def _effective_layer(name: str) -> int:
+    layer = _layer(name)
+    return _root_layer() if layer is None else layer
+
+
+def test_every_module_is_parsed_and_belongs_to_a_layer():
+    assert len(MODULES) > 30
+    for module in MODULES:
+        if module != "exosmc":
+            assert module.split(".")[1] in LAYERS, f"{module} is in no layer; add it to LAYERS"
+
+
+def test_the_package_root_re_exports_only_layers_below_metrics():
+    # ``import exosmc`` stays light (no matplotlib, no experiments) and safe for lower layers' users.
+    assert _root_layer() <= LAYERS["sim"]
+
+
+def test_module_level_imports_respect_the_layer_order():
+    violations = []
+    for module in MODULES:
+        if module == "exosmc":
+            continue
+        own = _layer(module)
+        for name, function, line in _imports(module):
+            if function is None and _effective_layer(name) > own:
+                violations.append(f"{MODULES[module].relative_to(PACKAGE_DIR.parent)}:{line}: {module} imports {name}")
+    assert not violations, "lower layer imports a higher one at module level:\n" + "\n".join(violations)
+
+
+def test_lazy_upward_imports_only_where_documented():
+    found, undocumented = set(), []
+    for module in MODULES:
+        if module == "exosmc":
+            continue
+        own = _layer(module)
+        for name, function, line in _imports(module):
+            if function is not None and _effective_layer(name) > own:
+                key = (module, function, name)
+                found.add(key)
+                if key not in ALLOWED_LAZY:
+                    undocumented.append(f"{MODULES[module].relative_to(PACKAGE_DIR.parent)}:{line}: "
+                                        f"{module}.{function}() imports {name}")
+    assert not undocumented, "undocumented lazy import of a higher layer:\n" + "\n".join(undocumented)
+    # The documented ones exist (the test would be vacuous if the parsing missed function bodies).
+    assert found == ALLOWED_LAZY
+
+
+def test_controllers_never_import_the_plant():
+    offenders = [f"{module}:{line} imports {name}" + (f" (in {function}())" if function else "")
+                 for module in MODULES if module == "exosmc.control" or module.startswith("exosmc.control.")
+                 for name, function, line in _imports(module)
+                 if name == "exosmc.plant" or name.startswith("exosmc.plant.") or name == "exosmc"]
+    assert not offenders, "exosmc.control must not see the plant:\n" + "\n".join(offenders)
+
+
+@pytest.mark.parametrize("source, expected", [
+    ("from exosmc.plant import make_plant", ["exosmc.plant"]),
+    ("from exosmc import plant", ["exosmc.plant"]),
+    ("from exosmc import __version__", ["exosmc"]),
+    ("import exosmc.sim.loop as loop", ["exosmc.sim.loop"]),
+    ("from . import gains", ["exosmc.control.gains"]),
+    ("from ..plant import Plant", ["exosmc.plant"]),
+    ("import numpy as np", []),
+])
+def test_import_resolution_of_this_checker(source, expected):
+    node = ast.parse(source).body[0]
+    assert _imported(node, "exosmc.control.smc", is_package=False) == expected

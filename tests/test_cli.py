@@ -419,3 +419,42 @@ def test_console_script_entry_point():
                           timeout=120)
     assert done.returncode == 2
     assert done.stderr.startswith("exosmc: error: argument --controller") and len(done.stderr.splitlines()) == 1
+
+
+# -- later fixes ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("argv", [["--help"], ["--version"], ["paper", "--help"]])
+def test_help_and_version_return_zero_in_process(argv, capsys):
+    assert main(argv) == 0
+    assert capsys.readouterr().out.strip()
+
+
+def test_relative_robot_file_is_found_beside_the_config(tmp_path, monkeypatch):
+    """[robot] file = "arm.toml" means the file next to the config, from any working directory."""
+    from exosmc.experiments import read_config
+    from exosmc.robots import DEFAULT_ROBOT_FILE
+
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "arm.toml").write_text(DEFAULT_ROBOT_FILE.read_text())
+    (folder / "config.toml").write_text('[robot]\nfile = "arm.toml"\n')
+    monkeypatch.chdir(tmp_path)
+    document = read_config(folder / "config.toml")
+    assert document["robot"]["file"] == str((folder / "arm.toml").resolve())
+
+
+@pytest.mark.parametrize(
+    "table, pattern",
+    [
+        ("sine_amplitude = [[1.0, 2.0], [3.0]]", r"perturbation\.sine_amplitude: expected 2 numbers"),
+        ("sine_frequency = [1.0, 2.0, 3.0]", r"perturbation\.sine_amplitude: expected 3 numbers"),
+        ("noise_rms = [0.1, 0.2]", r"perturbation\.noise_rms: expected a number or 7 numbers"),
+    ],
+)
+def test_perturbation_shapes_refused_with_the_key(tmp_path, capsys, table, pattern):
+    config = tmp_path / "bad.toml"
+    config.write_text(f"[plant.perturbation]\n{table}\n")
+    status = main(["simulate", "--controller", "ppf-ftsmc", "--config", str(config), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert len(err.strip().splitlines()) == 1
+    assert re.search(pattern, err), err

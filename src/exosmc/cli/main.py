@@ -204,6 +204,8 @@ def main(argv=None) -> int:
     except (UserError, ConfigError, RobotFileError, GainError) as error:
         print(f"exosmc: error: {error}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except SystemExit as done:  # --help and --version: argparse's own exit, status 0
+        return done.code if isinstance(done.code, int) else 0
     except KeyboardInterrupt:
         print("exosmc: interrupted", file=sys.stderr)
         return 130

@@ -127,7 +127,10 @@ def validate(document: dict) -> dict:
 
 
 def read_config(path: str | Path | None) -> dict:
-    """Parse and check a TOML config file; None gives an empty config (all defaults)."""
+    """Parse and check a TOML config file; None gives an empty config (all defaults).
+
+    A relative ``[robot] file`` is taken relative to the config file's directory.
+    """
     if path is None:
         return {}
     path = Path(path)
@@ -143,7 +146,12 @@ def read_config(path: str | Path | None) -> dict:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{path}: not valid TOML ({error})") from None
-    return validate(document)
+    document = validate(document)
+    robot_file = document.get("robot", {}).get("file")
+    if robot_file is not None and not Path(robot_file).is_absolute():
+        # a robot file named in a config is found beside the config, wherever it is run from
+        document["robot"]["file"] = str((path.parent / robot_file).resolve())
+    return document
 
 
 @dataclass

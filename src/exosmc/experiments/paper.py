@@ -28,6 +28,8 @@ AXES = ("x", "y", "z")
 def _fmt(value, digits: int = 3) -> str:
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return "n/a"
+    if value == 0:
+        return "0"
     return f"{value:.{digits - 1}e}" if abs(value) < 1e-2 or abs(value) >= 1e4 else f"{value:.{digits}g}"
 
 

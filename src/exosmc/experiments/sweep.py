@@ -98,14 +98,15 @@ def run_sweep(document: dict, out_dir, *, scenario: str = "paper", seed: int | N
         "scale": [{**common, "scale": float(k), "dt": dt0, "controller": c} for k in scales for c in CONTROLLERS],
         "dt": [{**common, "scale": 1.0, "dt": float(dt), "controller": c} for dt in dts for c in CONTROLLERS],
     }
-    total = sum(len(v) for v in jobs.values())
-    done = 0
+    if not len(scales) or not len(dts):
+        raise ValueError("run_sweep needs at least one scale and one sampling time")
     rows: dict[str, list] = {}
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     try:
         for kind, batch in jobs.items():
             mapped = pool.map(run_point, batch) if pool else map(run_point, batch)
             rows[kind] = []
+            done, total = 0, len(batch)
             for row in mapped:
                 rows[kind].append(row)
                 done += 1

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from exosmc.checks import check_range
+from exosmc.checks import check_range, per_joint
 
 NOISE_COMPONENTS = 32
 
@@ -24,12 +24,19 @@ def _array(value, ndmin=1) -> np.ndarray:
     return arr
 
 
-def _rows(value, k: int, n: int) -> np.ndarray:
-    """(k,) or (k, n) values as a (k, n) array; k may be 0 (no sinusoid or no step)."""
-    arr = np.array(value, dtype=float)
-    if k == 0 and arr.size == 0:
-        return np.zeros((0, n))
-    return np.broadcast_to(arr.reshape(k, -1), (k, n))
+def _rows(value, k: int, n: int, name: str, per: str) -> np.ndarray:
+    """(k,) or (k, n) values as a (k, n) array; k may be 0 (no sinusoid or no step).
+
+    Raises ValueError naming the option when the shape is neither."""
+    try:
+        arr = np.array(value, dtype=float)
+        if k == 0 and arr.size == 0:
+            return np.zeros((0, n))
+        return np.broadcast_to(arr.reshape(k, -1), (k, n))
+    except ValueError:
+        raise ValueError(
+            f"perturbation.{name}: expected {k} numbers (one per {per}) or {k} lists of 1 or {n} numbers"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -75,16 +82,16 @@ class ExternalPerturbation:
     def __post_init__(self):
         n = self.n
         freq = _array(self.sine_frequency)
-        amp = _rows(self.sine_amplitude, len(freq), n)
+        amp = _rows(self.sine_amplitude, len(freq), n, "sine_amplitude", "sine_frequency")
         phase = np.zeros((len(freq), n)) if self.sine_phase is None else self.sine_phase
-        phase = _rows(phase, len(freq), n)
+        phase = _rows(phase, len(freq), n, "sine_phase", "sine_frequency")
         t_step = _array(self.step_time)
-        a_step = _rows(self.step_amplitude, len(t_step), n)
+        a_step = _rows(self.step_amplitude, len(t_step), n, "step_amplitude", "step_time")
         check_range("perturbation.sine_amplitude", amp, -50.0, 50.0)
         check_range("perturbation.sine_frequency", freq, 0.0, 100.0)
         check_range("perturbation.step_time", t_step, 0.0, 1e6)
         check_range("perturbation.step_amplitude", a_step, -50.0, 50.0)
-        noise_rms = np.broadcast_to(np.array(self.noise_rms, dtype=float), (n,))
+        noise_rms = per_joint("perturbation.noise_rms", self.noise_rms, n)
         check_range("perturbation.noise_rms", noise_rms, 0.0, 10.0)
         check_range("perturbation.noise_cutoff", self.noise_cutoff, 0.0, 500.0, low_open=True)
         check_range("perturbation.scale", self.scale, 0.0, 10.0)
@@ -104,7 +111,7 @@ class ExternalPerturbation:
             amps.append(np.broadcast_to(noise_rms * np.sqrt(2.0 / k), (k, n)))
             omega.append(2 * np.pi * f_noise)
             phases.append(p_noise)
-        omega_table = np.concatenate([_rows(w, len(w), n) for w in omega])
+        omega_table = np.concatenate([_rows(w, len(w), n, "sine_frequency", "sinusoid") for w in omega])
         object.__setattr__(self, "_omega", omega_table)
         object.__setattr__(self, "_amplitude", np.concatenate(amps))
         object.__setattr__(self, "_phase", np.concatenate(phases))

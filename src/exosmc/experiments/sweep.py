@@ -17,7 +17,7 @@ from exosmc.experiments.runs import run_controller
 from exosmc.experiments.toml_writer import dumps
 
 DEFAULT_SCALES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0)
-DEFAULT_DTS = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 4e-3)
+DEFAULT_DTS = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3)  # beyond 4 ms: where it breaks
 CONTROLLERS = ("ppf-ftsmc", "conventional-smc")
 COLUMNS = ("controller", "scale", "dt", "mse_x", "mse_y", "mse_z", "joint_max", "funnel_exits", "diverged",
            "diverged_at", "wall_s")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -104,3 +105,26 @@ def paper_ppf_run(robot, task, paper_plant):
 def paper_smc_run(robot, task, paper_plant):
     """Conventional SMC (paper gains) on the "paper" plant, starting on the reference."""
     return exosmc.simulate(paper_plant, exosmc.ConventionalSMC(robot), task)
+
+
+@contextlib.contextmanager
+def each_task_solved_once(cache: dict | None = None):
+    """Within the block, exosmc.experiments.config builds each distinct RectangleTask only once.
+
+    ``build()`` spends ~0.5 s in the task's inverse kinematics. The task is deterministic and
+    read-only once built; the key is the robot (as URDF) and the task's options, so a config that
+    changes the task or the robot is still solved afresh. Yields the cache.
+    """
+    from exosmc.experiments import config as config_module
+
+    real, cache = config_module.RectangleTask, ({} if cache is None else cache)
+
+    def cached(robot, **options):
+        key = (robot.to_urdf(), repr(sorted(options.items())))
+        if key not in cache:
+            cache[key] = real(robot, **options)
+        return cache[key]
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(config_module, "RectangleTask", cached)
+        yield cache

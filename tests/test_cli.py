@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import each_task_solved_once
 
 from exosmc.cli import main
 from exosmc.control import CONTROLLERS, DEFAULT_GAINS
 from exosmc.experiments import build
-from exosmc.experiments import config as config_module
 from exosmc.experiments.runs import run_controller
 from exosmc.robots import DEFAULT_ROBOT_FILE
 
@@ -32,22 +32,7 @@ GAIN_KEYS = list(DEFAULT_GAINS["ppf-ftsmc"])
 
 @pytest.fixture(scope="module", autouse=True)
 def _each_task_solved_once():
-    """build() spends ~0.5 s in the task's inverse kinematics; solve each distinct task once per module.
-
-    The task is deterministic and read-only once built; the key is the robot (as URDF) and the task's
-    options, so a config that changes the task or the robot is still solved afresh (the round-trip
-    test below feeds the task's explicit centre, axes and posture back, so it is solved again).
-    """
-    real, cache = config_module.RectangleTask, {}
-
-    def cached(robot, **options):
-        key = (robot.to_urdf(), repr(sorted(options.items())))
-        if key not in cache:
-            cache[key] = real(robot, **options)
-        return cache[key]
-
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(config_module, "RectangleTask", cached)
+    with each_task_solved_once():
         yield
 
 

@@ -8,12 +8,12 @@ import tomllib
 
 import numpy as np
 import pytest
+from conftest import each_task_solved_once
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from exosmc.control import CONTROLLERS, DEFAULT_GAINS
 from exosmc.experiments import ConfigError, build, read_config
-from exosmc.experiments import config as config_module
 from exosmc.experiments.config import SIM_DEFAULTS, validate
 from exosmc.experiments.toml_writer import dumps
 from exosmc.plant import scenario_defaults
@@ -23,21 +23,7 @@ PARTS = ("uncertainty", "wearer", "friction", "perturbation")
 
 @pytest.fixture(scope="module", autouse=True)
 def _each_task_solved_once():
-    """build() spends ~0.5 s in the task's inverse kinematics; solve each distinct task once per module.
-
-    The task is deterministic and read-only once built; the key is the robot (as URDF) and the task's
-    options, so a changed task or robot is still solved afresh.
-    """
-    real, cache = config_module.RectangleTask, {}
-
-    def cached(robot, **options):
-        key = (robot.to_urdf(), repr(sorted(options.items())))
-        if key not in cache:
-            cache[key] = real(robot, **options)
-        return cache[key]
-
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(config_module, "RectangleTask", cached)
+    with each_task_solved_once():
         yield
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import each_task_solved_once
 
 import exosmc
 from exosmc.cli import main
@@ -34,16 +35,7 @@ def task_solved_once():
 
     Not used by the process-pool test, whose workers build everything themselves.
     """
-    real = config_module.RectangleTask
-
-    def cached(robot, **options):
-        key = (robot.to_urdf(), repr(sorted(options.items())))
-        if key not in _TASKS:
-            _TASKS[key] = real(robot, **options)
-        return _TASKS[key]
-
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(config_module, "RectangleTask", cached)
+    with each_task_solved_once(_TASKS):
         yield
 
 

@@ -144,6 +144,7 @@ BAD_DOCUMENTS = [
     ("zero mass", ("joint", 4, "mass"), 0.0, ["joint[4].mass", "> 0"]),
     ("negative mass", ("joint", 4, "mass"), -1.0, ["joint[4].mass"]),
     ("zero effort", ("joint", 0, "effort"), 0.0, ["joint[0].effort"]),
+    ("negative armature", ("joint", 6, "armature"), -0.01, ["joint[6].armature", ">= 0"]),
     ("inertia not pos def", ("joint", 5, "inertia"), [0.001, 0.001, -0.001, 0.0, 0.0, 0.0],
      ["joint[5].inertia", "positive definite"]),
     ("inertia indefinite off-diagonal", ("joint", 5, "inertia"), [0.001, 0.001, 0.001, 0.002, 0.0, 0.0],

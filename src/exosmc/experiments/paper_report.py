@@ -87,11 +87,12 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
             + "The reason is structural, not numerical: its sliding variable sigma = de + beta e obeys "
             "dsigma/dt = N - M sign(sigma), so it rejects only a lumped uncertainty |N| < M = 0.1 rad/s^2. "
             "Above that, sigma integrates N and the joint error drifts at about N / beta. Along our run "
-            f"the measured |N| reaches {', '.join(_fmt(v) for v in n_bar)} rad/s^2 on joints 1-7, mostly from "
-            "the wearer's arm, which the nominal model does not contain, and from tau_p. The paper does "
-            "not say what uncertainty it simulated; its 0.1 rad suggests one roughly ten times smaller "
-            "than ours. The sensitivity study (exosmc sweep) shows each controller's MSE against the "
-            "size of the uncertainty, from the nominal model to twice this scenario."
+            f"the measured |N| reaches {', '.join(_fmt(v) for v in n_bar)} rad/s^2 on joints 1-7: the "
+            "wearer's arm (absent from the nominal model), the parameter error, friction and tau_p "
+            "together. The paper does not say what uncertainty it simulated. The sensitivity study "
+            "(exosmc sweep: each controller's MSE from the nominal model to twice this scenario) puts "
+            "the conventional SMC at the paper's error level (MSE Z about 4e-4 m^2, about 0.1 rad on "
+            "joints 1-2) at about 2 % of this scenario's uncertainty."
         ),
         Paragraph(
             "The PPF-FTSMC's robustness comes from the transformed error: near e = 0, r phi is about "

@@ -15,6 +15,7 @@ from exosmc.experiments.runs import run_controller
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.versions import versions
 from exosmc.plots import display_name
+from exosmc.report import format_number
 
 #: Table II of the paper, workspace MSE in m^2 (Abdallah et al., IEEE PEDS 2023, Table II).
 PAPER_TABLE_II = {
@@ -23,14 +24,6 @@ PAPER_TABLE_II = {
 }
 CONTROLLERS = ("ppf-ftsmc", "conventional-smc")
 AXES = ("x", "y", "z")
-
-
-def _fmt(value, digits: int = 3) -> str:
-    if value is None or (isinstance(value, float) and not np.isfinite(value)):
-        return "n/a"
-    if value == 0:
-        return "0"
-    return f"{value:.{digits - 1}e}" if abs(value) < 1e-2 or abs(value) >= 1e4 else f"{value:.{digits}g}"
 
 
 def measured_uncertainty(setup, result) -> np.ndarray:
@@ -58,12 +51,12 @@ def claims_rows(metrics: dict) -> list[list[str]]:
         m = metrics[name]
         rows.append([
             display_name(name),
-            _fmt(m["chattering_total"]),
-            _fmt(float(np.sqrt(np.mean(np.square(m["torque_rms"]))))),
-            _fmt(max(m["torque_peak"])),
-            _fmt(max(m["steady_joint_rms"])),
-            _fmt(max(m["steady_joint_max"])),
-            _fmt(m["time_in_band_all"]) if m["time_in_band_all"] is not None else "never",
+            format_number(m["chattering_total"]),
+            format_number(float(np.sqrt(np.mean(np.square(m["torque_rms"]))))),
+            format_number(max(m["torque_peak"])),
+            format_number(max(m["steady_joint_rms"])),
+            format_number(max(m["steady_joint_max"])),
+            format_number(m["time_in_band_all"]) if m["time_in_band_all"] is not None else "never",
             str(m["funnel_exits"]) if name == "ppf-ftsmc" else "-",
         ])
     return rows
@@ -82,12 +75,12 @@ def table2_markdown(metrics: dict) -> str:
              "|---|---|---|---|---|---|---|"]
     for name in CONTROLLERS:
         ours = [metrics[name][f"mse_{a}"] for a in AXES]
-        lines.append(f"| {display_name(name)} | " + " | ".join(_fmt(v) for v in ours) + " | "
-                     + " | ".join(_fmt(v) for v in PAPER_TABLE_II[name]) + " |")
+        lines.append(f"| {display_name(name)} | " + " | ".join(format_number(v) for v in ours) + " | "
+                     + " | ".join(format_number(v) for v in PAPER_TABLE_II[name]) + " |")
     ratio_ours = [metrics["conventional-smc"][f"mse_{a}"] / metrics["ppf-ftsmc"][f"mse_{a}"] for a in AXES]
     ratio_paper = [c / p for c, p in zip(PAPER_TABLE_II["conventional-smc"], PAPER_TABLE_II["ppf-ftsmc"])]
-    lines.append("| ratio conventional / proposed | " + " | ".join(_fmt(v) for v in ratio_ours) + " | "
-                 + " | ".join(_fmt(v) for v in ratio_paper) + " |")
+    lines.append("| ratio conventional / proposed | " + " | ".join(format_number(v) for v in ratio_ours) + " | "
+                 + " | ".join(format_number(v) for v in ratio_paper) + " |")
     lines += ["", "# The paper's other claims, measured", "",
               "| " + " | ".join(CLAIMS_HEADER) + " |", "|" + "---|" * len(CLAIMS_HEADER)]
     for row in claims_rows(metrics):

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from exosmc.experiments.paper import AXES, CLAIMS_HEADER, CONTROLLERS, PAPER_TABLE_II, _fmt, claims_rows
+from exosmc.experiments.paper import AXES, CLAIMS_HEADER, CONTROLLERS, PAPER_TABLE_II, claims_rows
 from exosmc.plots import display_name
-from exosmc.report import Figure, Heading, Paragraph, Table, write_report
+from exosmc.report import Figure, Heading, Paragraph, Table, format_number, write_report
 
 _FIGURES = (
     ("fig2_workspace.png", "Figure 2. End-effector path in the workspace: desired rectangle and both controllers."),
@@ -42,11 +42,11 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
 
     table2_rows = []
     for name in CONTROLLERS:
-        table2_rows.append([display_name(name)] + [_fmt(metrics[name][f"mse_{a}"]) for a in AXES]
-                           + [_fmt(v) for v in PAPER_TABLE_II[name]])
+        table2_rows.append([display_name(name)] + [format_number(metrics[name][f"mse_{a}"]) for a in AXES]
+                           + [format_number(v) for v in PAPER_TABLE_II[name]])
     paper_ratio = [c / p for c, p in zip(PAPER_TABLE_II["conventional-smc"], PAPER_TABLE_II["ppf-ftsmc"])]
-    table2_rows.append(["ratio conventional / proposed"] + [_fmt(ratio[f"mse_{a}"]) for a in AXES]
-                       + [_fmt(v) for v in paper_ratio])
+    table2_rows.append(["ratio conventional / proposed"] + [format_number(ratio[f"mse_{a}"]) for a in AXES]
+                       + [format_number(v) for v in paper_ratio])
 
     sections = [
         Paragraph(
@@ -74,20 +74,20 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
     sections += [
         Heading("How our numbers compare with the paper's"),
         Paragraph(
-            f"Proposed controller: our workspace MSE is {_fmt(ppf['mse_x'])}, {_fmt(ppf['mse_y'])} and "
-            f"{_fmt(ppf['mse_z'])} m^2 on X, Y and Z, against the paper's 2.7e-6, 3.7e-6 and 5.1e-6 m^2. "
-            f"Its largest joint error after the transient is {_fmt(max(ppf['steady_joint_max']))} rad, "
+            f"Proposed controller: our workspace MSE is {format_number(ppf['mse_x'])}, {format_number(ppf['mse_y'])} and "
+            f"{format_number(ppf['mse_z'])} m^2 on X, Y and Z, against the paper's 2.7e-6, 3.7e-6 and 5.1e-6 m^2. "
+            f"Its largest joint error after the transient is {format_number(max(ppf['steady_joint_max']))} rad, "
             f"inside the final funnel phi_f = {ppf['band']:g} rad, with {ppf['funnel_exits']} funnel exit(s)."
         ),
         Paragraph(
-            f"Conventional SMC: our MSE is {_fmt(smc['mse_x'])}, {_fmt(smc['mse_y'])} and {_fmt(smc['mse_z'])} "
+            f"Conventional SMC: our MSE is {format_number(smc['mse_x'])}, {format_number(smc['mse_y'])} and {format_number(smc['mse_z'])} "
             "m^2 against the paper's 8.3e-5, 8.03e-4 and 4.2e-4 m^2, and its largest error on joints 1-2 is "
-            f"{_fmt(smc_j12)} rad, against the paper's \"almost 0.1 rad\". "
+            f"{format_number(smc_j12)} rad, against the paper's \"almost 0.1 rad\". "
             + ("Ours is far worse than the paper's. " if smc_j12 > 0.2 else "")
             + "The reason is structural, not numerical: its sliding variable sigma = de + beta e obeys "
             "dsigma/dt = N - M sign(sigma), so it rejects only a lumped uncertainty |N| < M = 0.1 rad/s^2. "
             "Above that, sigma integrates N and the joint error drifts at about N / beta. Along our run "
-            f"the measured |N| reaches {', '.join(_fmt(v) for v in n_bar)} rad/s^2 on joints 1-7: the "
+            f"the measured |N| reaches {', '.join(format_number(v) for v in n_bar)} rad/s^2 on joints 1-7: the "
             "wearer's arm (absent from the nominal model), the parameter error, friction and tau_p "
             "together. The paper does not say what uncertainty it simulated. The sensitivity study "
             "(exosmc sweep: each controller's MSE from the nominal model to twice this scenario) puts "
@@ -106,9 +106,9 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
             "along the same run.",
             ["joint", "N_bar measured (rad/s^2)", "beta_4 in use", "beta_4 required", "share of samples where (26) held",
              "largest N_bar that beta_4 covers (rad/s^2)"],
-            [[str(j + 1), _fmt(n_bar[j]), _fmt(np.broadcast_to(stability["beta_4"], n_bar.shape)[j]),
-              _fmt(stability["required_beta_4"][j]), f"{stability['fraction_of_samples_held'][j]:.1%}",
-              _fmt(stability["max_n_bar_covered"][j])] for j in range(len(n_bar))],
+            [[str(j + 1), format_number(n_bar[j]), format_number(np.broadcast_to(stability["beta_4"], n_bar.shape)[j]),
+              format_number(stability["required_beta_4"][j]), f"{stability['fraction_of_samples_held'][j]:.1%}",
+              format_number(stability["max_n_bar_covered"][j])] for j in range(len(n_bar))],
         ),
         Paragraph(
             "The condition does not hold with the paper's beta_4 = 0.3: with phi_f = 0.01 it covers only "

@@ -1,7 +1,7 @@
 """Controllers checked against a scalar re-implementation of the spec's equations (6)-(23).
 
-The oracle below is written from the project spec (ppf-ftsmc.md, the paper restated) with ``math`` only, one joint at a
-time; D0 and F come either from a one-joint pendulum whose dynamics are known in closed form, or
+The oracle below is written from the project spec (ppf-ftsmc.md, the paper restated) with ``math``
+only, one joint at a time; D0 and F come either from a one-joint pendulum whose dynamics are known in closed form, or
 from the 7-joint robot's own mass_matrix and bias (the controller must use exactly those).
 """
 

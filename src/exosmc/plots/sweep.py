@@ -89,7 +89,7 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
     axes = fig.subplots(1, 3, sharey=True, sharex=True)
     any_diverged = any_exits = False
     low, high = np.inf, -np.inf
-    for k, (ax, key) in enumerate(zip(axes, MSE_KEYS)):
+    for ax, key in zip(axes, MSE_KEYS):
         style_axes(ax)
         marks = blended_transform_factory(ax.transData, ax.transAxes)
         for c, controller in enumerate(controllers):

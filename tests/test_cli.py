@@ -20,13 +20,15 @@ import pytest
 from conftest import each_task_solved_once
 
 from exosmc.cli import main
-from exosmc.control import CONTROLLERS, DEFAULT_GAINS
-from exosmc.experiments import build
+from exosmc.control import builtin_names, controller_class, default_gains
+from exosmc.experiments import Config, build
 from exosmc.experiments.runs import run_controller
 from exosmc.robots import DEFAULT_ROBOT_FILE
 
 HEADER = ",".join(["t"] + [f"{p}{i}" for p in ("q", "dq", "q_d", "tau") for i in range(1, 8)]
                   + ["x", "y", "z", "x_d", "y_d", "z_d"])
+CONTROLLERS = builtin_names()
+DEFAULT_GAINS = {name: default_gains(controller_class(name)) for name in CONTROLLERS}
 GAIN_KEYS = list(DEFAULT_GAINS["ppf-ftsmc"])
 
 
@@ -65,15 +67,16 @@ SIM = ["simulate", "--controller", "ppf-ftsmc", "--duration", "0.01", "--no-prog
 # (id, argv after the command's common part, config text or None, fragments of the one stderr line)
 ERROR_CASES = [
     ("unknown-controller", ["simulate", "--controller", "pid", "--out", "{out}"], None,
-     ["--controller", "'pid'", "ppf-ftsmc", "conventional-smc", "computed-torque"]),
+     ["controller 'pid' is unknown", "allowed: ppf-ftsmc, conventional-smc, computed-torque",
+      "path/to/file.py:ClassName"]),
     ("unknown-scenario", SIM + ["--scenario", "worst", "--out", "{out}"], None,
      ["--scenario", "'worst'", "nominal", "paper"]),
     ("paper-unknown-scenario", ["paper", "--scenario", "worst", "--out", "{out}"], None, ["--scenario", "'worst'"]),
     ("dt-negative", SIM + ["--dt", "-1", "--out", "{out}"], None, ["--dt", "must be > 0", "-1"]),
     ("dt-not-a-number", SIM + ["--dt", "abc", "--out", "{out}"], None, ["--dt", "expected a number", "'abc'"]),
-    ("dt-too-large", SIM + ["--dt", "0.1", "--out", "{out}"], None, ["dt = 0.1", "(0, 0.05]"]),
+    ("dt-too-large", SIM + ["--dt", "0.1", "--out", "{out}"], None, ["sim.dt = 0.1", "(0, 0.05] s"]),
     ("duration-zero", SIM + ["--duration", "0", "--out", "{out}"], None, ["--duration", "must be > 0"]),
-    ("duration-too-long", SIM + ["--duration", "1000", "--out", "{out}"], None, ["duration", "(0, 600]"]),
+    ("duration-too-long", SIM + ["--duration", "1000", "--out", "{out}"], None, ["sim.duration = 1000", "(0, 600] s"]),
     ("seed-negative", SIM + ["--seed", "-1", "--out", "{out}"], None, ["--seed", "-1", ">= 0"]),
     ("seed-not-an-integer", SIM + ["--seed", "1.5", "--out", "{out}"], None, ["--seed", "'1.5'"]),
     ("missing-out", SIM, None, ["--out", "required"]),
@@ -103,11 +106,11 @@ ERROR_CASES = [
     ("smc-gain-list", SIM + ["--out", "{out}", "--config", "{cfg}"], "[controller.conventional-smc]\nbeta = [1, 2]\n",
      ["controller.conventional-smc.beta", "7 numbers"]),
     ("body_mass", SIM + ["--out", "{out}", "--config", "{cfg}"], "[plant.wearer]\nbody_mass = 500\n",
-     ["plant.wearer.body_mass = 500", "out of range", "[30, 150]"]),
+     ["plant.wearer.body_mass = 500", "out of range", "[30, 150] kg"]),
     ("sim.dt", SIM + ["--out", "{out}", "--config", "{cfg}"], "[sim]\ndt = 1.0\n",
-     ["sim.dt = 1.0", "out of range", "(0, 0.05]"]),
+     ["sim.dt = 1 is out of range", "(0, 0.05] s"]),
     ("task.width", SIM + ["--out", "{out}", "--config", "{cfg}"], "[task]\nwidth = 0.9\n",
-     ["task.width = 0.9", "out of range", "(0, 0.5]"]),
+     ["task.width = 0.9", "out of range", "(0, 0.5] m"]),
     ("friction-length", SIM + ["--out", "{out}", "--config", "{cfg}"], "[plant.friction]\nviscous = [0.5, 0.5, 0.3]\n",
      ["plant.friction.viscous", "7 numbers", "3"]),
     ("initial-error-outside-funnel", SIM + ["--out", "{out}", "--config", "{cfg}"], "[sim]\ninitial_error = 0.5\n",
@@ -115,7 +118,7 @@ ERROR_CASES = [
     ("torque-limit-length", SIM + ["--out", "{out}", "--config", "{cfg}"], "[sim]\ntorque_limit = [10, 10]\n",
      ["sim.torque_limit", "7 numbers"]),
     ("torque-limit-negative", SIM + ["--out", "{out}", "--config", "{cfg}"], "[sim]\ntorque_limit = -5\n",
-     ["sim.torque_limit = -5", "(0, 10000]"]),
+     ["sim.torque_limit = -5", "(0, 10000] N m"]),
     ("bad-robot-file", SIM + ["--out", "{out}", "--config", "{cfg}"], '[robot]\nfile = "{robot}"\n',
      ["robot.file", "bad_robot.toml", "joint[2].mass", "-1"]),
     ("export-bad-robot", ["export", "urdf", "--robot", "{robot}"], None, ["bad_robot.toml", "joint[2].mass"]),
@@ -169,7 +172,7 @@ def test_unknown_gain_message_lists_every_allowed_key(capsys, tmp_path):
 @pytest.fixture(scope="module")
 def nominal_api_runs():
     """The Python API's runs of the setup `exosmc simulate --scenario nominal --duration 1` makes."""
-    setup = build({}, scenario="nominal", duration=1.0)
+    setup = build(Config().replace(scenario="nominal", duration=1.0))
     return {name: run_controller(setup, name) for name in CONTROLLERS}
 
 
@@ -191,10 +194,11 @@ def nominal_cli_runs(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))
-def test_simulate_writes_the_four_files(nominal_cli_runs, name):
+def test_simulate_writes_the_five_files(nominal_cli_runs, name):
     run = nominal_cli_runs[name]
     assert run["code"] == 0, run["stderr"]
-    assert sorted(p.name for p in run["dir"].iterdir()) == ["config.toml", "metrics.json", "run.json", "timeseries.csv"]
+    assert sorted(p.name for p in run["dir"].iterdir()) == ["arrays.npz", "config.toml", "metrics.json", "run.json",
+                                                            "timeseries.csv"]
     # Not a terminal: the progress bar says once that the run is done.
     assert re.fullmatch(rf"{re.escape(name)}: done in \d+\.\d s\n", run["stderr"])
 
@@ -207,7 +211,7 @@ def test_simulate_timeseries_has_the_documented_columns_and_one_row_per_sample(n
     assert table.shape == (1001, 1 + 4 * 7 + 6)
     col = {h: table[:, i] for i, h in enumerate(header)}
     assert np.allclose(col["t"], np.arange(1001) * 1e-3, rtol=0, atol=1e-12)
-    result = nominal_api_runs[name].result
+    result = nominal_api_runs[name]
     # 10 significant digits in the CSV.
     for prefix, array in (("q", result.q), ("dq", result.dq), ("q_d", result.q_d), ("tau", result.tau)):
         for j in range(7):
@@ -219,7 +223,7 @@ def test_simulate_timeseries_has_the_documented_columns_and_one_row_per_sample(n
 @pytest.mark.parametrize("name", list(CONTROLLERS))
 def test_simulate_metrics_equal_the_python_api_exactly(nominal_cli_runs, nominal_api_runs, name):
     run = nominal_cli_runs[name]
-    expected = nominal_api_runs[name].result.metrics()
+    expected = nominal_api_runs[name].metrics()
     saved = json.loads((run["dir"] / "metrics.json").read_text())
     assert saved == expected
     assert saved["controller"] == name and saved["duration"] == 1.0
@@ -364,7 +368,12 @@ def test_a_diverging_run_saves_what_it_has_and_exits_1(capsys, tmp_path):
     _, table = read_csv(tmp_path / "o" / "timeseries.csv")
     assert 1 < table.shape[0] < 51
     assert np.all(np.isfinite(table))
-    assert json.loads((tmp_path / "o" / "run.json").read_text())["duration"] == pytest.approx(table[-1, 0])
+    # run.json says why and when it stopped (its "duration" is the asked length); metrics cover what was run.
+    info = json.loads((tmp_path / "o" / "run.json").read_text())
+    assert info["status"] == "diverged" and lines[0] == f"exosmc: {info['message']}"
+    assert info["duration"] == 1.0
+    assert table[-1, 0] < info["stop_time"] <= table[-1, 0] + 0.02 + 1e-12
+    assert json.loads((tmp_path / "o" / "metrics.json").read_text())["duration"] == pytest.approx(table[-1, 0])
 
 
 # -- export -----------------------------------------------------------------------------------------
@@ -403,7 +412,7 @@ def test_console_script_entry_point():
     done = subprocess.run([script, "simulate", "--controller", "pid", "--out", "x"], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 2
-    assert done.stderr.startswith("exosmc: error: argument --controller") and len(done.stderr.splitlines()) == 1
+    assert done.stderr.startswith("exosmc: error: controller 'pid' is unknown") and len(done.stderr.splitlines()) == 1
 
 
 # -- later fixes ---------------------------------------------------------------------------------
@@ -423,8 +432,8 @@ def test_relative_robot_file_is_found_beside_the_config(tmp_path, monkeypatch):
     (folder / "arm.toml").write_text(DEFAULT_ROBOT_FILE.read_text())
     (folder / "config.toml").write_text('[robot]\nfile = "arm.toml"\n')
     monkeypatch.chdir(tmp_path)
-    document = read_config(folder / "config.toml")
-    assert document["robot"]["file"] == str((folder / "arm.toml").resolve())
+    config = read_config(folder / "config.toml")
+    assert config.robot.file == str((folder / "arm.toml").resolve())
 
 
 @pytest.mark.parametrize(

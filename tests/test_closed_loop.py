@@ -15,7 +15,7 @@ import pytest
 
 import exosmc
 from exosmc.metrics import chattering_index, compute_metrics, settling_time, workspace_mse
-from exosmc.sim import Result
+from exosmc.sim import Result, RunInfo
 from conftest import NOMINAL_INITIAL_ERROR
 
 PHI_F, PHI_0, ALPHA, DELTA = 0.01, 0.1, 2.0, 1.0
@@ -50,8 +50,7 @@ class Recorder:
     def signals(self):
         return {}
 
-    @property
-    def diagnostics(self):
+    def counters(self):
         return {}
 
 
@@ -65,7 +64,7 @@ def test_nominal_run_stays_strictly_inside_the_funnel(nominal_ppf_run, task):
     np.testing.assert_allclose(result.e[0], NOMINAL_INITIAL_ERROR, atol=1e-15)
     assert np.all(np.abs(result.e) < funnel)
     assert np.all(np.abs(result.e[-1]) < PHI_F)
-    assert result.info["diagnostics"]["funnel_exits"] == 0
+    assert result.counters["funnel_exits"] == 0
     assert result.metrics()["funnel_exits"] == 0 and result.metrics()["first_exit_time"] is None
 
 
@@ -74,7 +73,7 @@ def test_nominal_run_error_follows_the_shrinking_funnel(nominal_ppf_run):
     shrinking fraction of a shrinking bound (the funnel at t = 4 s is 0.0103 rad)."""
     result = nominal_ppf_run
     eps = np.arctanh(result.e / result.funnel())
-    np.testing.assert_allclose(result.diagnostics["eps"], eps, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(result.signals["eps"], eps, rtol=1e-6, atol=1e-12)
     late = result.t >= 4.0
     assert np.abs(result.e[late]).max() < 0.1 * PHI_F
 
@@ -117,7 +116,7 @@ def test_same_seed_bit_identical_other_seed_differs(robot, task):
     for name in ("q", "dq", "tau", "x"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     for name in ("eps", "s", "phi", "r"):
-        np.testing.assert_array_equal(a.diagnostics[name], b.diagnostics[name])
+        np.testing.assert_array_equal(a.signals[name], b.signals[name])
     assert not np.array_equal(a.q, c.q) and not np.array_equal(a.tau, c.tau)
 
 
@@ -173,7 +172,7 @@ def test_rk4_converges_under_substeps(robot, task, paper_plant):
     assert err[1] > err[4] > 0
     assert err[1] > 50 * err[4]  # measured ~650; asymptotic 4th order would give ~270
     assert err[2] < 1e-6
-    assert runs[2].info["substeps"] == 2
+    assert runs[2].info.substeps == 2
 
 
 # -- refusals and failures -------------------------------------------------------------------------
@@ -209,14 +208,14 @@ def test_torque_limit_clips_and_counts(robot, task, paper_plant):
     assert np.all(np.abs(result.tau) <= limit)
     counted = (np.abs(raw) > limit).sum(axis=0)
     assert counted.sum() > 0  # the test does exercise the saturation
-    assert result.info["saturated_samples"] == counted.tolist()
+    assert result.counters["saturated_samples"] == counted.tolist()
     assert result.metrics()["saturated_samples"] == int(counted.sum())
 
 
 def test_torque_limit_robot_uses_the_efforts(robot, task):
     plant = exosmc.make_plant(robot, "nominal")
     result = exosmc.simulate(plant, exosmc.ComputedTorquePD(robot), task, torque_limit="robot", duration=0.01)
-    assert result.info["torque_limit"] == robot.effort_limits.tolist()
+    assert result.info.torque_limit == robot.effort_limits.tolist()
     with pytest.raises(ValueError, match="torque_limit"):
         exosmc.simulate(plant, exosmc.ComputedTorquePD(robot), task, torque_limit="motor", duration=0.01)
 
@@ -260,7 +259,7 @@ def test_result_save_round_trips(tmp_path, robot, task):
 
 
 # -- metrics on synthetic results ------------------------------------------------------------------
-def _synthetic(t, e, tau, x_err, info=None):
+def _synthetic(t, e, tau, x_err, counters=None):
     """q_d = 0 so that e = q - q_d is exactly the given e (band edges are compared exactly);
     x - x_d carries rounding ~1e-17 m, hence the relative tolerances on workspace metrics."""
     m, n = e.shape
@@ -268,7 +267,7 @@ def _synthetic(t, e, tau, x_err, info=None):
     x_d = np.tile([0.5, 0.25, -0.125], (m, 1))
     return Result(t=np.asarray(t, float), q=q_d + e, dq=np.zeros((m, n)), q_d=q_d, dq_d=np.zeros((m, n)),
                   ddq_d=np.zeros((m, n)), tau=np.asarray(tau, float), x=x_d + x_err, x_d=x_d,
-                  info=info or {"controller": "synthetic"})
+                  counters=counters or {}, info=RunInfo("synthetic"))
 
 
 def test_chattering_index_by_hand():
@@ -309,9 +308,8 @@ def test_workspace_and_joint_error_metrics_by_hand():
     t = np.array([0.0, 1.0, 2.0, 3.0])
     x_err = np.array([[0.0, 0.0, 0.0], [1e-3, -2e-3, 0.0], [0.0, 2e-3, 3e-3], [-1e-3, 0.0, 0.0]])
     e = np.array([[0.1, 0.0], [-0.2, 0.01], [0.05, 0.0], [0.0, -0.03]])
-    info = {"controller": "synthetic", "diagnostics": {"funnel_exits": 3, "first_exit_time": 1.5},
-            "saturated_samples": [2, 5]}
-    metrics = compute_metrics(_synthetic(t, e, np.zeros((4, 2)), x_err, info), transient=1.5)
+    counters = {"funnel_exits": 3, "first_exit_time": 1.5, "saturated_samples": [2, 5]}
+    metrics = compute_metrics(_synthetic(t, e, np.zeros((4, 2)), x_err, counters), transient=1.5)
     np.testing.assert_allclose([metrics["mse_x"], metrics["mse_y"], metrics["mse_z"]],
                                [2e-6 / 4, 8e-6 / 4, 9e-6 / 4], rtol=1e-12)
     np.testing.assert_allclose(workspace_mse(x_err, np.zeros_like(x_err)), [0.5e-6, 2e-6, 2.25e-6], rtol=1e-12)

@@ -1,4 +1,4 @@
-"""The TOML configuration: ``validate``, ``read_config``, ``build`` and the TOML writer ``dumps``."""
+"""The TOML configuration: ``Config.from_dict``, ``read_config``, ``build`` and the TOML writer ``dumps``."""
 
 from __future__ import annotations
 
@@ -12,13 +12,29 @@ from conftest import each_task_solved_once
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from exosmc.control import CONTROLLERS, DEFAULT_GAINS
-from exosmc.experiments import ConfigError, build, read_config
-from exosmc.experiments.config import SIM_DEFAULTS, validate
+from exosmc.control import builtin_names, controller_class, default_gains
+from exosmc.experiments import Config, ConfigError, build, read_config
 from exosmc.experiments.toml_writer import dumps
 from exosmc.plant import scenario_defaults
+from exosmc.sim import SimOptions
 
 PARTS = ("uncertainty", "wearer", "friction", "perturbation")
+CONTROLLERS = builtin_names()
+DEFAULT_GAINS = {name: default_gains(controller_class(name)) for name in CONTROLLERS}
+#: The merged [sim] table of an empty config: every SimOptions default (duration unset: the task's).
+SIM_DEFAULTS = {"dt": 1e-3, "substeps": 1, "torque_limit": "none", "initial_error": 0.0, "max_speed": 100.0,
+                "on_divergence": "raise"}
+
+
+def validate(document: dict) -> Config:
+    """The old ``validate(document)``: parse and check a document into a :class:`Config`."""
+    return Config.from_dict(document)
+
+
+def build_from(document: dict, *, scenario=None, seed=None, dt=None, duration=None, plant_scale=None):
+    """The old ``build(document, scenario=, seed=, dt=, duration=, plant_scale=)``."""
+    return build(Config.from_dict(document).replace(scenario=scenario, seed=seed, dt=dt, duration=duration,
+                                                    scale=plant_scale))
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -98,7 +114,7 @@ def test_dumps_floats_are_exact(value, values):
 
 
 # -- validate / read_config -----------------------------------------------------------------------
-def test_validate_accepts_every_documented_key_and_returns_the_document():
+def test_validate_accepts_every_documented_key_and_keeps_every_value():
     document = {
         "robot": {"file": "my_robot.toml"},
         "sim": {"dt": 0.002, "substeps": 2, "torque_limit": "robot", "initial_error": [0.0] * 7, "duration": 3.0},
@@ -113,7 +129,16 @@ def test_validate_accepts_every_documented_key_and_returns_the_document():
                                    "noise_rms": 0.1, "noise_cutoff": 20.0}},
         "controller": {name: dict(gains) for name, gains in DEFAULT_GAINS.items()},
     }
-    assert validate(document) is document
+    config = validate(document)
+    assert isinstance(config, Config)
+    assert config.robot.file == "my_robot.toml"
+    for key, value in document["sim"].items():
+        assert getattr(config.sim, key) == value, key
+    for key, value in document["task"].items():
+        assert getattr(config.task, key) == value, key
+    assert (config.plant.scenario, config.plant.seed, config.plant.scale) == ("paper", 7, 0.5)
+    assert config.plant.parts == {part: document["plant"][part] for part in PARTS}
+    assert config.controller == document["controller"]
 
 
 @pytest.mark.parametrize("document, fragments", [
@@ -152,10 +177,13 @@ def test_config_error_is_a_value_error():
 
 
 def test_read_config(tmp_path):
-    assert read_config(None) == {}
+    assert read_config(None) == Config()
     path = tmp_path / "c.toml"
     path.write_text('[controller.conventional-smc]\nbeta = 5\n[plant]\nseed = 7\n')
-    assert read_config(path) == {"controller": {"conventional-smc": {"beta": 5}}, "plant": {"seed": 7}}
+    config = read_config(path)
+    assert config == Config.from_dict({"controller": {"conventional-smc": {"beta": 5}}, "plant": {"seed": 7}})
+    assert config.controller == {"conventional-smc": {"beta": 5}} and config.plant.seed == 7
+    assert config != Config()
     assert read_config(str(path)) == read_config(path)
     with pytest.raises(ConfigError, match="config file not found"):
         read_config(tmp_path / "missing.toml")
@@ -175,7 +203,7 @@ def test_read_config(tmp_path):
 # -- build ------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def default_setup():
-    return build({})
+    return build(Config())
 
 
 def test_build_merged_holds_every_default_gain_of_each_controller(default_setup):
@@ -197,7 +225,8 @@ def test_build_merged_holds_every_plant_part_of_the_scenario(default_setup):
         assert plant[part] == {"enabled": True, **defaults[part]}, part
         assert default_setup.plant.describe()[part] is not None
     assert merged["sim"] == {**SIM_DEFAULTS}
-    assert default_setup.sim == {**SIM_DEFAULTS, "torque_limit": None}
+    assert default_setup.sim == SimOptions()
+    assert default_setup.sim.torque_limits(default_setup.robot.effort_limits) is None
     task = merged["task"]
     assert (task["width"], task["height"], task["duration"]) == (0.15, 0.10, 8.0)
     assert len(task["centre"]) == len(task["u"]) == len(task["v"]) == 3 and len(task["posture"]) == 7
@@ -225,7 +254,7 @@ def test_build_merged_round_trips_through_toml(default_setup):
 
 @pytest.mark.parametrize("part", PARTS)
 def test_build_part_enabled_false_switches_it_off(part):
-    setup = build({"plant": {part: {"enabled": False}}})
+    setup = build_from({"plant": {part: {"enabled": False}}})
     describe = setup.plant.describe()
     assert describe[part] is None
     assert setup.merged["plant"][part] == {"enabled": False}
@@ -233,15 +262,17 @@ def test_build_part_enabled_false_switches_it_off(part):
         if other != part:
             assert describe[other] is not None, other
     if part == "perturbation":
-        assert setup.plant.perturbation is None
+        assert setup.plant.part("perturbation") is None
         assert np.array_equal(setup.plant.external_torque(1.0), np.zeros(7))
+        assert setup.plant.external_torques(np.linspace(0, 1, 5)) is None
     if part == "friction":
-        assert setup.plant.friction is None
-        assert np.array_equal(setup.plant.friction_torque(np.ones(7)), np.zeros(7))
+        assert setup.plant.part("friction") is None
+    assert part not in setup.plant.parts
+    assert set(setup.plant.parts) == set(PARTS) - {part}
 
 
 def test_build_nominal_scenario_is_the_nominal_model():
-    setup = build({}, scenario="nominal")
+    setup = build_from({}, scenario="nominal")
     describe = setup.plant.describe()
     assert all(describe[part] is None for part in PARTS)
     assert all(setup.merged["plant"][part] == {"enabled": False} for part in PARTS)
@@ -252,7 +283,7 @@ def test_build_nominal_scenario_is_the_nominal_model():
 
 
 def test_build_nominal_scenario_with_the_wearer_enabled_turns_it_on():
-    setup = build({"plant": {"scenario": "nominal", "wearer": {"enabled": True, "body_mass": 90.0}}})
+    setup = build_from({"plant": {"scenario": "nominal", "wearer": {"enabled": True, "body_mass": 90.0}}})
     describe = setup.plant.describe()
     assert describe["scenario"] == "nominal"
     assert describe["wearer"] is not None and describe["wearer"]["body_mass"] == 90.0
@@ -265,18 +296,18 @@ def test_build_nominal_scenario_with_the_wearer_enabled_turns_it_on():
 
 def test_build_keyword_arguments_override_the_file():
     document = {"sim": {"dt": 0.002, "duration": 3.0}, "plant": {"seed": 5, "scenario": "paper"}}
-    setup = build(document, scenario="nominal", seed=9, dt=0.004, duration=1.5)
+    setup = build_from(document, scenario="nominal", seed=9, dt=0.004, duration=1.5)
     assert setup.seed == 9 and setup.merged["plant"]["seed"] == 9
     assert setup.plant.scenario == "nominal" and setup.merged["plant"]["scenario"] == "nominal"
-    assert setup.sim["dt"] == setup.merged["sim"]["dt"] == 0.004
-    assert setup.sim["duration"] == setup.merged["sim"]["duration"] == 1.5
-    file_only = build(document)
-    assert (file_only.seed, file_only.sim["dt"], file_only.sim["duration"]) == (5, 0.002, 3.0)
+    assert setup.sim.dt == setup.merged["sim"]["dt"] == 0.004
+    assert setup.sim.duration == setup.merged["sim"]["duration"] == 1.5
+    file_only = build_from(document)
+    assert (file_only.seed, file_only.sim.dt, file_only.sim.duration) == (5, 0.002, 3.0)
     assert document == {"sim": {"dt": 0.002, "duration": 3.0}, "plant": {"seed": 5, "scenario": "paper"}}
 
 
 def test_build_gains_reach_the_controllers_and_the_merged_config():
-    setup = build({"controller": {"ppf-ftsmc": {"k": 120, "beta_4": [0.5, 0.5, 0.5, 0.5, 0.1, 0.1, 0.1]},
+    setup = build_from({"controller": {"ppf-ftsmc": {"k": 120, "beta_4": [0.5, 0.5, 0.5, 0.5, 0.1, 0.1, 0.1]},
                                   "conventional-smc": {"beta": 5}}}, scenario="nominal")
     ppf = setup.controller("ppf-ftsmc")
     assert np.array_equal(ppf.gains["k"], np.full(7, 120.0))
@@ -290,32 +321,33 @@ def test_build_gains_reach_the_controllers_and_the_merged_config():
 
 
 def test_build_plant_scale_zero_is_the_nominal_plant():
-    setup = build({}, plant_scale=0.0)
+    setup = build_from({}, plant_scale=0.0)
     assert setup.merged["plant"]["scale"] == 0.0
     assert setup.plant.describe()["true_total_mass_kg"] == pytest.approx(setup.robot.total_mass, abs=1e-12)
-    assert np.allclose(setup.plant.external_torque(4.5), 0.0) and np.allclose(setup.plant.friction_torque(np.ones(7)), 0.0)
+    assert np.allclose(setup.plant.external_torque(4.5), 0.0)
+    assert np.allclose(setup.plant.part("friction").torque(np.ones(7)), 0.0)
 
 
 @pytest.mark.parametrize("document, kwargs, fragments", [
     ({"controller": {"ppf-ftsmc": {"delta": 2}}}, {}, ["controller.ppf-ftsmc.delta = 2", "(0, 1]"]),
     ({"controller": {"ppf-ftsmc": {"k": [1, 2]}}}, {}, ["controller.ppf-ftsmc.k", "7 numbers"]),
-    ({"plant": {"wearer": {"body_mass": 500}}}, {}, ["plant.wearer.body_mass = 500", "[30, 150]"]),
+    ({"plant": {"wearer": {"body_mass": 500}}}, {}, ["plant.wearer.body_mass = 500", "[30, 150] kg"]),
     ({"plant": {"scale": 5}}, {}, ["plant.scale = 5", "[0, 3]"]),
     ({"plant": {"seed": -1}}, {}, ["plant.seed = -1", "integers >= 0"]),
     ({}, {"seed": -3}, ["--seed = -3"]),
-    ({"sim": {"dt": 1.0}}, {}, ["sim.dt = 1.0", "(0, 0.05]"]),
-    ({}, {"duration": 1000.0}, ["sim.duration", "(0, 600]"]),
+    ({"sim": {"dt": 1.0}}, {}, ["sim.dt = 1 is out of range", "(0, 0.05] s"]),
+    ({}, {"duration": 1000.0}, ["sim.duration = 1000", "(0, 600] s"]),
     ({"sim": {"substeps": 0}}, {}, ["sim.substeps = 0", "[1, 100]"]),
-    ({"sim": {"torque_limit": -5}}, {}, ["sim.torque_limit = -5", "(0, 10000]"]),
+    ({"sim": {"torque_limit": -5}}, {}, ["sim.torque_limit = -5", "(0, 10000] N m"]),
     ({"sim": {"torque_limit": [10, 10]}}, {}, ["sim.torque_limit", "7 numbers"]),
     ({"sim": {"initial_error": [0.01, 0.01]}}, {}, ["sim.initial_error", "7 numbers"]),
-    ({"task": {"width": 0.9}}, {}, ["task.width = 0.9", "(0, 0.5]"]),
+    ({"task": {"width": 0.9}}, {}, ["task.width = 0.9", "(0, 0.5] m"]),
     ({"plant": {"friction": {"viscous": [0.1, 0.2]}}}, {}, ["plant.friction.viscous", "7 numbers"]),
     ({"robot": {"file": "/nonexistent/robot.toml"}}, {}, ["robot.file", "/nonexistent/robot.toml"]),
     ({}, {"scenario": "worst"}, ["--scenario", "'worst'", "nominal, paper"]),
 ])
 def test_build_refuses_out_of_range_values_with_the_allowed_range(document, kwargs, fragments):
     with pytest.raises(ConfigError) as info:
-        build(document, **kwargs)
+        build_from(document, **kwargs)
     for fragment in fragments:
         assert fragment in str(info.value)

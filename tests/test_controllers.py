@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 import exosmc
-from exosmc.control import DEFAULT_GAINS
+from exosmc.control import controller_class, default_gains
 from exosmc.model.parameters import LinkParameters, RobotParameters
 from conftest import random_dq, random_q
 
-PAPER = {k: v for k, v in DEFAULT_GAINS["ppf-ftsmc"].items()}  # eq. (27) plus funnel_margin
+PAPER = {k: v for k, v in default_gains(controller_class("ppf-ftsmc")).items()}  # eq. (27) plus funnel_margin
 
 
 def _sign(x: float) -> float:
@@ -415,5 +415,5 @@ def test_make_controller(robot):
     assert isinstance(exosmc.make_controller("ppf-ftsmc", robot, k=10.0), exosmc.PPFTSMC)
     assert isinstance(exosmc.make_controller("conventional-smc", robot), exosmc.ConventionalSMC)
     assert isinstance(exosmc.make_controller("computed-torque", robot), exosmc.ComputedTorquePD)
-    with pytest.raises(exosmc.GainError, match=r"controller 'pid' is unknown"):
+    with pytest.raises(exosmc.ControllerError, match=r"controller 'pid' is unknown"):
         exosmc.make_controller("pid", robot)

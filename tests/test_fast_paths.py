@@ -41,7 +41,7 @@ def test_numba_law_matches_numpy_law(robot, rng, gains):
         for name in ("eps", "s", "phi", "r"):
             np.testing.assert_allclose(fast.signals()[name], plain.signals()[name], rtol=1e-12, atol=1e-14)
         np.testing.assert_array_equal(fast.diagnostics["saturated"], plain.diagnostics["saturated"])
-    assert fast.diagnostics["funnel_exits"] == plain.diagnostics["funnel_exits"] > 0
+    assert fast.counters()["funnel_exits"] == plain.counters()["funnel_exits"] > 0
 
 
 def test_torque_by_rnea_equals_mass_matrix_form(robot, rng):

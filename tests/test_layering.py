@@ -1,10 +1,12 @@
 """The package's layers, read from the source with ``ast``: data flows one way.
 
-    robots < checks < model < plant < control < task < sim < metrics, plots, report < experiments < cli
+    robots < checks, schema < model < plant < control < task < sim < metrics, plots, report < experiments < cli
 
 A lower layer never imports a higher one at module level. Function-level (lazy) imports of a higher
 layer are allowed only where documented: ``exosmc.sim.result.Result.metrics`` and ``.plot``.
 Controllers never see the plant: nothing in ``exosmc.control`` imports ``exosmc.plant``, lazily or not.
+No module imports itself through a chain of modules of its own layer (no import cycle inside a
+layer), counting function-level imports too.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ PACKAGE_DIR = Path(exosmc.__file__).resolve().parent
 #: Layer rank of each top-level part of the package (lower number = lower layer).
 LAYERS = {
     "robots": 0,
-    "checks": 1,
+    "checks": 1, "schema": 1,
     "model": 2,
     "plant": 3,
     "control": 4,
@@ -161,6 +163,62 @@ def test_controllers_never_import_the_plant():
                  for name, function, line in _imports(module)
                  if name == "exosmc.plant" or name.startswith("exosmc.plant.") or name == "exosmc"]
     assert not offenders, "exosmc.control must not see the plant:\n" + "\n".join(offenders)
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the package's modules it imports, at module level or inside functions."""
+    return {module: {name for name, _, _ in _imports(module) if name in MODULES and name != module}
+            for module in MODULES}
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module, or with a self-edge (Tarjan)."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1 or v in graph.get(v, ()):
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_import_cycle_inside_a_layer():
+    graph = import_graph()
+    same_layer = {m: {n for n in targets if _layer(n) == _layer(m)} for m, targets in graph.items() if m != "exosmc"}
+    found = cycles(same_layer)
+    assert not found, "import cycles inside a layer:\n" + "\n".join(" <-> ".join(c) for c in found)
+
+
+def test_no_import_cycle_at_all():
+    # across layers too (the documented lazy imports of Result go up without coming back)
+    graph = {m: t for m, t in import_graph().items() if m != "exosmc"}
+    assert not cycles({m: {n for n in t if n != "exosmc"} for m, t in graph.items()})
+
+
+def test_the_cycle_finder_finds_cycles():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert cycles({"a": {"a"}}) == [["a"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
 
 
 @pytest.mark.parametrize("source, expected", [

@@ -21,8 +21,11 @@ import numpy as np
 import pytest
 
 from exosmc.cli import main
-from exosmc.control import DEFAULT_GAINS
+from exosmc.control import builtin_names, controller_class, default_gains
 from exosmc.experiments import PAPER_TABLE_II
+
+#: Default gains of every built-in controller, by name.
+DEFAULT_GAINS = {name: default_gains(controller_class(name)) for name in builtin_names()}
 
 CONTROLLERS = ("ppf-ftsmc", "conventional-smc")
 FIGURES = ("fig2_workspace.png", "fig3_joints.png", "fig4_errors.png", "fig5_torques.png")

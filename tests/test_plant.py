@@ -47,7 +47,7 @@ def assert_same_parameters(a, b):
 # -- nominal scenario ------------------------------------------------------------------------------
 def test_nominal_plant_is_the_nominal_model(robot, rng):
     plant = exosmc.make_plant(robot, "nominal")
-    assert plant.friction is None and plant.perturbation is None
+    assert plant.part("friction") is None and plant.part("perturbation") is None
     assert_same_parameters(plant.robot.params, robot.params)
     for q, dq in random_states(robot, rng, 10):
         tau = rng.uniform(-20, 20, robot.n)
@@ -55,7 +55,8 @@ def test_nominal_plant_is_the_nominal_model(robot, rng):
         np.testing.assert_array_equal(plant.acceleration(t, q, dq, tau), robot.forward_dynamics(q, dq, tau))
         np.testing.assert_array_equal(plant.lumped_uncertainty(robot, t, q, dq, tau), np.zeros(robot.n))
         np.testing.assert_array_equal(plant.external_torque(t), np.zeros(robot.n))
-        np.testing.assert_array_equal(plant.friction_torque(dq), np.zeros(robot.n))
+        # no friction (nor any other state-dependent torque): the forced dynamics are the nominal ones
+        np.testing.assert_array_equal(plant.forced_acceleration(q, dq, tau), robot.forward_dynamics(q, dq, tau))
 
 
 def test_scale_zero_gives_the_nominal_model(robot, rng):
@@ -370,14 +371,14 @@ def test_make_plant_dict_overrides_one_field(robot):
     plant = exosmc.make_plant(robot, "paper", wearer={"body_mass": 90.0})
     wearer = plant.parts["wearer"]
     assert (wearer.body_mass, wearer.height) == (90.0, 1.75)  # height kept from the scenario
-    friction = exosmc.make_plant(robot, "paper", friction={"smoothing_velocity": 0.05}).friction
+    friction = exosmc.make_plant(robot, "paper", friction={"smoothing_velocity": 0.05}).part("friction")
     assert friction.smoothing_velocity == 0.05
     np.testing.assert_allclose(friction.viscous, 0.5 * np.array([1.0, 1.0, 0.6, 0.6, 0.25, 0.1, 0.1]))
 
 
 def test_make_plant_false_switches_a_part_off(robot):
     plant = exosmc.make_plant(robot, "paper", friction=False, perturbation=False)
-    assert plant.friction is None and plant.perturbation is None
+    assert plant.part("friction") is None and plant.part("perturbation") is None
     assert plant.parts["wearer"] is not None and plant.parts["uncertainty"] is not None
     plant = exosmc.make_plant(robot, "paper", uncertainty=False, wearer=False, friction=False, perturbation=False)
     assert_same_parameters(plant.robot.params, robot.params)
@@ -385,7 +386,7 @@ def test_make_plant_false_switches_a_part_off(robot):
 
 def test_make_plant_instance_used_as_given(robot):
     friction = JointFriction(viscous=0.3)
-    assert exosmc.make_plant(robot, "nominal", friction=friction).friction is friction
+    assert exosmc.make_plant(robot, "nominal", friction=friction).part("friction") is friction
 
 
 def test_make_plant_refusals(robot):

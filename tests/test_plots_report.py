@@ -26,7 +26,7 @@ from exosmc.report import (
     render_html,
     write_report,
 )
-from exosmc.sim import Result
+from exosmc.sim import Result, RunInfo
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 N = 7
@@ -52,13 +52,15 @@ def synthetic_result(controller: str, error_scale: float, funnel: bool, seed: in
     z = np.interp(s % 4, [0, 1, 2, 3, 4], [-0.05, -0.05, -0.10, -0.10, -0.05])
     x_d = np.column_stack([np.full(M, 0.4), y, z])
     x = x_d + error_scale * 0.3 * np.column_stack([np.sin(t), np.cos(2 * t) - 1, t / t[-1]])
-    diagnostics, info = {}, {"controller": controller, "plant": {"scenario": "synthetic"}}
+    signals, gains, funnel_bound = {}, {}, None
     if funnel:
         phi = (PHI_0 - PHI_F) * np.exp(-ALPHA * t) + PHI_F
-        diagnostics["phi"] = np.tile(phi[:, None], (1, N))
-        info["gains"] = {"delta": DELTA.tolist()}
+        signals["phi"] = np.tile(phi[:, None], (1, N))
+        gains["delta"] = DELTA.tolist()
+        funnel_bound = DELTA * signals["phi"]  # delta phi(t_k), (M, N)
+    info = RunInfo(controller, gains=gains, plant={"scenario": "synthetic"})
     return Result(t=t, q=q, dq=dq, q_d=q_d, dq_d=dq_d, ddq_d=ddq_d, tau=tau, x=x, x_d=x_d,
-                  diagnostics=diagnostics, info=info)
+                  signals=signals, funnel_bound=funnel_bound, info=info)
 
 
 @pytest.fixture(scope="module")

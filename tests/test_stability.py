@@ -81,13 +81,13 @@ def test_recorded_r_phi_s_match_the_formulas(paper_ppf_run):
     t, e, de = result.t, result.e, result.dq - result.dq_d
     phi = np.repeat(paper_phi(t)[:, None], 7, axis=1)
     dphi = ALPHA * (PHI_F - PHI_0) * np.exp(-ALPHA * t)[:, None]
-    np.testing.assert_allclose(result.diagnostics["phi"], phi, rtol=1e-14)
+    np.testing.assert_allclose(result.signals["phi"], phi, rtol=1e-14)
     r = DELTA / (DELTA**2 * phi**2 - e**2)
-    np.testing.assert_allclose(result.diagnostics["r"], r, rtol=1e-9)
+    np.testing.assert_allclose(result.signals["r"], r, rtol=1e-9)
     eps = np.arctanh(e / (DELTA * phi))
     gamma = np.where(np.abs(eps) > 1, 1 + GAMMA_U, 1 - GAMMA_L)
     s = r * (phi * de - dphi * e) + K * eps + LAMBDA * np.abs(eps) ** gamma * np.sign(eps)
-    np.testing.assert_allclose(result.diagnostics["s"], s, rtol=1e-7, atol=1e-9 * np.abs(s).max())
+    np.testing.assert_allclose(result.signals["s"], s, rtol=1e-7, atol=1e-9 * np.abs(s).max())
 
 
 def test_paper_beta_4_covers_only_a_tiny_uncertainty(paper_ppf_run):
@@ -95,7 +95,7 @@ def test_paper_beta_4_covers_only_a_tiny_uncertainty(paper_ppf_run):
     beta_4 covers at most N_bar = beta_4 delta phi(T) ~ 0.3 * 0.01 = 0.003 rad/s^2 (the spec's
     remark); with |e| a small fraction of the funnel it covers nearly that much."""
     result = paper_ppf_run
-    r, phi = result.diagnostics["r"], result.diagnostics["phi"]
+    r, phi = result.signals["r"], result.signals["phi"]
     out = stability_condition(result.t, r, phi, n_bar=0.003, beta_4=BETA_4)
     ceiling = BETA_4 * DELTA * paper_phi(result.t[-1])
     covered = out["max_n_bar_covered"]
@@ -117,7 +117,7 @@ def test_condition_fails_for_the_true_lumped_uncertainty(robot, paper_plant, pap
     N = np.array([paper_plant.lumped_uncertainty(robot, result.t[k], result.q[k], result.dq[k], result.tau[k])
                   for k in idx])
     n_bar = np.abs(N).max(axis=0)
-    out = stability_condition(result.t, result.diagnostics["r"], result.diagnostics["phi"], n_bar, BETA_4)
+    out = stability_condition(result.t, result.signals["r"], result.signals["phi"], n_bar, BETA_4)
     assert np.all(n_bar > 10 * out["max_n_bar_covered"])
     assert not out["always_held"].any()
     assert np.all(out["required_beta_4"] > 10 * BETA_4)
@@ -127,7 +127,7 @@ def test_v2_along_the_nominal_run(nominal_ppf_run):
     """V2 = 1/2 s's at every sample; its derivative is numpy.gradient's central difference on
     the uniform grid (one-sided at the ends); s is driven from its initial value to near zero."""
     result = nominal_ppf_run
-    t, s = result.t, result.diagnostics["s"]
+    t, s = result.t, result.signals["s"]
     v2, dv2 = lyapunov_v2(t, s)
     np.testing.assert_allclose(v2, 0.5 * np.sum(s**2, axis=1), rtol=1e-14)
     dt = t[1] - t[0]

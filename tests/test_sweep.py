@@ -15,7 +15,7 @@ from conftest import each_task_solved_once
 
 import exosmc
 from exosmc.cli import main
-from exosmc.experiments import build, run_sweep
+from exosmc.experiments import Config, build, run_sweep
 from exosmc.experiments import config as config_module
 from exosmc.experiments import sweep as sweep_module
 
@@ -133,7 +133,7 @@ def test_a_diverging_point_is_recorded_not_raised(swept):
 
 def test_sweep_config_and_settings(swept):
     config = tomllib.loads((swept["dir"] / "config.toml").read_text())
-    assert config == build({}).merged  # the configuration at scale 1
+    assert config == build(Config()).merged  # the configuration at scale 1
     assert config["plant"]["scale"] == 1.0 and config["plant"]["scenario"] == "paper"
     settings = tomllib.loads((swept["dir"] / "sweep_settings.toml").read_text())["sweep"]
     assert settings == {"scales": list(SCALES), "dts": list(DTS), "controllers": list(CONTROLLERS), "duration": 1.0}
@@ -143,7 +143,7 @@ def test_two_worker_processes_give_the_same_rows(swept, tmp_path, monkeypatch):
     # Workers build their own setups from scratch: no cached setup or task is inherited.
     monkeypatch.setattr(sweep_module, "_SETUPS", {})
     monkeypatch.setattr(config_module, "RectangleTask", exosmc.RectangleTask)
-    rows = run_sweep({}, tmp_path, scales=[0.0, 1.0], dts=[DTS[1]], duration=1.0, workers=2)
+    rows = run_sweep(Config(), tmp_path, scales=[0.0, 1.0], dts=[DTS[1]], duration=1.0, workers=2)
     assert sweep_module._SETUPS == {}  # the points ran in the workers, not here
     assert [r["wall_s"] > 0 for r in rows["scale"] + rows["dt"]] == [True] * 6
     pooled = {"scale": _read(tmp_path / "sweep_scale.csv"), "dt": _read(tmp_path / "sweep_dt.csv")}
@@ -155,7 +155,8 @@ def test_two_worker_processes_give_the_same_rows(swept, tmp_path, monkeypatch):
 
 
 def test_returned_rows_are_what_the_csv_holds(tmp_path, task_solved_once):
-    rows = run_sweep({}, tmp_path, scenario="nominal", scales=[1.0], dts=[2e-3], duration=0.2, workers=1)
+    rows = run_sweep(Config().replace(scenario="nominal"), tmp_path, scales=[1.0], dts=[2e-3], duration=0.2,
+                     workers=1)
     for kind in ("scale", "dt"):
         saved = _read(tmp_path / f"sweep_{kind}.csv")
         assert len(saved) == len(rows[kind]) == 2
@@ -171,8 +172,9 @@ def test_setups_are_not_reused_across_sweeps_of_another_config(monkeypatch, task
     monkeypatch.setattr(sweep_module, "_SETUPS", {})
 
     def smc_mse(document=None, scenario="paper", seed=2023):
-        row = sweep_module.run_point({"document": document or {}, "scenario": scenario, "seed": seed, "scale": 1.0,
-                                      "dt": 1e-3, "controller": "conventional-smc", "duration": 0.2})
+        config = Config.from_dict(document or {}).replace(scenario=scenario, seed=seed)
+        row = sweep_module.run_point({"config": config, "scale": 1.0, "dt": 1e-3, "controller": "conventional-smc",
+                                      "duration": 0.2, "controllers": list(CONTROLLERS)})
         return _mse(row)
 
     paper = smc_mse()
@@ -207,8 +209,8 @@ def test_a_point_diverging_at_the_first_sample_is_a_nan_row(tmp_path, monkeypatc
     monkeypatch.setattr(sweep_module, "_SETUPS", {})
     real = config_module.Setup.controller
     monkeypatch.setattr(config_module.Setup, "controller",
-                        lambda self, name: _NaNController() if name == "ppf-ftsmc" else real(self, name))
-    rows = run_sweep({}, tmp_path, scales=[1.0], dts=[1e-3], duration=0.1, workers=1)
+                        lambda self, ref: _NaNController() if ref == "ppf-ftsmc" else real(self, ref))
+    rows = run_sweep(Config(), tmp_path, scales=[1.0], dts=[1e-3], duration=0.1, workers=1)
     bad = next(r for r in rows["scale"] if r["controller"] == "ppf-ftsmc")
     assert bad["diverged"] is True and bad["diverged_at"] is None
     assert all(np.isnan(bad[k]) for k in ("mse_x", "mse_y", "mse_z", "joint_max"))

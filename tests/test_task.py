@@ -213,7 +213,7 @@ def test_rectangle_reaching_the_stretched_arm_refused(robot):
 @pytest.mark.parametrize(
     "options, pattern",
     [
-        ({"width": 0.0}, r"task\.width = 0\.0 is out of range; allowed: \(0, 0\.5\]"),
+        ({"width": 0.0}, r"task\.width = 0 is out of range; allowed: \(0, 0\.5\] m"),
         ({"width": 0.6}, r"task\.width .*\(0, 0\.5\]"),
         ({"height": -0.1}, r"task\.height .*\(0, 0\.5\]"),
         ({"duration": 0.0}, r"task\.duration .*\(0, 120\]"),
@@ -222,7 +222,7 @@ def test_rectangle_reaching_the_stretched_arm_refused(robot):
         ({"joint_margin": 0.6}, r"task\.joint_margin .*\[0, 0\.5\]"),
         ({"u": (1.0, 0.0, 0.0), "v": (2.0, 0.0, 0.0)}, r"must not be parallel"),
         ({"u": (0.0, 0.0, 0.0)}, r"task\.u: expected 3 finite numbers"),
-        ({"centre": (0.3, 0.2)}, r"task\.centre: expected 3 numbers"),
+        ({"centre": (0.3, 0.2)}, r"task\.centre: expected a list of 3 numbers"),
         ({"posture": np.zeros(6)}, r"task\.posture: expected 7 numbers"),
         ({"posture": np.full(7, -1.0)}, r"task\.posture: outside the joint limits"),
     ],

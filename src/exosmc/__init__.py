@@ -4,16 +4,17 @@ Layers, data flowing one way: robots (data) -> model -> plant -> control -> task
 metrics, plots, report -> experiments -> cli.
 """
 
-from exosmc.control import ComputedTorquePD, ConventionalSMC, GainError, PPFTSMC, make_controller
+from exosmc.control import (ComputedTorquePD, ConventionalSMC, ControllerError, GainError, PPFTSMC,
+                            make_controller)
 from exosmc.model import Robot, RobotFileError, RobotParameters, load_robot
 from exosmc.plant import Plant, make_plant
-from exosmc.sim import Result, SimulationDiverged, simulate
+from exosmc.sim import Result, SimOptions, SimulationDiverged, simulate
 from exosmc.task import RectangleTask
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "ComputedTorquePD", "ConventionalSMC", "GainError", "PPFTSMC", "Plant", "RectangleTask", "Result", "Robot",
-    "RobotFileError", "RobotParameters", "SimulationDiverged", "__version__", "load_robot", "make_controller",
-    "make_plant", "simulate",
+    "ComputedTorquePD", "ConventionalSMC", "ControllerError", "GainError", "PPFTSMC", "Plant", "RectangleTask",
+    "Result", "Robot", "RobotFileError", "RobotParameters", "SimOptions", "SimulationDiverged", "__version__",
+    "load_robot", "make_controller", "make_plant", "simulate",
 ]

@@ -60,7 +60,7 @@ def compute_metrics(result, transient: float = DEFAULT_TRANSIENT, band: float = 
     if not steady.any():
         steady = np.ones_like(t, dtype=bool)
     settle = settling_time(t, e, band)
-    diag = result.info.get("diagnostics", {})
+    counters = result.counters
     radial = np.linalg.norm(x_err, axis=1)
     chatter = chattering_index(t, tau)
     return {
@@ -76,8 +76,9 @@ def compute_metrics(result, transient: float = DEFAULT_TRANSIENT, band: float = 
         "steady_joint_rms": np.sqrt(np.mean(e[steady] ** 2, axis=0)).tolist(),
         "steady_joint_max": np.abs(e[steady]).max(axis=0).tolist(),
         "transient": transient,
-        "funnel_exits": int(diag.get("funnel_exits", 0) or 0),
-        "first_exit_time": diag.get("first_exit_time"),
+        "has_funnel": result.funnel_bound is not None,
+        "funnel_exits": int(counters.get("funnel_exits", 0) or 0),
+        "first_exit_time": counters.get("first_exit_time"),
         "torque_rms": np.sqrt(np.mean(tau**2, axis=0)).tolist(),
         "torque_peak": np.abs(tau).max(axis=0).tolist(),
         "chattering_index": chatter.tolist(),
@@ -85,5 +86,6 @@ def compute_metrics(result, transient: float = DEFAULT_TRANSIENT, band: float = 
         "band": band,
         "time_in_band": [None if np.isnan(v) else float(v) for v in settle],
         "time_in_band_all": None if np.isnan(settle).any() else float(settle.max()),
-        "saturated_samples": int(np.sum(result.info.get("saturated_samples", 0))),
+        "saturated_samples": int(np.sum(counters.get("saturated_samples", 0))),
+        "status": result.status,
     }

@@ -44,9 +44,19 @@ def _float_list(text: str) -> list[float]:
     return values
 
 
+def _name_list(text: str) -> list[str]:
+    names = [v.strip() for v in text.split(",") if v.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated controller names, got {text!r}")
+    return names
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from exosmc.control import CONTROLLERS
+    from exosmc.control import registry
     from exosmc.plant import SCENARIOS
+
+    known = ", ".join(registry.names())
+    refs = "a registered name (" + known + "), path/to/file.py:ClassName or package.module:ClassName"
 
     parser = _Parser(prog="exosmc", description="Robust control of the ETS-MARSE exoskeleton: the PEDS 2023 "
                      "PPF-FTSMC, its comparison SMC, and the paper's experiment.")
@@ -66,18 +76,22 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = sub.add_parser("simulate", help="one closed-loop run; writes timeseries.csv, metrics.json, config.toml")
-    p.add_argument("--controller", choices=list(CONTROLLERS), required=True)
+    p.add_argument("--controller", required=True, metavar="CONTROLLER", help=refs)
     p.add_argument("--dt", type=_positive_float, help="controller sampling time, s (default 0.001)")
     common(p, None)
 
     p = sub.add_parser("paper", help="the paper's experiment: Table II, Figures 2-5, summary.json, report.html")
     common(p, Path("results/paper"))
+    p.add_argument("--controllers", type=_name_list, default=[], metavar="LIST",
+                   help="more controllers beside the paper's two, comma-separated: each " + refs)
 
     p = sub.add_parser("sweep", help="MSE against uncertainty scale and sampling time, for both controllers")
     common(p, Path("results/sweep"))
     p.add_argument("--scales", type=_float_list, help="uncertainty scales, comma-separated (default 0..2)")
     p.add_argument("--dts", type=_float_list, help="sampling times in ms, comma-separated (default 0.25..4)")
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    p.add_argument("--controllers", type=_name_list, default=None, metavar="LIST",
+                   help="controllers, comma-separated (default: the paper's two): each " + refs)
 
     p = sub.add_parser("export", help="write the robot as URDF or MJCF")
     p.add_argument("format", choices=("urdf", "mjcf"))
@@ -86,12 +100,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _setup(args):
-    from exosmc.experiments import build, read_config
+def _setup(args, controllers=(), with_duration=True):
+    """The configuration and its setup; controllers named by reference are loaded first, so that
+    their ``[controller.<name>]`` tables are known when the config is checked. ``--duration`` goes
+    into the configuration unless ``with_duration`` is false (the sweep keeps it apart)."""
+    from exosmc.control import registry
+    from exosmc.experiments import Config, build
 
-    document = read_config(args.config)
-    return document, build(document, scenario=args.scenario, seed=args.seed,
-                           dt=getattr(args, "dt", None), duration=args.duration)
+    for ref in controllers:
+        registry.controller_class(ref)
+    config = Config.from_toml(args.config).replace(scenario=args.scenario, seed=args.seed,
+                                                   dt=getattr(args, "dt", None),
+                                                   duration=args.duration if with_duration else None)
+    return config, build(config, controllers=controllers)
 
 
 def _writable(directory: Path) -> Path:
@@ -106,34 +127,34 @@ def cmd_simulate(args) -> int:
     from exosmc.experiments.runs import check_initial_error, run_controller
     from exosmc.experiments.toml_writer import dumps
 
-    _, setup = _setup(args)
-    check_initial_error(setup, args.controller)
+    _, setup = _setup(args, [args.controller])
+    name = check_initial_error(setup, args.controller).name
     out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
-    run = run_controller(setup, args.controller, progress=lambda d, t: bar(args.controller, d, t))
+    result = run_controller(setup, args.controller, progress=lambda d, t: bar(name, d, t))
     bar.close()
-    run.result.save(out)
+    result.save(out)
     (out / "config.toml").write_text(dumps(setup.merged))
-    m = run.result.metrics()
-    print(f"{args.controller}: mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
+    m = result.metrics()
+    print(f"{name}: mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
           f"  funnel exits {m['funnel_exits']}  -> {out}")
-    if run.diverged:
-        print(f"exosmc: {run.diverged}", file=sys.stderr)
+    if not result.ok:
+        print(f"exosmc: {result.message}", file=sys.stderr)
         return 1
     return 0
 
 
 def cmd_paper(args) -> int:
     from exosmc.experiments import run_paper
-    from exosmc.experiments.paper import CONTROLLERS
+    from exosmc.experiments.paper import paper_controllers
     from exosmc.experiments.runs import check_initial_error
 
-    _, setup = _setup(args)
-    for name in CONTROLLERS:
-        check_initial_error(setup, name)
+    _, setup = _setup(args, args.controllers)
+    for ref in paper_controllers(args.controllers):
+        check_initial_error(setup, ref)
     out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
-    summary = run_paper(setup, out, progress=bar)
+    summary = run_paper(setup, out, progress=bar, controllers=args.controllers)
     bar.close()
     for name, entry in summary["controllers"].items():
         m = entry["metrics"]
@@ -147,7 +168,7 @@ def cmd_paper(args) -> int:
 
 def cmd_sweep(args) -> int:
     from exosmc.experiments import run_sweep
-    from exosmc.experiments.sweep import DEFAULT_DTS, DEFAULT_SCALES
+    from exosmc.experiments.sweep import CONTROLLERS, DEFAULT_DTS, DEFAULT_SCALES
 
     scales = DEFAULT_SCALES if args.scales is None else args.scales
     dts = DEFAULT_DTS if args.dts is None else [d * 1e-3 for d in args.dts]
@@ -159,11 +180,12 @@ def cmd_sweep(args) -> int:
             raise UserError(f"--dts: {d * 1e3:g} ms is out of range; allowed: (0, 50] ms")
     if not 1 <= args.workers <= 64:
         raise UserError(f"--workers: {args.workers} is out of range; allowed: [1, 64]")
-    document, setup = _setup(args)
+    controllers = list(CONTROLLERS) if args.controllers is None else args.controllers
+    config, _ = _setup(args, controllers, with_duration=False)
     out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
-    rows = run_sweep(document, out, scenario=setup.plant.scenario, seed=setup.seed, scales=scales, dts=dts,
-                     duration=args.duration, workers=args.workers, progress=bar)
+    rows = run_sweep(config, out, scales=scales, dts=dts, duration=args.duration, workers=args.workers,
+                     progress=bar, controllers=controllers)
     bar.close()
     for kind, batch in rows.items():
         for row in batch:
@@ -194,14 +216,14 @@ COMMANDS = {"simulate": cmd_simulate, "paper": cmd_paper, "sweep": cmd_sweep, "e
 
 def main(argv=None) -> int:
     """Entry point of the ``exosmc`` console script; returns the exit status."""
-    from exosmc.control import GainError
-    from exosmc.experiments import ConfigError
+    from exosmc.control import ControllerError, GainError
     from exosmc.model import RobotFileError
+    from exosmc.schema import OptionError
 
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)
-    except (UserError, ConfigError, RobotFileError, GainError) as error:
+    except (UserError, OptionError, RobotFileError, GainError, ControllerError) as error:
         print(f"exosmc: error: {error}", file=sys.stderr)
         return EXIT_USER_ERROR
     except SystemExit as done:  # --help and --version: argparse's own exit, status 0

@@ -1,24 +1,22 @@
-"""Controllers: each sees only the nominal robot model."""
+"""Controllers: each sees only the nominal robot model.
 
-from exosmc.control.base import Controller
-from exosmc.control.gains import DEFAULT_GAINS, GainError
-from exosmc.control.ppf_ftsmc import PPFTSMC
-from exosmc.control.smc import ComputedTorquePD, ConventionalSMC
+Built-in laws live one module each in :mod:`exosmc.control.laws`; :mod:`exosmc.control.registry`
+finds them, pip-installed plugins and classes named as ``file.py:Class`` or ``module:Class``.
+"""
+
+from exosmc.control.contract import (Controller, HasCounters, HasFunnel, HasSignals, NeedsAppliedTorque,
+                                     register)
+from exosmc.control.gains import Gain, GainError, gain
+from exosmc.control.laws.computed_torque import ComputedTorquePD
+from exosmc.control.laws.conventional_smc import ConventionalSMC
+from exosmc.control.laws.ppf_ftsmc import PPFTSMC
+from exosmc.control.registry import (ControllerError, builtin_names, controller_class, declared_gains,
+                                     default_gains, make_controller, names)
 from exosmc.control.stability import lyapunov_v2, stability_condition
 
-CONTROLLERS = {cls.name: cls for cls in (PPFTSMC, ConventionalSMC, ComputedTorquePD)}
-
-
-def make_controller(name: str, robot, **gains) -> Controller:
-    """A controller by its command-line name (``ppf-ftsmc``, ``conventional-smc``, ``computed-torque``)."""
-    try:
-        cls = CONTROLLERS[name]
-    except KeyError:
-        raise GainError(f"controller {name!r} is unknown; allowed: {', '.join(CONTROLLERS)}") from None
-    return cls(robot, **gains)
-
-
 __all__ = [
-    "CONTROLLERS", "DEFAULT_GAINS", "ComputedTorquePD", "Controller", "ConventionalSMC", "GainError", "PPFTSMC",
-    "lyapunov_v2", "make_controller", "stability_condition",
+    "ComputedTorquePD", "Controller", "ControllerError", "ConventionalSMC", "Gain", "GainError", "HasCounters",
+    "HasFunnel", "HasSignals", "NeedsAppliedTorque", "PPFTSMC", "builtin_names", "controller_class",
+    "declared_gains", "default_gains", "gain", "lyapunov_v2", "make_controller", "names", "register",
+    "stability_condition",
 ]

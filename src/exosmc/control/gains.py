@@ -1,49 +1,66 @@
-"""Gain handling shared by the controllers: defaults from ``defaults.toml``, per-joint arrays, ranges."""
+"""Declared gains: each controller module lists its gains (name, default, allowed range, unit, meaning)
+once, and everything else (defaults, the TOML schema, range checks, documentation) comes from that."""
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
-from importlib.resources import files
 
 import numpy as np
 
 from exosmc.checks import per_joint
-
-DEFAULT_GAINS: dict[str, dict[str, float]] = tomllib.loads(
-    (files("exosmc.control") / "defaults.toml").read_text(encoding="utf-8")
-)
-
-
-@dataclass(frozen=True)
-class GainRule:
-    """An allowed interval for a gain; None means unbounded on that side."""
-
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = True
-    high_open: bool = True
-
-    def describe(self) -> str:
-        lo = "-inf" if self.low is None else f"{self.low:g}"
-        hi = "inf" if self.high is None else f"{self.high:g}"
-        return f"{'(' if self.low_open or self.low is None else '['}{lo}, {hi}{')' if self.high_open or self.high is None else ']'}"
-
-    def holds(self, value: np.ndarray) -> bool:
-        ok = np.isfinite(value)
-        if self.low is not None:
-            ok &= value > self.low if self.low_open else value >= self.low
-        if self.high is not None:
-            ok &= value < self.high if self.high_open else value <= self.high
-        return bool(np.all(ok))
+from exosmc.schema import Spec, _show
 
 
 class GainError(ValueError):
     """A gain is unknown, of the wrong shape, or out of its allowed range."""
 
 
-def resolve_gains(controller: str, rules: dict[str, GainRule], n: int, overrides: dict) -> dict[str, np.ndarray]:
-    """Defaults of ``controller`` updated by ``overrides``, each as an (n,) array, range-checked.
+@dataclass(frozen=True)
+class Gain:
+    """One declared gain of a controller.
+
+    Attributes
+    ----------
+    name : str
+        Key in ``[controller.<name>]`` and in ``controller.gains``.
+    default : float
+        The same for every joint.
+    spec : Spec
+        Allowed range (open at both ends unless said), unit and one-line meaning.
+    """
+
+    name: str
+    default: float
+    spec: Spec
+
+    def describe(self) -> str:
+        """``name = default unit, in range: meaning`` for documentation."""
+        return f"{self.name} = {self.default:g} {self.spec.unit}".rstrip() + f", in {self.spec.interval()}: {self.spec.doc}"
+
+
+def gain(name: str, default: float, *, low: float | None = 0.0, high: float | None = None, low_open: bool = True,
+         high_open: bool = True, unit: str = "", doc: str = "") -> Gain:
+    """Declare a gain; by default it must be > 0."""
+    return Gain(name, float(default), Spec("numbers", low, high, low_open, high_open, unit, doc))
+
+
+def gain_defaults(declared) -> dict[str, float]:
+    """Default of each declared gain, by name."""
+    return {g.name: g.default for g in declared}
+
+
+def resolve_gains(controller: str, declared, n: int, overrides: dict) -> dict[str, np.ndarray]:
+    """Defaults of ``declared`` updated by ``overrides``, each as a read-only (n,) array, range-checked.
+
+    Parameters
+    ----------
+    controller : str
+        Name for messages.
+    declared : sequence of Gain
+    n : int
+        Number of joints.
+    overrides : dict
+        Gain values by name (``lambda_`` is accepted for ``lambda``, a Python keyword).
 
     Raises
     ------
@@ -51,25 +68,23 @@ def resolve_gains(controller: str, rules: dict[str, GainRule], n: int, overrides
         Naming the gain, with its allowed range.
     """
     overrides = {("lambda" if key == "lambda_" else key): value for key, value in overrides.items()}
-    unknown = sorted(set(overrides) - set(rules))
+    by_name = {g.name: g for g in declared}
+    unknown = sorted(set(overrides) - set(by_name))
     if unknown:
-        raise GainError(f"{controller}: unknown gain {unknown[0]!r} (allowed: {', '.join(rules)})")
+        raise GainError(f"{controller}: unknown gain {unknown[0]!r} (allowed: {', '.join(by_name)})")
     gains = {}
-    for name, rule in rules.items():
-        value = overrides.get(name, DEFAULT_GAINS[controller][name])
-        if isinstance(value, bool):
+    for name, g in by_name.items():
+        value = overrides.get(name, g.default)
+        if isinstance(value, (bool, str)) or value is None:
             raise GainError(f"{controller}.{name}: expected a number or {n} numbers, got {value!r}")
         try:
             arr = per_joint(f"{controller}.{name}", value, n)
         except (TypeError, ValueError) as error:
             raise GainError(str(error)) from None
-        if not rule.holds(arr):
-            raise GainError(f"{controller}.{name} = {_show(value)} is out of range; allowed: {rule.describe()}")
+        if not g.spec.in_range(arr):
+            bare = Spec("numbers", g.spec.low, g.spec.high, g.spec.low_open, g.spec.high_open)
+            raise GainError(f"{controller}.{name} = {_show(value)} is out of range; allowed: {bare.interval()}"
+                            + (f" {g.spec.unit}" if g.spec.unit else ""))
         arr.setflags(write=False)
         gains[name] = arr
     return gains
-
-
-def _show(value) -> str:
-    arr = np.asarray(value, dtype=float)
-    return f"{float(arr):g}" if arr.ndim == 0 else "[" + ", ".join(f"{v:g}" for v in arr) + "]"

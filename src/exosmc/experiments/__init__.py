@@ -1,7 +1,9 @@
 """Experiments built on the package: the paper's (``run_paper``) and the sensitivity sweep."""
 
-from exosmc.experiments.config import ConfigError, Setup, build, read_config
-from exosmc.experiments.paper import PAPER_TABLE_II, run_paper
+from exosmc.experiments.config import Config, ConfigError, Setup, build, read_config
+from exosmc.experiments.paper import run_paper
+from exosmc.experiments.paper_reference import PAPER_CONTROLLERS, PAPER_TABLE_II
 from exosmc.experiments.sweep import run_sweep
 
-__all__ = ["ConfigError", "PAPER_TABLE_II", "Setup", "build", "read_config", "run_paper", "run_sweep"]
+__all__ = ["Config", "ConfigError", "PAPER_CONTROLLERS", "PAPER_TABLE_II", "Setup", "build", "read_config",
+           "run_paper", "run_sweep"]

@@ -6,8 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from exosmc.experiments.paper import AXES, CLAIMS_HEADER, CONTROLLERS, PAPER_TABLE_II, claims_rows
-from exosmc.plots import display_name
+from exosmc.control import registry
+from exosmc.experiments.paper_reference import (CLAIMS_HEADER, PAPER_CONTROLLERS, PAPER_SMC_JOINT_ERROR,
+                                                PAPER_TABLE_II, TABLE2_HEADER, claims_rows, table2_rows)
+from exosmc.plant import part_types
 from exosmc.report import Figure, Heading, Paragraph, Table, format_number, write_report
 
 _FIGURES = (
@@ -20,7 +22,7 @@ _FIGURES = (
 
 def _scenario_rows(describe: dict) -> list[list[str]]:
     rows = [["true total mass (robot + wearer's arm)", f"{describe['true_total_mass_kg']:.3g} kg"]]
-    for part in ("uncertainty", "wearer", "friction", "perturbation"):
+    for part in part_types():
         value = describe.get(part)
         if value is None:
             rows.append([part, "off"])
@@ -32,21 +34,14 @@ def _scenario_rows(describe: dict) -> list[list[str]]:
 
 def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Path) -> Path:
     """Write ``report.html`` for one ``exosmc paper`` run."""
-    ppf, smc = metrics["ppf-ftsmc"], metrics["conventional-smc"]
+    ppf, smc = (metrics[name] for name in PAPER_CONTROLLERS)
+    paper_ppf, paper_smc = (", ".join(format_number(v) for v in PAPER_TABLE_II[name]) for name in PAPER_CONTROLLERS)
     stability = summary["stability_condition_26"]
     n_bar = np.asarray(stability["n_bar_measured"])
-    ratio = summary["ratio_conventional_over_proposed"]
     sim = summary["sim"]
     smc_j12 = max(smc["joint_max"][0], smc["joint_max"][1])
-    diverged = [display_name(n) for n in CONTROLLERS if summary["controllers"][n]["diverged"]]
-
-    table2_rows = []
-    for name in CONTROLLERS:
-        table2_rows.append([display_name(name)] + [format_number(metrics[name][f"mse_{a}"]) for a in AXES]
-                           + [format_number(v) for v in PAPER_TABLE_II[name]])
-    paper_ratio = [c / p for c, p in zip(PAPER_TABLE_II["conventional-smc"], PAPER_TABLE_II["ppf-ftsmc"])]
-    table2_rows.append(["ratio conventional / proposed"] + [format_number(ratio[f"mse_{a}"]) for a in AXES]
-                       + [format_number(v) for v in paper_ratio])
+    diverged = [registry.display_name(n) for n, entry in summary["controllers"].items() if entry["diverged"]]
+    others = [n for n in metrics if n not in PAPER_CONTROLLERS]
 
     sections = [
         Paragraph(
@@ -61,8 +56,7 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
         ),
         Heading("Table II: workspace mean square error (m^2)"),
         Table("Our numbers beside the paper's Table II, and the ratio of the two controllers per axis.",
-              ["controller", "X (ours)", "Y (ours)", "Z (ours)", "X (paper)", "Y (paper)", "Z (paper)"],
-              table2_rows),
+              TABLE2_HEADER, table2_rows(metrics)),
         Heading("The paper's other claims, measured"),
         Table("Chattering index = total variation of the torques per second. Steady = after "
               f"t >= {ppf['transient']:g} s. The phi_f band is {ppf['band']:g} rad for both controllers.",
@@ -75,15 +69,15 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
         Heading("How our numbers compare with the paper's"),
         Paragraph(
             f"Proposed controller: our workspace MSE is {format_number(ppf['mse_x'])}, {format_number(ppf['mse_y'])} and "
-            f"{format_number(ppf['mse_z'])} m^2 on X, Y and Z, against the paper's 2.7e-6, 3.7e-6 and 5.1e-6 m^2. "
+            f"{format_number(ppf['mse_z'])} m^2 on X, Y and Z, against the paper's {paper_ppf} m^2. "
             f"Its largest joint error after the transient is {format_number(max(ppf['steady_joint_max']))} rad, "
             f"inside the final funnel phi_f = {ppf['band']:g} rad, with {ppf['funnel_exits']} funnel exit(s)."
         ),
         Paragraph(
             f"Conventional SMC: our MSE is {format_number(smc['mse_x'])}, {format_number(smc['mse_y'])} and {format_number(smc['mse_z'])} "
-            "m^2 against the paper's 8.3e-5, 8.03e-4 and 4.2e-4 m^2, and its largest error on joints 1-2 is "
-            f"{format_number(smc_j12)} rad, against the paper's \"almost 0.1 rad\". "
-            + ("Ours is far worse than the paper's. " if smc_j12 > 0.2 else "")
+            f"m^2 against the paper's {paper_smc} m^2, and its largest error on joints 1-2 is "
+            f"{format_number(smc_j12)} rad, against the paper's \"almost {PAPER_SMC_JOINT_ERROR:g} rad\". "
+            + ("Ours is far worse than the paper's. " if smc_j12 > 2 * PAPER_SMC_JOINT_ERROR else "")
             + "The reason is structural, not numerical: its sliding variable sigma = de + beta e obeys "
             "dsigma/dt = N - M sign(sigma), so it rejects only a lumped uncertainty |N| < M = 0.1 rad/s^2. "
             "Above that, sigma integrates N and the joint error drifts at about N / beta. Along our run "
@@ -99,6 +93,8 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
             "1/(delta phi), so an uncertainty N enters the sliding dynamics as N/phi and is met by the "
             "k deps and beta_2 |s|^nu_1 terms with gains effectively multiplied by 1/phi. "
             + (f"Diverged runs: {', '.join(diverged)}." if diverged else "No run diverged.")
+            + (f" Also run: {', '.join(registry.display_name(n) for n in others)} (figures and claims table)."
+               if others else " Other controllers side by side: exosmc paper --controllers LIST.")
         ),
         Heading("Stability condition (26)"),
         Table(

@@ -2,52 +2,29 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
 
 import numpy as np
 
+from exosmc.control import HasFunnel
 from exosmc.experiments.config import ConfigError
-from exosmc.sim import Result, SimulationDiverged, simulate
+from exosmc.sim import Result, simulate
 
 
-@dataclass
-class Run:
-    """A finished (or diverged) run.
+def run_controller(setup, ref: str, progress=None, **sim_overrides) -> Result:
+    """Simulate controller ``ref`` (a name or ``file.py:Class``) on the setup's plant and task.
 
-    Attributes
-    ----------
-    name : str
-        Controller name.
-    result : Result
-        The whole run, or the part before divergence.
-    diverged : str or None
-        The divergence message, if it diverged.
+    A diverged run is returned with ``status == "diverged"`` and its message. ``progress(done,
+    total)`` is passed to :func:`exosmc.simulate`; ``sim_overrides`` replace fields of the setup's
+    :class:`~exosmc.sim.SimOptions` (e.g. ``dt``).
     """
-
-    name: str
-    result: Result
-    diverged: str | None = None
-
-
-def run_controller(setup, name: str, progress=None, **sim_overrides) -> Run:
-    """Simulate controller ``name`` on the setup's plant and task.
-
-    ``progress(done, total)`` is passed to :func:`exosmc.simulate`; ``sim_overrides`` replace the
-    setup's simulation options (e.g. ``dt``).
-    """
-    options = {**setup.sim, **sim_overrides}
-    controller = check_initial_error(setup, name, options.get("initial_error"))
-    try:
-        return Run(name, simulate(setup.plant, controller, setup.task, progress=progress, **options))
-    except SimulationDiverged as error:
-        return Run(name, error.partial, str(error))
+    options = dataclasses.replace(setup.sim, on_divergence="return", **sim_overrides)
+    controller = check_initial_error(setup, ref, options.initial_error)
+    return simulate(setup.plant, controller, setup.task, options=options, progress=progress)
 
 
-_FROM_SETUP = object()
-
-
-def check_initial_error(setup, name: str, initial_error=_FROM_SETUP):
-    """A fresh controller ``name`` of the setup, after checking that the initial error (default: the
+def check_initial_error(setup, ref: str, initial_error=None):
+    """A fresh controller ``ref`` of the setup, after checking that the initial error (default: the
     setup's) lies inside its funnel, if it has one.
 
     Raises
@@ -55,11 +32,11 @@ def check_initial_error(setup, name: str, initial_error=_FROM_SETUP):
     ConfigError
         Naming ``sim.initial_error`` and the allowed bound.
     """
-    controller = setup.controller(name)
-    e0 = setup.sim.get("initial_error") if initial_error is _FROM_SETUP else initial_error
-    if e0 is not None and hasattr(controller, "funnel_bound"):
+    controller = setup.controller(ref)
+    e0 = setup.sim.initial_error if initial_error is None else initial_error
+    if isinstance(controller, HasFunnel):
         bound = controller.funnel_bound(0.0)
         if np.any(np.abs(np.broadcast_to(np.asarray(e0, dtype=float), bound.shape)) >= bound):
-            raise ConfigError(f"sim.initial_error = {e0!r} is outside the {name} funnel; allowed: "
+            raise ConfigError(f"sim.initial_error = {e0!r} is outside the {controller.name} funnel; allowed: "
                               f"|e(0)| < delta phi_0 = {float(np.min(bound)):g} rad")
     return controller

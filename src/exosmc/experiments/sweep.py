@@ -4,51 +4,53 @@ time, to show where each holds and where it fails (funnel exits, divergence)."""
 from __future__ import annotations
 
 import csv
-import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from exosmc.experiments.config import build
-from exosmc.experiments.paper import PAPER_TABLE_II
+from exosmc.control import registry
+from exosmc.experiments.config import Config, build
+from exosmc.experiments.paper_reference import PAPER_CONTROLLERS, paper_levels
 from exosmc.experiments.runs import run_controller
 from exosmc.experiments.toml_writer import dumps
 
 DEFAULT_SCALES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0)
 DEFAULT_DTS = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3)  # beyond 4 ms: where it breaks
-CONTROLLERS = ("ppf-ftsmc", "conventional-smc")
+CONTROLLERS = PAPER_CONTROLLERS
 COLUMNS = ("controller", "scale", "dt", "mse_x", "mse_y", "mse_z", "joint_max", "funnel_exits", "diverged",
            "diverged_at", "wall_s")
 
-_SETUPS: dict = {}  # per process: setups by (document, scenario, seed, scale), so each task's IK runs once
+_SETUPS: dict = {}  # per process: setups by (config, scale), so each task's IK runs once
 
 
-def _setup(document, scenario, seed, scale):
-    key = (json.dumps(document, sort_keys=True, default=repr), scenario, seed, scale)
+def _setup(config: Config, scale: float, controllers):
+    key = (repr(config), scale)
     if key not in _SETUPS:
-        _SETUPS[key] = build(document, scenario=scenario, seed=seed, plant_scale=scale)
+        _SETUPS[key] = build(config.replace(scale=scale), controllers=controllers)
     return _SETUPS[key]
 
 
 def run_point(job: dict) -> dict:
-    """One sweep point: ``job`` has document, scenario, seed, scale, dt, controller, duration."""
+    """One sweep point: ``job`` has config, scale, dt, controller, duration."""
     started = time.perf_counter()
-    setup = _setup(job["document"], job["scenario"], job["seed"], job["scale"])
+    for ref in job["controllers"]:  # a worker process loads controllers named by reference itself
+        registry.controller_class(ref)
+    setup = _setup(job["config"], job["scale"], job["controllers"])
     overrides = {"dt": job["dt"]}
     if job["duration"] is not None:
         overrides["duration"] = job["duration"]
-    run = run_controller(setup, job["controller"], **overrides)
-    result = run.result
+    result = run_controller(setup, job["controller"], **overrides)
+    diverged = result.status != "ok"
     m = result.metrics() if len(result.t) > 1 else {"mse_x": np.nan, "mse_y": np.nan, "mse_z": np.nan,
                                                      "joint_max": [np.nan], "funnel_exits": 0}
     return {
-        "controller": job["controller"], "scale": job["scale"], "dt": job["dt"],
+        "controller": registry.controller_class(job["controller"]).name, "scale": job["scale"], "dt": job["dt"],
         "mse_x": m["mse_x"], "mse_y": m["mse_y"], "mse_z": m["mse_z"],
         "joint_max": float(np.max(m["joint_max"])), "funnel_exits": m["funnel_exits"],
-        "diverged": run.diverged is not None,
-        "diverged_at": float(result.t[-1]) if run.diverged is not None and len(result.t) else None,
+        "diverged": diverged,
+        "diverged_at": float(result.t[-1]) if diverged and len(result.t) else None,
         "wall_s": time.perf_counter() - started,
     }
 
@@ -61,17 +63,16 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
             writer.writerow({k: ("" if row[k] is None else row[k]) for k in COLUMNS})
 
 
-def run_sweep(document: dict, out_dir, *, scenario: str = "paper", seed: int | None = None,
-              scales=DEFAULT_SCALES, dts=DEFAULT_DTS, duration: float | None = None, workers: int = 2,
-              progress=None) -> dict:
+def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS, duration: float | None = None,
+              workers: int = 2, progress=None, controllers=CONTROLLERS) -> dict:
     """Run both sweeps and write ``sweep_scale.csv``, ``sweep_dt.csv``, ``fig_sweep_scale.png``,
     ``fig_sweep_dt.png``, ``config.toml`` (the configuration at scale 1) and ``sweep_settings.toml``
     into ``out_dir``.
 
     Parameters
     ----------
-    document : dict
-        A checked config (see :mod:`exosmc.experiments.config`).
+    config : Config
+        The configuration at scale 1 (see :mod:`exosmc.experiments.config`).
     scales : sequence of float
         Multipliers of the scenario's uncertainty (parameter error, wearer, friction, tau_p), each in [0, 3].
     dts : sequence of float
@@ -80,6 +81,8 @@ def run_sweep(document: dict, out_dir, *, scenario: str = "paper", seed: int | N
         Processes (1: in this process).
     progress : callable or None
         ``progress(label, done, total)`` after each point.
+    controllers : sequence of str
+        Names or ``file.py:Class`` references (default: the paper's two).
 
     Returns
     -------
@@ -90,13 +93,13 @@ def run_sweep(document: dict, out_dir, *, scenario: str = "paper", seed: int | N
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    base = build(document, scenario=scenario, seed=seed)
-    seed = base.seed
-    dt0 = base.sim["dt"]
-    common = {"document": document, "scenario": scenario, "seed": seed, "duration": duration}
+    controllers = list(controllers)
+    base = build(config, controllers=controllers)
+    dt0 = base.sim.dt
+    common = {"config": config, "duration": duration, "controllers": controllers}
     jobs = {
-        "scale": [{**common, "scale": float(k), "dt": dt0, "controller": c} for k in scales for c in CONTROLLERS],
-        "dt": [{**common, "scale": 1.0, "dt": float(dt), "controller": c} for dt in dts for c in CONTROLLERS],
+        "scale": [{**common, "scale": float(k), "dt": dt0, "controller": c} for k in scales for c in controllers],
+        "dt": [{**common, "scale": 1.0, "dt": float(dt), "controller": c} for dt in dts for c in controllers],
     }
     if not len(scales) or not len(dts):
         raise ValueError("run_sweep needs at least one scale and one sampling time")
@@ -117,13 +120,14 @@ def run_sweep(document: dict, out_dir, *, scenario: str = "paper", seed: int | N
             pool.shutdown()
     _write_csv(out / "sweep_scale.csv", rows["scale"])
     _write_csv(out / "sweep_dt.csv", rows["dt"])
-    paper = {name: dict(zip(("mse_x", "mse_y", "mse_z"), levels)) for name, levels in PAPER_TABLE_II.items()}
+    paper = paper_levels()
     plot_sweep(rows["scale"], out / "fig_sweep_scale.png", "scale", "uncertainty scale (-)",
                references=paper)
     dt_rows = [{**r, "dt_ms": r["dt"] * 1e3} for r in rows["dt"]]
     plot_sweep(dt_rows, out / "fig_sweep_dt.png", "dt_ms", "sampling time (ms)", references=paper)
     (out / "config.toml").write_text(dumps(base.merged))
     (out / "sweep_settings.toml").write_text(dumps({"sweep": {
-        "scales": [float(k) for k in scales], "dts": [float(d) for d in dts], "controllers": list(CONTROLLERS),
+        "scales": [float(k) for k in scales], "dts": [float(d) for d in dts],
+        "controllers": [registry.controller_class(c).name for c in controllers],
         "duration": duration if duration is not None else base.task.duration}}))
     return rows

@@ -187,16 +187,25 @@ class Robot:
 
     # -- export --------------------------------------------------------------------------------
     def to_urdf(self) -> str:
-        """This robot as URDF text (loadable by Pinocchio, ROS and other URDF tools).
+        """This robot as URDF text (loadable by Pinocchio, ROS, PyBullet and other URDF tools).
 
-        URDF has no element for gravity or rotor inertia: set the loading tool's gravity and armature
-        from :attr:`params` (``[link.armature for link in params.links]``)."""
+        The root link ``world`` has z up: the fixed joint ``world_to_base`` places ``base`` (frame 0)
+        with :func:`exosmc.model.export.world_from_base_rotation` of :attr:`params`' gravity, so the
+        tools' default gravity (-z of ``world``, 9.81 m/s^2 in Pinocchio) is this robot's. URDF has
+        no rotor-inertia element: an XML comment at the top lists each joint's armature (kg m^2),
+        which the loading tool must set (``model.armature[:] = [link.armature for link in
+        params.links]``). Positions relative to ``base`` are :meth:`forward_kinematics`'s."""
         from exosmc.model.export import robot_to_urdf
 
         return robot_to_urdf(self._params)
 
     def to_mjcf(self) -> str:
-        """This robot as MuJoCo MJCF text, with a site named ``end_effector``."""
+        """This robot as MuJoCo MJCF text, with a site named ``end_effector``.
+
+        A massless, jointless body ``base`` (frame 0) rotated as in :meth:`to_urdf` holds the chain,
+        under MuJoCo's default gravity direction with this robot's magnitude (``0 0 -|g|``, m/s^2).
+        The joint vector and armature (kg m^2) are ours; the site is at
+        ``R_world_base @ forward_kinematics(q)`` in MuJoCo's world frame, m."""
         from exosmc.model.export import robot_to_mjcf
 
         return robot_to_mjcf(self._params)

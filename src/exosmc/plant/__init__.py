@@ -1,13 +1,19 @@
-"""The true plant: nominal model plus uncertainty, the wearer's arm, friction and perturbation."""
+"""The true plant: nominal model plus a list of parts (uncertainty, the wearer's arm, friction,
+perturbation), each one module in :mod:`exosmc.plant.parts`."""
 
-from exosmc.plant.friction import JointFriction
-from exosmc.plant.perturbation import ExternalPerturbation
+from exosmc.plant.contract import (DEFAULT_SEED, SCENARIOS, ParameterPart, TimeTorquePart, TorquePart,
+                                   register_part)
+from exosmc.plant.parts.friction import JointFriction
+from exosmc.plant.parts.perturbation import ExternalPerturbation
+from exosmc.plant.parts.uncertainty import ParameterUncertainty
+from exosmc.plant.parts.wearer import WearerArm
 from exosmc.plant.plant import Plant
-from exosmc.plant.scenarios import DEFAULT_SEED, SCENARIOS, make_plant, scenario_defaults
-from exosmc.plant.uncertainty import ParameterUncertainty
-from exosmc.plant.wearer import WearerArm
+from exosmc.plant.registry import part_types
+from exosmc.plant.scenarios import make_plant, scenario_defaults
+from exosmc.plant.stepper import PlainStepper, Stepper
 
 __all__ = [
-    "DEFAULT_SEED", "SCENARIOS", "ExternalPerturbation", "JointFriction", "ParameterUncertainty", "Plant",
-    "WearerArm", "make_plant", "scenario_defaults",
+    "DEFAULT_SEED", "SCENARIOS", "ExternalPerturbation", "JointFriction", "ParameterPart", "ParameterUncertainty",
+    "PlainStepper", "Plant", "Stepper", "TimeTorquePart", "TorquePart", "WearerArm", "make_plant", "part_types",
+    "register_part", "scenario_defaults",
 ]

@@ -1,8 +1,8 @@
-"""The true plant: D(q) ddq + C(q, dq) dq + G(q) = tau + tau_p(t) - tau_f(dq)  (spec eq. 1).
+"""The true plant: D(q) ddq + C(q, dq) dq + G(q) = tau + sum of torque parts  (spec eq. 1).
 
-D, C and G are those of the true rigid body (nominal parameters with uncertainty and the wearer's
-arm); tau_f is joint friction and tau_p the external perturbation. Controllers never see this
-object: they are built from the nominal :class:`exosmc.model.Robot` only.
+D, C and G are those of the true rigid body: the nominal parameters with every parameter part
+applied (uncertainty, the wearer's arm); the torque parts add tau_p(t) and -tau_f(dq). Controllers
+never see this object: they are built from the nominal :class:`exosmc.model.Robot` only.
 """
 
 from __future__ import annotations
@@ -12,10 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from exosmc.model.robot import Robot
-from exosmc.plant.friction import JointFriction
-from exosmc.plant.perturbation import ExternalPerturbation
-from exosmc.plant.uncertainty import ParameterUncertainty
-from exosmc.plant.wearer import WearerArm
+from exosmc.plant.contract import ParameterPart, TimeTorquePart, TorquePart
+from exosmc.plant.registry import part_types
+from exosmc.plant.stepper import Stepper
 
 
 @dataclass(frozen=True)
@@ -25,76 +24,84 @@ class Plant:
     Attributes
     ----------
     robot : Robot
-        The true rigid body (after uncertainty and the wearer's arm).
-    friction : JointFriction or None
-    perturbation : ExternalPerturbation or None
+        The true rigid body (after the parameter parts).
+    parts : dict of str to part
+        The parts in force, by ``part_name``, in registry order (a part that is off is absent).
     scenario : str
         Name of the scenario it was made from, for reports.
-    parts : dict
-        The parts it was made from (uncertainty, wearer, friction, perturbation), for reports.
     """
 
     robot: Robot
-    friction: JointFriction | None = None
-    perturbation: ExternalPerturbation | None = None
-    scenario: str = "custom"
     parts: dict = field(default_factory=dict, compare=False)
+    scenario: str = "custom"
+
+    @classmethod
+    def from_parts(cls, nominal: Robot, parts: dict, scenario: str = "custom") -> "Plant":
+        """The nominal robot with ``parts`` (name -> part, applied in the given order)."""
+        params = nominal.params
+        for part in parts.values():
+            if isinstance(part, ParameterPart):
+                params = part.apply(params)
+        robot = nominal if params is nominal.params else nominal.with_parameters(params)
+        return cls(robot=robot, parts=dict(parts), scenario=scenario)
+
+    def __post_init__(self):
+        # Time-only torques first, then those of the state, so u = (tau + tau_p) - tau_f.
+        torque = [p for p in self.parts.values() if isinstance(p, TorquePart)]
+        timed = [p for p in torque if isinstance(p, TimeTorquePart)]
+        object.__setattr__(self, "_time_parts", tuple(timed))
+        object.__setattr__(self, "_state_parts", tuple(p for p in torque if p not in timed))
 
     @property
     def n(self) -> int:
         """Number of joints."""
         return self.robot.n
 
-    def external_torque(self, t: float) -> np.ndarray:
-        """tau_p(t), (n,) N m (zero when there is no perturbation)."""
-        return np.zeros(self.n) if self.perturbation is None else self.perturbation(t)
+    def part(self, name: str):
+        """The part called ``name``, or None when it is off."""
+        return self.parts.get(name)
 
-    def friction_torque(self, dq: np.ndarray) -> np.ndarray:
-        """tau_f(dq), (n,) N m (zero when there is no friction)."""
-        return np.zeros(self.n) if self.friction is None else self.friction.torque(dq)
+    def external_torque(self, t: float) -> np.ndarray:
+        """The time-only torques at t s (tau_p), (n,) N m; zeros when there are none."""
+        total = np.zeros(self.n)
+        for part in self._time_parts:
+            total = total + part.joint_torque(t, None, None)
+        return total
+
+    def external_torques(self, times: np.ndarray) -> np.ndarray | None:
+        """The time-only torques at each of ``times`` s, (m, n) N m, or None when there are none."""
+        if not self._time_parts:
+            return None
+        total = self._time_parts[0].sample(times)
+        for part in self._time_parts[1:]:
+            total = total + part.sample(times)
+        return total
 
     def acceleration(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ddq of the true plant, (n,) rad/s^2, for actuator torque tau (n,) N m at time t s."""
-        if self.perturbation is not None:
-            tau = tau + self.perturbation(t)
+        for part in self._time_parts:
+            tau = tau + part.joint_torque(t, q, dq)
         return self.forced_acceleration(q, dq, tau)
 
     def forced_acceleration(self, q: np.ndarray, dq: np.ndarray, tau_total: np.ndarray) -> np.ndarray:
-        """ddq for a given total joint torque tau + tau_p (n,) N m; friction is applied here.
-
-        With :meth:`external_torques` sampled in advance, this lets the closed loop integrate
-        without evaluating tau_p inside each Runge-Kutta stage.
-        """
-        if self.friction is not None:
-            tau_total = tau_total - self.friction.torque(dq)
+        """ddq for a given actuator torque plus the time-only torques, (n,) N m; the state-dependent
+        parts (friction) are added here."""
+        for part in self._state_parts:
+            tau_total = tau_total + part.joint_torque(0.0, q, dq)
         return self.robot.forward_dynamics(q, dq, tau_total)
 
-    def external_torques(self, times: np.ndarray) -> np.ndarray | None:
-        """tau_p at each of ``times`` s, (m, n) N m, or None when there is no perturbation."""
-        return None if self.perturbation is None else self.perturbation.sample(times)
+    def stepper(self, times: np.ndarray, substeps: int) -> Stepper:
+        """Integrates this plant over the sample grid ``times`` s, torque held (see :class:`Stepper`)."""
+        return Stepper(self, times, substeps)
 
     def lumped_uncertainty(self, nominal: Robot, t: float, q, dq, tau) -> np.ndarray:
         """N of spec eq. (2): ddq_true - D0^-1 (tau - F0), (n,) rad/s^2, as the controller sees it."""
         return self.acceleration(t, q, dq, tau) - nominal.forward_dynamics(q, dq, tau)
 
     def describe(self) -> dict:
-        """Plain-data description of the scenario, for summaries and reports."""
+        """Plain-data description: scenario, true mass, and every registered part (None when off)."""
         out = {"scenario": self.scenario, "true_total_mass_kg": self.robot.total_mass}
-        for name, part in self.parts.items():
-            out[name] = None if part is None else _plain(part)
+        for name in part_types():
+            part = self.parts.get(name)
+            out[name] = None if part is None else part.describe()
         return out
-
-
-def _plain(part) -> dict:
-    out = {}
-    for name in part.__dataclass_fields__:
-        value = getattr(part, name)
-        if isinstance(value, np.random.Generator):
-            continue
-        out[name] = value.tolist() if isinstance(value, np.ndarray) else value
-    if isinstance(part, WearerArm):
-        out["arm_mass_kg"] = part.total_mass()
-    return out
-
-
-__all__ = ["ExternalPerturbation", "JointFriction", "ParameterUncertainty", "Plant", "WearerArm"]

@@ -7,11 +7,11 @@ colour in every figure (:func:`display_name`, :func:`controller_color`).
 
 from exosmc.plots.joints import fig3_joints, fig4_errors, fig5_torques
 from exosmc.plots.result import plot_result
-from exosmc.plots.style import CONTROLLER_COLORS, DISPLAY_NAMES, controller_color, display_name
+from exosmc.plots.style import controller_color, display_name
 from exosmc.plots.sweep import plot_sweep
 from exosmc.plots.workspace import fig2_workspace
 
 __all__ = [
-    "CONTROLLER_COLORS", "DISPLAY_NAMES", "controller_color", "display_name", "fig2_workspace", "fig3_joints",
+    "controller_color", "display_name", "fig2_workspace", "fig3_joints",
     "fig4_errors", "fig5_torques", "plot_result", "plot_sweep",
 ]

@@ -28,7 +28,7 @@ AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
 
 def _title(result) -> str:
     title = display_name(result.controller)
-    scenario = result.info.get("plant", {}).get("scenario") if isinstance(result.info.get("plant"), dict) else None
+    scenario = result.info.plant.get("scenario") if isinstance(result.info.plant, dict) else None
     return f"{title}, scenario '{scenario}'" if scenario else title
 
 

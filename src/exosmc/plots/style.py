@@ -9,29 +9,13 @@ built and saved), so the global ``rcParams`` are never modified.
 from __future__ import annotations
 
 import functools
-import zlib
 from pathlib import Path
 
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
-#: Display name of each known controller.
-DISPLAY_NAMES = {
-    "ppf-ftsmc": "PPF-FTSMC (proposed)",
-    "conventional-smc": "Conventional SMC",
-    "computed-torque": "Computed torque PD",
-}
-
-#: Colour of each known controller, the same in every figure (colour-blind-safe Okabe-Ito hues).
-CONTROLLER_COLORS = {
-    "ppf-ftsmc": "#0072b2",  # blue
-    "conventional-smc": "#d55e00",  # vermilion
-    "computed-torque": "#009e73",  # bluish green
-}
-
-#: Colours for controllers not listed above, picked by a hash of the name (stable across runs).
-FALLBACK_COLORS = ("#cc79a7", "#e69f00", "#56b4e9", "#8c564b", "#7f7f7f", "#bcbd22")
+from exosmc.control import registry
 
 #: The reference (desired) signal.
 DESIRED_COLOR = "black"
@@ -66,7 +50,7 @@ STYLE = {
 
 
 def display_name(controller: str) -> str:
-    """The name of ``controller`` as shown in figures and tables.
+    """The name of ``controller`` as shown in figures and tables (its class's ``display_name``).
 
     Parameters
     ----------
@@ -77,25 +61,19 @@ def display_name(controller: str) -> str:
     -------
     str
     """
-    return DISPLAY_NAMES.get(controller, controller)
+    return registry.display_name(controller)
 
 
 def controller_color(controller: str) -> str:
-    """The colour of ``controller``, identical in every figure.
-
-    Parameters
-    ----------
-    controller : str
-        A controller name; unknown names get a stable colour from :data:`FALLBACK_COLORS`.
+    """The colour of ``controller``, identical in every figure (its class's ``color``, else a
+    stable colour picked by a hash of the name).
 
     Returns
     -------
     str
         A matplotlib colour.
     """
-    if controller in CONTROLLER_COLORS:
-        return CONTROLLER_COLORS[controller]
-    return FALLBACK_COLORS[zlib.crc32(controller.encode()) % len(FALLBACK_COLORS)]
+    return registry.color(controller)
 
 
 def styled(function):
@@ -147,10 +125,11 @@ def series(results: dict) -> list[tuple[str, str, object]]:
     if not results:
         raise ValueError("no results to plot")
     out, used = [], set()
-    spare = [*FALLBACK_COLORS, *CONTROLLER_COLORS.values()]
+    known = registry.names()
+    spare = [*registry.FALLBACK_COLORS, *(controller_color(name) for name in known)]
     for key, result in results.items():
         key = str(key)
-        name = key if key in CONTROLLER_COLORS else getattr(result, "controller", key)
+        name = key if key in known else getattr(result, "controller", key)
         color = controller_color(name)
         if color in used:
             color = next((c for c in spare if c not in used), color)

@@ -1,7 +1,13 @@
-"""The closed loop and its record."""
+"""The closed loop (plant -> sensor -> controller -> actuator -> plant) and its record."""
 
-from exosmc.sim.integrators import rk4_step
+from exosmc.plant.integrators import rk4_step
 from exosmc.sim.loop import SimulationDiverged, simulate
-from exosmc.sim.result import Result
+from exosmc.sim.monitors import DivergenceMonitor, Monitor, Stop
+from exosmc.sim.options import SimOptions
+from exosmc.sim.result import Result, RunInfo
+from exosmc.sim.stages import Actuator, IdealActuator, IdealSensor, Sensor
 
-__all__ = ["Result", "SimulationDiverged", "rk4_step", "simulate"]
+__all__ = [
+    "Actuator", "DivergenceMonitor", "IdealActuator", "IdealSensor", "Monitor", "Result", "RunInfo", "Sensor",
+    "SimOptions", "SimulationDiverged", "Stop", "rk4_step", "simulate",
+]

@@ -1,12 +1,66 @@
-"""One closed-loop run: every recorded array, with metrics, export and a plot."""
+"""One closed-loop run: every recorded array, its status, typed run information, metrics, export,
+read-back and a plot."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+#: Status of a run that went to its end.
+OK = "ok"
+#: Status of a run stopped by the divergence monitor.
+DIVERGED = "diverged"
+
+_ARRAYS = ("t", "q", "dq", "q_d", "dq_d", "ddq_d", "tau", "x", "x_d")
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What a run was made of, as plain data.
+
+    Attributes
+    ----------
+    controller : str
+        The controller's name.
+    gains : dict of str to list
+        The gains in use (per joint), as the controller reports them ({} if it reports none).
+    plant : dict
+        ``plant.describe()``: scenario, true mass and every part.
+    dt : float
+        Sampling period, s.
+    substeps : int
+        RK4 steps per sample.
+    duration : float
+        Asked length of the run, s.
+    torque_limit : list or None
+        Actuator saturation in force, N m.
+    sensor, actuator : dict
+        The stages' descriptions.
+    """
+
+    controller: str
+    gains: dict = field(default_factory=dict)
+    plant: dict = field(default_factory=dict)
+    dt: float = 0.0
+    substeps: int = 1
+    duration: float = 0.0
+    torque_limit: list | None = None
+    sensor: dict = field(default_factory=dict)
+    actuator: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """Plain data (for JSON)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "RunInfo":
+        """The inverse of :meth:`to_dict` (unknown keys are ignored, for files of later versions)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in names})
 
 
 @dataclass(frozen=True)
@@ -18,19 +72,23 @@ class Result:
     t : (m,) s
     q, dq : (m, n) rad, rad/s, the true joint state at t_k
     q_d, dq_d, ddq_d : (m, n) rad, rad/s, rad/s^2, the reference
-    tau : (m, n) N m, the torque applied over [t_k, t_k + dt) (after any saturation)
+    tau : (m, n) N m, the torque applied over [t_k, t_k + dt) (after the actuator)
     x, x_d : (m, 3) m, end-effector actual and desired positions, base frame
-    diagnostics : dict of str to (m, n)
-        The controller's internal signals (PPF-FTSMC: ``eps``, ``s``, ``phi``, ``r``;
+    signals : dict of str to (m, n)
+        Per-sample internal signals of the controller (PPF-FTSMC: ``eps``, ``s``, ``phi``, ``r``;
         conventional SMC: ``sigma``).
-    info : dict
-        Controller name and gains, plant description, dt, substeps, torque limit, saturation counts
-        and the controller's final diagnostics (funnel exits), all plain data.
-
-    Notes
-    -----
-    ``metrics()`` and ``plot()`` are conveniences that call :mod:`exosmc.metrics` and
-    :mod:`exosmc.plots`, which work on this object's arrays.
+    counters : dict
+        End-of-run counters: the controller's (``funnel_exits``, ``first_exit_time``) and the
+        actuator's (``saturated_samples``), plain data.
+    funnel_bound : (m, n) rad or None
+        delta phi(t_k) of a controller with a funnel.
+    info : RunInfo
+    status : str
+        ``"ok"``, ``"diverged"``, or a monitor's stop reason.
+    message : str
+        Why it stopped early ("" when ok).
+    stop_time : float or None
+        s, when a stopped run was stopped (None when ok).
     """
 
     t: np.ndarray
@@ -42,13 +100,23 @@ class Result:
     tau: np.ndarray
     x: np.ndarray
     x_d: np.ndarray
-    diagnostics: dict = field(default_factory=dict)
-    info: dict = field(default_factory=dict)
+    signals: dict = field(default_factory=dict)
+    counters: dict = field(default_factory=dict)
+    funnel_bound: np.ndarray | None = None
+    info: RunInfo = field(default_factory=lambda: RunInfo("?"))
+    status: str = OK
+    message: str = ""
+    stop_time: float | None = None
 
     @property
     def controller(self) -> str:
         """Name of the controller that made this run."""
-        return self.info.get("controller", "?")
+        return self.info.controller
+
+    @property
+    def ok(self) -> bool:
+        """True when the run went to its end."""
+        return self.status == OK
 
     @property
     def e(self) -> np.ndarray:
@@ -62,10 +130,7 @@ class Result:
 
     def funnel(self) -> np.ndarray | None:
         """delta phi(t_k), (m, n) rad, the prescribed error bound, if the controller has one."""
-        if "phi" not in self.diagnostics:
-            return None
-        delta = np.asarray(self.info["gains"]["delta"])
-        return delta * self.diagnostics["phi"]
+        return self.funnel_bound
 
     def metrics(self, **options) -> dict:
         """Every metric of :func:`exosmc.metrics.compute_metrics` as a plain dict."""
@@ -91,8 +156,14 @@ class Result:
         table = np.column_stack([self.t, self.q, self.dq, self.q_d, self.tau, self.x, self.x_d])
         return header, table
 
+    def run_record(self) -> dict:
+        """``run.json``: status, message, stop time, counters and the run information."""
+        return {"status": self.status, "message": self.message, "stop_time": self.stop_time,
+                "counters": self.counters, **self.info.to_dict()}
+
     def save(self, directory) -> Path:
-        """Write ``timeseries.csv``, ``metrics.json`` and ``run.json`` (settings) into ``directory``.
+        """Write ``timeseries.csv`` (for reading), ``arrays.npz`` (every array, exact),
+        ``metrics.json`` and ``run.json`` into ``directory``; :meth:`load` reads them back.
 
         Returns
         -------
@@ -104,6 +175,24 @@ class Result:
         header, table = self.columns()
         np.savetxt(directory / "timeseries.csv", table, delimiter=",", header=",".join(header), comments="",
                    fmt="%.10g")
-        (directory / "metrics.json").write_text(json.dumps(self.metrics(), indent=2) + "\n")
-        (directory / "run.json").write_text(json.dumps(self.info, indent=2) + "\n")
+        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        arrays |= {f"signal_{name}": value for name, value in self.signals.items()}
+        if self.funnel_bound is not None:
+            arrays["funnel_bound"] = self.funnel_bound
+        np.savez(directory / "arrays.npz", **arrays)
+        metrics = self.metrics() if len(self.t) else {}
+        (directory / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        (directory / "run.json").write_text(json.dumps(self.run_record(), indent=2) + "\n")
         return directory
+
+    @classmethod
+    def load(cls, directory) -> "Result":
+        """The result that :meth:`save` wrote into ``directory``, arrays equal bit for bit."""
+        directory = Path(directory)
+        record = json.loads((directory / "run.json").read_text())
+        with np.load(directory / "arrays.npz") as data:
+            arrays = {name: data[name] for name in data.files}
+        signals = {name[len("signal_"):]: arrays.pop(name) for name in list(arrays) if name.startswith("signal_")}
+        return cls(**{name: arrays[name] for name in _ARRAYS}, signals=signals, counters=record["counters"],
+                   funnel_bound=arrays.get("funnel_bound"), info=RunInfo.from_dict(record),
+                   status=record["status"], message=record["message"], stop_time=record["stop_time"])

@@ -14,12 +14,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
-from exosmc.checks import check_range
 from exosmc.model.robot import Robot
 from exosmc.task.ik import IKError, PositionIK
-
-#: Default preferred posture, deg: arm raised 55 deg forward, turned 30 deg out, elbow at 80 deg.
-DEFAULT_POSTURE_DEG = (30.0, 55.0, 0.0, 80.0, 0.0, 0.0, 0.0)
+from exosmc.task.options import DEFAULT_POSTURE_DEG, TaskOptions
 
 
 def _unit(v, name) -> np.ndarray:
@@ -36,6 +33,8 @@ class RectangleTask:
     ----------
     robot : Robot
         Nominal model used for inverse kinematics.
+    **options
+        Any field of :class:`exosmc.task.options.TaskOptions` (defaults there):
     width, height : float
         Side lengths along ``u`` and ``v``, m, in (0, 0.5].
     centre : (3,) m or None
@@ -60,25 +59,12 @@ class RectangleTask:
         If an option is out of range, or the rectangle cannot be followed inside the joint limits.
     """
 
-    def __init__(
-        self,
-        robot: Robot,
-        *,
-        width: float = 0.15,
-        height: float = 0.10,
-        centre=None,
-        u=(0.0, 1.0, 0.0),
-        v=(0.5, 0.0, -1.0),
-        posture=None,
-        duration: float = 8.0,
-        node_spacing: float = 0.005,
-        joint_margin: float = 0.1,
-    ):
-        check_range("task.width", width, 0.0, 0.5, low_open=True)
-        check_range("task.height", height, 0.0, 0.5, low_open=True)
-        check_range("task.duration", duration, 0.0, 120.0, low_open=True)
-        check_range("task.node_spacing", node_spacing, 0.0, 0.05, low_open=True)
-        check_range("task.joint_margin", joint_margin, 0.0, 0.5)
+    def __init__(self, robot: Robot, **options):
+        opts = TaskOptions(**options)  # every option checked, defaults in one place
+        width, height, duration = opts.width, opts.height, opts.duration
+        centre, u, v, posture = opts.centre, opts.u, opts.v, opts.posture
+        node_spacing, joint_margin = opts.node_spacing, opts.joint_margin
+        self.options = opts
         self.robot = robot
         self.width, self.height, self.duration = float(width), float(height), float(duration)
         posture = np.radians(DEFAULT_POSTURE_DEG) if posture is None else np.asarray(posture, dtype=float)

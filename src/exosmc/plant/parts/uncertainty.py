@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from exosmc.checks import check_range
 from exosmc.model.parameters import RobotParameters
+from exosmc.plant.contract import register_part
+from exosmc.schema import check_length, option, validate_options
 
 
 def _frozen(value) -> np.ndarray:
@@ -16,6 +19,7 @@ def _frozen(value) -> np.ndarray:
     return arr
 
 
+@register_part
 @dataclass(frozen=True)
 class ParameterUncertainty:
     """How the true links differ from the nominal model.
@@ -30,16 +34,21 @@ class ParameterUncertainty:
         Added to each link's centre of mass, link-frame axes, m; each component in [-0.05, 0.05].
     """
 
-    mass_scale: np.ndarray = field(default_factory=lambda: _frozen(1.0))
-    inertia_scale: np.ndarray = field(default_factory=lambda: _frozen(1.0))
-    com_shift: np.ndarray = field(default_factory=lambda: _frozen([0.0, 0.0, 0.0]))
+    part_name: ClassVar[str] = "uncertainty"
+    rank: ClassVar[int] = 0
+
+    mass_scale: np.ndarray = option(kind="numbers", low=0.5, high=2.0, factory=lambda: _frozen(1.0),
+                                    doc="true mass / nominal mass, per link")
+    inertia_scale: np.ndarray = option(kind="numbers", low=0.5, high=2.0, factory=lambda: _frozen(1.0),
+                                       doc="true inertia / nominal inertia, per link")
+    com_shift: np.ndarray = option(kind="table", low=-0.05, high=0.05, unit="m",
+                                   factory=lambda: _frozen([0.0, 0.0, 0.0]),
+                                   doc="added to each centre of mass, link axes (3 or n rows of 3)")
 
     def __post_init__(self):
         for name in ("mass_scale", "inertia_scale", "com_shift"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
-        check_range("uncertainty.mass_scale", self.mass_scale, 0.5, 2.0)
-        check_range("uncertainty.inertia_scale", self.inertia_scale, 0.5, 2.0)
-        check_range("uncertainty.com_shift", self.com_shift, -0.05, 0.05)
+        validate_options(self, "uncertainty")
         if self.com_shift.shape[-1:] != (3,) or self.com_shift.ndim > 2:
             raise ValueError("uncertainty.com_shift: expected 3 numbers or one row of 3 per link")
 
@@ -53,6 +62,28 @@ class ParameterUncertainty:
             inertia_scale=1.0 + rng.uniform(-spread, spread, n),
             com_shift=rng.uniform(-com_spread, com_spread, (n, 3)),
         )
+
+    @classmethod
+    def scenario_fields(cls, scenario: str, n: int) -> dict | None:
+        """In "paper": links 15 % heavier, 15 % more inertia, centres of mass 5 mm off on each axis."""
+        if scenario != "paper":
+            return None
+        return {"mass_scale": 1.15, "inertia_scale": 1.15, "com_shift": [0.005, 0.005, 0.005]}
+
+    @classmethod
+    def build(cls, fields: dict, n: int, rng) -> "ParameterUncertainty":
+        """From checked fields; per-link values must have n entries."""
+        part = cls(**fields)
+        for key in ("mass_scale", "inertia_scale"):
+            check_length(f"uncertainty.{key}", getattr(part, key), n)
+        if part.com_shift.ndim == 2 and part.com_shift.shape[0] != n:
+            raise ValueError(f"uncertainty.com_shift: expected 3 numbers or {n} rows of 3")
+        return part
+
+    def describe(self) -> dict:
+        """Plain data for reports."""
+        return {"mass_scale": self.mass_scale.tolist(), "inertia_scale": self.inertia_scale.tolist(),
+                "com_shift": self.com_shift.tolist()}
 
     def scaled(self, factor: float) -> "ParameterUncertainty":
         """The same error pattern, factor times as large (0 gives the nominal parameters)."""

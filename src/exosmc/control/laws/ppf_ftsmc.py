@@ -37,32 +37,36 @@ from __future__ import annotations
 import numpy as np
 
 from exosmc.control import ppf_kernel
-from exosmc.control.gains import GainError, GainRule, resolve_gains
+from exosmc.control.contract import register
+from exosmc.control.gains import GainError, gain, resolve_gains
 from exosmc.model.robot import Robot
 
 BACKENDS = ("auto", "numpy", "numba")
 
-_POSITIVE = GainRule(0.0)
-_RULES = {
-    "k": _POSITIVE,
-    "lambda": _POSITIVE,
-    "phi_f": _POSITIVE,
-    "phi_0": _POSITIVE,
-    "delta": GainRule(0.0, 1.0, high_open=False),
-    "alpha": _POSITIVE,
-    "mu": _POSITIVE,
-    "gamma_u": _POSITIVE,
-    "gamma_l": GainRule(0.0, 0.5),
-    "nu_1": GainRule(1.0),
-    "nu_2": GainRule(0.5, 1.0),
-    "beta_1": GainRule(0.0, low_open=False),
-    "beta_2": GainRule(0.0, low_open=False),
-    "beta_3": GainRule(0.0, low_open=False),
-    "beta_4": _POSITIVE,
-    "funnel_margin": GainRule(0.0, 0.5),
-}
+#: The gains, defaults from paper eq. (27); the kernel's table rows follow ppf_kernel.GAIN_ORDER.
+GAINS = (
+    gain("k", 150.0, unit="1/s", doc="linear term of the sliding surface (12)"),
+    gain("lambda", 100.0, unit="1/s", doc="terminal term of the sliding surface (12)"),
+    gain("phi_f", 0.01, unit="rad", doc="final funnel half-width, times delta (7)"),
+    gain("phi_0", 0.1, unit="rad", doc="initial funnel half-width, times delta (7)"),
+    gain("delta", 1.0, high=1.0, high_open=False, doc="funnel scale (10)"),
+    gain("alpha", 2.0, unit="1/s", doc="funnel convergence rate (7)"),
+    gain("mu", 0.3, doc="saturation level of the terminal term's derivative (20)"),
+    gain("gamma_u", 0.2, doc="exponent above 1 for |eps| > 1 (13)"),
+    gain("gamma_l", 0.4, high=0.5, doc="exponent below 1 for |eps| <= 1 (13)"),
+    gain("nu_1", 1.7, low=1.0, doc="exponent of the fast reaching term (22)"),
+    gain("nu_2", 0.7, low=0.5, high=1.0, doc="exponent of the finite-time reaching term (22)"),
+    gain("beta_1", 1.0, low_open=False, unit="1/s", doc="linear reaching gain (22)"),
+    gain("beta_2", 1.0, low_open=False, doc="fast reaching gain (22)"),
+    gain("beta_3", 1.0, low_open=False, doc="finite-time reaching gain (22)"),
+    gain("beta_4", 0.3, doc="switching gain, stability condition (26)"),
+    # Not in the paper: outside the funnel the transform is evaluated at the error clipped to
+    # (1 - funnel_margin) delta phi, so torques stay finite (spec point 2).
+    gain("funnel_margin", 0.001, high=0.5, doc="clipping margin outside the funnel (not in the paper)"),
+)
 
 
+@register
 class PPFTSMC:
     """The paper's PPF-FTSMC on the nominal robot model.
 
@@ -73,7 +77,7 @@ class PPFTSMC:
     **gains
         Any of ``k, lambda (or lambda_), phi_f, phi_0, delta, alpha, mu, gamma_u, gamma_l, nu_1, nu_2,
         beta_1, beta_2, beta_3, beta_4, funnel_margin``, each a number or (n,) array; defaults are
-        paper eq. (27) (``exosmc/control/defaults.toml``). Ranges: delta in (0, 1],
+        paper eq. (27) (:data:`GAINS`). Ranges: delta in (0, 1],
         0 < phi_f < phi_0, alpha, k, lambda, mu, gamma_u, beta_4 > 0, gamma_l in (0, 0.5),
         nu_1 > 1, nu_2 in (0.5, 1), beta_1..beta_3 >= 0, funnel_margin in (0, 0.5).
     backend : {"auto", "numpy", "numba"}
@@ -86,10 +90,14 @@ class PPFTSMC:
     """
 
     name = "ppf-ftsmc"
+    display_name = "PPF-FTSMC (proposed)"
+    color = "#0072b2"  # blue
+    rank = 0
+    declared_gains = GAINS
 
     def __init__(self, robot: Robot, backend: str = "auto", **gains):
         self.robot = robot
-        self.gains = resolve_gains(self.name, _RULES, robot.n, gains)
+        self.gains = resolve_gains(self.name, self.declared_gains, robot.n, gains)
         g = self.gains
         if np.any(g["phi_f"] >= g["phi_0"]):
             raise GainError(f"{self.name}.phi_f must be < phi_0 (allowed: 0 < phi_f < phi_0)")
@@ -233,6 +241,14 @@ class PPFTSMC:
 
         The arrays may be overwritten by the next call: copy them to keep them."""
         return self._signals
+
+    def counters(self) -> dict:
+        """Funnel exits in all and per joint, and the time of the first (s, or None)."""
+        return {
+            "funnel_exits": int(self._exits.sum()),
+            "funnel_exits_per_joint": self._exits.tolist(),
+            "first_exit_time": self._first_exit_time,
+        }
 
     @property
     def diagnostics(self) -> dict:

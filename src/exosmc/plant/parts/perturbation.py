@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from exosmc.checks import check_range, per_joint
+from exosmc.plant.contract import paper_sized, register_part
+from exosmc.schema import option
 
 NOISE_COMPONENTS = 32
 
@@ -39,6 +42,7 @@ def _rows(value, k: int, n: int, name: str, per: str) -> np.ndarray:
         ) from None
 
 
+@register_part
 @dataclass(frozen=True)
 class ExternalPerturbation:
     """tau_p(t), (n,) N m.
@@ -68,14 +72,23 @@ class ExternalPerturbation:
         Multiplies the whole signal (for sensitivity studies), in [0, 10].
     """
 
+    part_name: ClassVar[str] = "perturbation"
+    rank: ClassVar[int] = 3
+
     n: int
-    sine_amplitude: np.ndarray = field(default_factory=lambda: _array([]))
-    sine_frequency: np.ndarray = field(default_factory=lambda: _array([]))
-    sine_phase: np.ndarray | None = None
-    step_time: np.ndarray = field(default_factory=lambda: _array([]))
-    step_amplitude: np.ndarray = field(default_factory=lambda: _array([]))
-    noise_rms: np.ndarray | float = 0.0
-    noise_cutoff: float = 20.0
+    sine_amplitude: np.ndarray = option(kind="table", low=-50.0, high=50.0, unit="N m", factory=lambda: _array([]),
+                                        doc="amplitude of each sinusoid (one row per frequency)")
+    sine_frequency: np.ndarray = option(kind="numbers", low=0.0, high=100.0, unit="Hz", factory=lambda: _array([]),
+                                        doc="frequency of each sinusoid")
+    sine_phase: np.ndarray | None = option(None, "table", unit="rad", doc="phase of each sinusoid")
+    step_time: np.ndarray = option(kind="numbers", low=0.0, high=1e6, unit="s", factory=lambda: _array([]),
+                                   doc="onset of each step")
+    step_amplitude: np.ndarray = option(kind="table", low=-50.0, high=50.0, unit="N m", factory=lambda: _array([]),
+                                        doc="amplitude of each step (one row per step)")
+    noise_rms: np.ndarray | float = option(0.0, "numbers", low=0.0, high=10.0, unit="N m",
+                                           doc="RMS of the band-limited noise per joint")
+    noise_cutoff: float = option(20.0, "number", low=0.0, high=500.0, low_open=True, unit="Hz",
+                                 doc="highest noise frequency")
     rng: np.random.Generator | None = field(default=None, repr=False, compare=False)
     scale: float = 1.0
 
@@ -128,6 +141,37 @@ class ExternalPerturbation:
             on = self.step_time[None, :] <= times[:, None]  # (m, steps)
             out += on.astype(float) @ self.step_amplitude
         return self.scale * out
+
+    @classmethod
+    def scenario_fields(cls, scenario: str, n: int) -> dict | None:
+        """In "paper": a 0.5 Hz effort (1 N m at the shoulder), a 5 Hz tremor (0.3 N m), a step at 4 s
+        (1 N m) and 20 Hz band-limited noise (0.2 N m RMS), tapering shoulder to wrist."""
+        if scenario != "paper":
+            return None
+        return {
+            "sine_amplitude": [paper_sized(1.0, n), paper_sized(0.3, n)],
+            "sine_frequency": [0.5, 5.0],
+            "sine_phase": [np.round(np.arange(n) * np.pi / 4, 6).tolist(), np.round(np.arange(n) * np.pi / 3, 6).tolist()],
+            "step_time": [4.0],
+            "step_amplitude": [[1.0, -1.0, 0.5, 0.5, 0.0, 0.0, 0.0][:n]],
+            "noise_rms": paper_sized(0.2, n),
+            "noise_cutoff": 20.0,
+        }
+
+    @classmethod
+    def build(cls, fields: dict, n: int, rng) -> "ExternalPerturbation":
+        """From checked fields; the noise is drawn from ``rng``."""
+        return cls(n=n, rng=rng, **fields)
+
+    def joint_torque(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """tau_p(t), (n,) N m; q and dq are ignored."""
+        return self(t)
+
+    def describe(self) -> dict:
+        """Plain data for reports."""
+        return {name: (None if getattr(self, name) is None else np.asarray(getattr(self, name)).tolist())
+                for name in ("sine_amplitude", "sine_frequency", "sine_phase", "step_time", "step_amplitude",
+                             "noise_rms", "noise_cutoff", "scale")}
 
     def __call__(self, t: float) -> np.ndarray:
         """tau_p at time t (s), (n,) N m."""

@@ -14,15 +14,18 @@ arm to the robot's geometry); the inertia uses the wearer's own segment length, 
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from dataclasses import dataclass
 from importlib.resources import files
+from typing import ClassVar
 
 import numpy as np
 
 from exosmc.model.parameters import RobotParameters
+from exosmc.plant.contract import register_part
 from exosmc.plant.inertia import combine_bodies
-from exosmc.checks import check_range
+from exosmc.schema import option, validate_options
 
 _TABLE = tomllib.loads((files("exosmc.robots") / "de_leva_1996_male.toml").read_text(encoding="utf-8"))
 
@@ -54,6 +57,7 @@ class Segment:
     inertia: np.ndarray
 
 
+@register_part
 @dataclass(frozen=True)
 class WearerArm:
     """A wearer described by body mass and stature.
@@ -69,14 +73,34 @@ class WearerArm:
         anthropometric arm, 0 = no load).
     """
 
-    body_mass: float = 75.0
-    height: float = 1.75
-    scale: float = 1.0
+    part_name: ClassVar[str] = "wearer"
+    rank: ClassVar[int] = 1
+
+    body_mass: float = option(75.0, "number", low=30.0, high=150.0, unit="kg", doc="the wearer's body mass")
+    height: float = option(1.75, "number", low=1.3, high=2.1, unit="m", doc="the wearer's stature")
+    scale: float = option(1.0, "number", low=0.0, high=3.0, doc="multiplies the segments' masses and inertias")
 
     def __post_init__(self):
-        check_range("wearer.body_mass", self.body_mass, 30.0, 150.0)
-        check_range("wearer.height", self.height, 1.3, 2.1)
-        check_range("wearer.scale", self.scale, 0.0, 3.0)
+        validate_options(self, "wearer")
+
+    @classmethod
+    def scenario_fields(cls, scenario: str, n: int) -> dict | None:
+        """In "paper": a relaxed 75 kg, 1.75 m adult."""
+        return {"body_mass": 75.0, "height": 1.75} if scenario == "paper" else None
+
+    @classmethod
+    def build(cls, fields: dict, n: int, rng) -> "WearerArm":
+        """From checked fields."""
+        return cls(**fields)
+
+    def scaled(self, factor: float) -> "WearerArm":
+        """The same wearer, its arm's load factor times as large."""
+        return dataclasses.replace(self, scale=self.scale * factor)
+
+    def describe(self) -> dict:
+        """Plain data for reports, with the arm's mass."""
+        return {"body_mass": self.body_mass, "height": self.height, "scale": self.scale,
+                "arm_mass_kg": self.total_mass()}
 
     def segments(self, params: RobotParameters) -> list[Segment]:
         """The three segments placed on the links of ``params`` (a 7-joint ETS-MARSE-like arm)."""
@@ -123,3 +147,5 @@ class WearerArm:
             )
             params = params.replace_link(segment.link, mass=mass, com=com, inertia=inertia)
         return params
+
+    apply = attach  # the ParameterPart protocol

@@ -1,0 +1,45 @@
+"""The recorder of a closed-loop run: it owns the arrays and makes the :class:`Result`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exosmc.sim.result import Result
+
+
+class Recorder:
+    """Arrays for ``m`` samples of an n-joint run, filled sample by sample.
+
+    Parameters
+    ----------
+    t : (m,) s
+    q_d, dq_d, ddq_d : (m, n)
+        The reference at every sample.
+    """
+
+    def __init__(self, t: np.ndarray, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray):
+        m, n = q_d.shape
+        self.t, self.q_d, self.dq_d, self.ddq_d = t, q_d, dq_d, ddq_d
+        self.q, self.dq, self.tau = (np.empty((m, n)) for _ in range(3))
+        self.signals: dict[str, np.ndarray] | None = None
+
+    def record(self, k: int, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, signals: dict | None) -> None:
+        """Sample k: the true state, the applied torque and the controller's signals (copied)."""
+        self.q[k], self.dq[k], self.tau[k] = q, dq, tau
+        if signals:
+            if self.signals is None:
+                self.signals = {name: np.full(self.q.shape, np.nan) for name in signals}
+            for name, value in signals.items():
+                self.signals[name][k] = value
+
+    def result(self, upto: int, *, robot, task, info, counters: dict, funnel_bound, status: str,
+               message: str = "", stop_time: float | None = None) -> Result:
+        """The first ``upto`` samples as a :class:`Result`; x from the forward kinematics of ``robot``."""
+        t, q = self.t[:upto], self.q[:upto]
+        x = np.array([robot.forward_kinematics(qi) for qi in q]).reshape(-1, 3)
+        return Result(t=t, q=q, dq=self.dq[:upto], q_d=self.q_d[:upto], dq_d=self.dq_d[:upto],
+                      ddq_d=self.ddq_d[:upto], tau=self.tau[:upto], x=x,
+                      x_d=np.asarray(task.position(t)).reshape(-1, 3),
+                      signals={k: v[:upto] for k, v in (self.signals or {}).items()}, counters=counters,
+                      funnel_bound=None if funnel_bound is None else funnel_bound[:upto], info=info,
+                      status=status, message=message, stop_time=stop_time)

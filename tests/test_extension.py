@@ -248,28 +248,28 @@ class ConstantLoad:
 '''
 
 
+def _drop_in(tmp_path, monkeypatch, package, rescan, store, key, filename, text):
+    """Put one module file into ``package`` (through its search path), rescan, and undo afterwards."""
+    (tmp_path / filename).write_text(text)
+    monkeypatch.setattr(package, "__path__", [*package.__path__, str(tmp_path)])
+    rescan()
+    yield key
+    monkeypatch.undo()
+    store.pop(key, None)
+    sys.modules.pop(f"{package.__name__}.{Path(filename).stem}", None)
+    rescan()
+
+
 @pytest.fixture
 def new_law(tmp_path, monkeypatch):
-    (tmp_path / "test_damper_law.py").write_text(NEW_LAW)
-    monkeypatch.setattr(laws, "__path__", [*laws.__path__, str(tmp_path)])
-    registry.rescan()
-    yield "test-damper"
-    monkeypatch.undo()
-    contract.REGISTERED.pop("test-damper", None)
-    sys.modules.pop(f"{laws.__name__}.test_damper_law", None)
-    registry.rescan()
+    yield from _drop_in(tmp_path, monkeypatch, laws, registry.rescan, contract.REGISTERED, "test-damper",
+                        "test_damper_law.py", NEW_LAW)
 
 
 @pytest.fixture
 def new_part(tmp_path, monkeypatch):
-    (tmp_path / "test_load_part.py").write_text(NEW_PART)
-    monkeypatch.setattr(plant_parts, "__path__", [*plant_parts.__path__, str(tmp_path)])
-    plant_registry.rescan()
-    yield "test_load"
-    monkeypatch.undo()
-    plant_contract.PART_TYPES.pop("test_load", None)
-    sys.modules.pop(f"{plant_parts.__name__}.test_load_part", None)
-    plant_registry.rescan()
+    yield from _drop_in(tmp_path, monkeypatch, plant_parts, plant_registry.rescan, plant_contract.PART_TYPES,
+                        "test_load", "test_load_part.py", NEW_PART)
 
 
 def test_a_new_controller_is_one_file(new_law, robot, task, capsys):

@@ -49,3 +49,15 @@ def held_from(t: np.ndarray, holds: np.ndarray) -> np.ndarray:
         elif failed[-1] + 1 < len(t):
             out[j] = t[failed[-1] + 1]
     return out
+
+
+def register_class(table: dict, cls: type, attribute: str, what: str) -> type:
+    """Put ``cls`` into ``table`` under its ``attribute`` (a non-empty string), refusing a name that
+    another class already holds; returns ``cls`` (the body of the registration decorators)."""
+    name = getattr(cls, attribute, None)
+    if not isinstance(name, str) or not name:
+        raise TypeError(f"{cls.__name__}: a {what} needs a non-empty {attribute!r} string")
+    if name in table and table[name] is not cls:
+        raise ValueError(f"{what} name {name!r} is taken by {table[name].__qualname__}")
+    table[name] = cls
+    return cls

@@ -16,6 +16,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from exosmc.checks import register_class
+
 
 @runtime_checkable
 class Controller(Protocol):
@@ -71,10 +73,4 @@ REGISTERED: dict[str, type] = {}
 
 def register(cls: type) -> type:
     """Class decorator: make a built-in controller known by its ``name``."""
-    name = getattr(cls, "name", None)
-    if not isinstance(name, str) or not name:
-        raise TypeError(f"{cls.__name__}: a controller needs a non-empty 'name' string")
-    if name in REGISTERED and REGISTERED[name] is not cls:
-        raise ValueError(f"controller name {name!r} is taken by {REGISTERED[name].__qualname__}")
-    REGISTERED[name] = cls
-    return cls
+    return register_class(REGISTERED, cls, "name", "controller")

@@ -21,6 +21,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from exosmc.checks import register_class
 from exosmc.model.parameters import RobotParameters
 
 #: Named scenarios (see :mod:`exosmc.plant.scenarios`).
@@ -69,10 +70,4 @@ PART_TYPES: dict[str, type] = {}
 
 def register_part(cls: type) -> type:
     """Class decorator: make a plant part known by its ``part_name``."""
-    name = getattr(cls, "part_name", None)
-    if not isinstance(name, str) or not name:
-        raise TypeError(f"{cls.__name__}: a plant part needs a 'part_name' string")
-    if name in PART_TYPES and PART_TYPES[name] is not cls:
-        raise ValueError(f"plant part name {name!r} is taken by {PART_TYPES[name].__qualname__}")
-    PART_TYPES[name] = cls
-    return cls
+    return register_class(PART_TYPES, cls, "part_name", "plant part")

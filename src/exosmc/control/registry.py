@@ -67,10 +67,14 @@ def rescan() -> None:
     _scan()
 
 
-def _known() -> dict[str, type]:
+def _builtin() -> list[type]:
+    """The registered classes in their documented order (``rank``, then name)."""
     _scan()
-    builtin = sorted(REGISTERED.values(), key=lambda cls: (getattr(cls, "rank", 100), cls.name))
-    return {cls.name: cls for cls in builtin} | _plugins | _loaded_refs
+    return sorted(REGISTERED.values(), key=lambda cls: (getattr(cls, "rank", 100), cls.name))
+
+
+def _known() -> dict[str, type]:
+    return {cls.name: cls for cls in _builtin()} | _plugins | _loaded_refs
 
 
 def names() -> tuple[str, ...]:
@@ -80,8 +84,7 @@ def names() -> tuple[str, ...]:
 
 def builtin_names() -> tuple[str, ...]:
     """Names of the controllers that come with the package, in their documented order."""
-    _scan()
-    return tuple(cls.name for cls in sorted(REGISTERED.values(), key=lambda c: (getattr(c, "rank", 100), c.name)))
+    return tuple(cls.name for cls in _builtin())
 
 
 def is_reference(text: str) -> bool:

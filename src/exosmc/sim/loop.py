@@ -128,7 +128,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     recorder = Recorder(t, q_d, dq_d, ddq_d)
     info = RunInfo(controller=controller.name,
                    gains={k: np.asarray(v).tolist() for k, v in getattr(controller, "gains", {}).items()},
-                   plant=plant.describe() if hasattr(plant, "describe") else {}, dt=dt, substeps=substeps,
+                   plant=_describe(plant), dt=dt, substeps=substeps,
                    duration=float(duration), torque_limit=None if limit is None else limit.tolist(),
                    sensor=_describe(sensor), actuator=_describe(actuator))
 

@@ -104,19 +104,6 @@ def specs(cls) -> dict[str, Spec]:
     return {f.name: f.metadata["option"] for f in dataclasses.fields(cls) if "option" in f.metadata}
 
 
-def defaults(cls) -> dict[str, Any]:
-    """Default value of each option of ``cls`` (options without a default are left out)."""
-    out = {}
-    for f in dataclasses.fields(cls):
-        if "option" not in f.metadata:
-            continue
-        if f.default is not dataclasses.MISSING:
-            out[f.name] = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            out[f.name] = f.default_factory()
-    return out
-
-
 def _is_number(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 

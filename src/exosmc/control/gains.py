@@ -33,10 +33,6 @@ class Gain:
     default: float
     spec: Spec
 
-    def describe(self) -> str:
-        """``name = default unit, in range: meaning`` for documentation."""
-        return f"{self.name} = {self.default:g} {self.spec.unit}".rstrip() + f", in {self.spec.interval()}: {self.spec.doc}"
-
 
 def gain(name: str, default: float, *, low: float | None = 0.0, high: float | None = None, low_open: bool = True,
          high_open: bool = True, unit: str = "", doc: str = "") -> Gain:

@@ -111,7 +111,7 @@ def _load_reference(ref: str) -> type:
         path = Path(source).expanduser()
         if not path.is_file():
             raise ControllerError(f"controller {ref!r}: file {source} not found")
-        module_name = f"exosmc_user_{abs(hash(str(path.resolve())))}"
+        module_name = f"exosmc_user_{zlib.crc32(str(path.resolve()).encode()):08x}"  # the same in every process
         try:
             spec = importlib.util.spec_from_file_location(module_name, path)
             module = importlib.util.module_from_spec(spec)

@@ -54,8 +54,7 @@ class PlantConfig:
     parts: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ConfigError(f"plant.seed = {self.seed!r} is out of range; allowed: integers >= 0")
+        _check_seed("plant.seed", self.seed)
 
     def merged_parts(self, n: int) -> dict:
         """Each registered part as ``{"enabled": bool, **fields}``, the scenario's defaults merged in."""
@@ -69,6 +68,11 @@ class PlantConfig:
             else:
                 out[name] = {"enabled": True, **(defaults[name] or {}), **given}
         return out
+
+
+def _check_seed(key: str, seed) -> None:
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"{key} = {seed!r} is out of range; allowed: integers >= 0")
 
 
 def _check_parts(plant: dict) -> dict:
@@ -165,8 +169,8 @@ class Config:
         """A copy with command-line overrides (None keeps the file's value)."""
         if scenario is not None and scenario not in SCENARIOS:
             raise ConfigError(f"--scenario: {scenario!r} is unknown (allowed: {', '.join(SCENARIOS)})")
-        if seed is not None and (not isinstance(seed, int) or seed < 0):
-            raise ConfigError(f"--seed = {seed!r} is out of range; allowed: integers >= 0")
+        if seed is not None:
+            _check_seed("--seed", seed)
         plant = dataclasses.replace(self.plant, **{k: v for k, v in
                                                    (("scenario", scenario), ("seed", seed), ("scale", scale))
                                                    if v is not None})
@@ -183,13 +187,16 @@ class Config:
         """The gains given for controller ``name`` ({} for its defaults)."""
         return dict(self.controller.get(name, {}))
 
-    def merged(self, n: int, controllers=()) -> dict:
-        """The full configuration in force, defaults included, as plain data."""
+    def merged(self, n: int, controllers=(), task=None) -> dict:
+        """The full configuration in force, defaults included, as plain data. Given the built
+        ``task``, the centre and posture it worked out are written too (the same run either way)."""
         names = list(dict.fromkeys([*registry.builtin_names(), *controllers, *self.controller]))
+        worked_out = {} if task is None else {"centre": task.centre, "posture": task.posture}
         return plain({
             "robot": {"file": self.robot.file or str(DEFAULT_ROBOT_FILE)},
             "sim": {k: v for k, v in to_table(self.sim).items() if v is not None},
-            "task": {k: v for k, v in to_table(self.task).items() if v is not None},
+            "task": {k: worked_out.get(k, v) for k, v in to_table(self.task).items()
+                     if v is not None or k in worked_out},
             "plant": {"scenario": self.plant.scenario, "seed": self.plant.seed, "scale": self.plant.scale,
                       **self.plant.merged_parts(n)},
             "controller": {name: {**registry.default_gains(registry.controller_class(name)),
@@ -276,11 +283,7 @@ def build(config: Config, controllers=()) -> Setup:
     names = list(dict.fromkeys([*registry.builtin_names(), *controllers]))
     for name in names:
         setup.controller(name)
-    setup.merged = config.merged(robot.n, [registry.controller_class(c).name for c in controllers])
-    # the centre and posture the task worked out, so the saved file shows them (and gives the same run)
-    worked_out = {"centre": task.centre, "posture": task.posture}
-    setup.merged["task"] = plain({k: (worked_out[k] if k in worked_out else v) for k, v in to_table(config.task).items()
-                                  if v is not None or k in worked_out})
+    setup.merged = config.merged(robot.n, [registry.controller_class(c).name for c in controllers], task=task)
     return setup
 
 

@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
-from exosmc.control import HasFunnel
 from exosmc.experiments.config import ConfigError
 from exosmc.sim import Result, simulate
+from exosmc.sim.loop import funnel_violation
 
 
 def run_controller(setup, ref: str, progress=None, **sim_overrides) -> Result:
@@ -34,9 +32,7 @@ def check_initial_error(setup, ref: str, initial_error=None):
     """
     controller = setup.controller(ref)
     e0 = setup.sim.initial_error if initial_error is None else initial_error
-    if isinstance(controller, HasFunnel):
-        bound = controller.funnel_bound(0.0)
-        if np.any(np.abs(np.broadcast_to(np.asarray(e0, dtype=float), bound.shape)) >= bound):
-            raise ConfigError(f"sim.initial_error = {e0!r} is outside the {controller.name} funnel; allowed: "
-                              f"|e(0)| < delta phi_0 = {float(np.min(bound)):g} rad")
+    outside = funnel_violation(controller, e0)
+    if outside is not None:
+        raise ConfigError(f"sim.initial_error = {e0!r} is outside the {controller.name} funnel: {outside}")
     return controller

@@ -48,9 +48,10 @@ class Plant:
     def __post_init__(self):
         # Time-only torques first, then those of the state, so u = (tau + tau_p) - tau_f.
         torque = [p for p in self.parts.values() if isinstance(p, TorquePart)]
-        timed = [p for p in torque if isinstance(p, TimeTorquePart)]
-        object.__setattr__(self, "_time_parts", tuple(timed))
-        object.__setattr__(self, "_state_parts", tuple(p for p in torque if p not in timed))
+        object.__setattr__(self, "_time_parts", tuple(p for p in torque if isinstance(p, TimeTorquePart)))
+        # bound methods, looked up once: forced_acceleration runs at every Runge-Kutta stage
+        object.__setattr__(self, "_state_torques",
+                           tuple(p.joint_torque for p in torque if not isinstance(p, TimeTorquePart)))
 
     @property
     def n(self) -> int:
@@ -86,8 +87,8 @@ class Plant:
     def forced_acceleration(self, q: np.ndarray, dq: np.ndarray, tau_total: np.ndarray) -> np.ndarray:
         """ddq for a given actuator torque plus the time-only torques, (n,) N m; the state-dependent
         parts (friction) are added here."""
-        for part in self._state_parts:
-            tau_total = tau_total + part.joint_torque(0.0, q, dq)
+        for joint_torque in self._state_torques:
+            tau_total = tau_total + joint_torque(0.0, q, dq)
         return self.robot.forward_dynamics(q, dq, tau_total)
 
     def stepper(self, times: np.ndarray, substeps: int) -> Stepper:

@@ -92,7 +92,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
                  max_speed=max_speed, on_divergence=on_divergence)
     if options is None:
         options = SimOptions(**given)
-    elif any(plain(value) != plain(getattr(SimOptions(), key)) for key, value in given.items()):
+    elif (defaults := SimOptions()) and any(plain(v) != plain(getattr(defaults, k)) for k, v in given.items()):
         raise ValueError("simulate: pass either options= or the individual options, not both")
     n = plant.n
     options.check_joints(n)
@@ -105,12 +105,9 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     q_d, dq_d, ddq_d = task.reference(t)
 
     e0 = np.broadcast_to(np.asarray(options.initial_error, dtype=float), (n,))
-    if isinstance(controller, HasFunnel):
-        bound = controller.funnel_bound(0.0)
-        if np.any(np.abs(e0) >= bound):
-            j = int(np.argmax(np.abs(e0) >= bound)) + 1
-            raise ValueError(f"initial_error of joint {j} is {e0[j - 1]:g} rad; it must satisfy "
-                             f"|e(0)| < delta phi_0 = {bound[j - 1]:g} rad")
+    outside = funnel_violation(controller, e0)
+    if outside is not None:
+        raise ValueError(outside)
     q = q_d[0] + e0 if np.any(e0) else q_d[0].copy()
     dq = dq_d[0].copy()
 
@@ -177,9 +174,23 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     return finish(steps + 1, None)
 
 
+def funnel_violation(controller, initial_error: np.ndarray) -> str | None:
+    """Why ``initial_error`` (n,) rad lies outside the controller's funnel, or None when it is inside
+    (or the controller has no funnel): |e(0)| < delta phi_0 must hold on every joint."""
+    if not isinstance(controller, HasFunnel):
+        return None
+    bound = controller.funnel_bound(0.0)
+    e0 = np.broadcast_to(np.asarray(initial_error, dtype=float), bound.shape)
+    if not np.any(np.abs(e0) >= bound):
+        return None
+    j = int(np.argmax(np.abs(e0) >= bound)) + 1
+    return (f"initial_error of joint {j} is {e0[j - 1]:g} rad; it must satisfy "
+            f"|e(0)| < delta phi_0 = {bound[j - 1]:g} rad")
+
+
 def _describe(stage) -> dict:
     describe = getattr(stage, "describe", None)
     return describe() if callable(describe) else {"kind": type(stage).__name__}
 
 
-__all__ = ["ProvidesStepper", "SimulationDiverged", "simulate"]
+__all__ = ["ProvidesStepper", "SimulationDiverged", "funnel_violation", "simulate"]

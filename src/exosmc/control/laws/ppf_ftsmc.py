@@ -256,9 +256,8 @@ class PPFTSMC:
         are outside now; which joints' sat() term is saturated."""
         return {
             **{name: value.copy() for name, value in self.signals().items()},
-            "funnel_exits": int(self._exits.sum()),
+            **self.counters(),
             "funnel_exits_per_joint": self._exits.copy(),
-            "first_exit_time": self._first_exit_time,
             "outside_funnel": self._outside.copy(),
             "saturated": np.abs(self._star) >= self.gains["mu"],
         }

@@ -20,6 +20,7 @@ import pytest
 from conftest import each_task_solved_once
 
 from exosmc.cli import main
+from exosmc.files import is_complete
 from exosmc.control import builtin_names, controller_class, default_gains
 from exosmc.experiments import Config, build
 from exosmc.experiments.runs import run_controller
@@ -194,11 +195,12 @@ def nominal_cli_runs(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))
-def test_simulate_writes_the_five_files(nominal_cli_runs, name):
+def test_simulate_writes_the_five_files_and_marks_them_complete(nominal_cli_runs, name):
     run = nominal_cli_runs[name]
     assert run["code"] == 0, run["stderr"]
-    assert sorted(p.name for p in run["dir"].iterdir()) == ["arrays.npz", "config.toml", "metrics.json", "run.json",
-                                                            "timeseries.csv"]
+    assert sorted(p.name for p in run["dir"].iterdir()) == ["COMPLETE.json", "arrays.npz", "config.toml",
+                                                            "metrics.json", "run.json", "timeseries.csv"]
+    assert is_complete(run["dir"])
     # Not a terminal: the progress bar says once that the run is done.
     assert re.fullmatch(rf"{re.escape(name)}: done in \d+\.\d s\n", run["stderr"])
 
@@ -364,7 +366,9 @@ def test_a_diverging_run_saves_what_it_has_and_exits_1(capsys, tmp_path):
     assert "Traceback" not in out + err
     lines = err.splitlines()
     assert len(lines) == 1 and lines[0].startswith("exosmc: ") and "ppf-ftsmc" in lines[0], err
-    assert out.startswith("ppf-ftsmc: mse_x ")
+    # no partial MSE printed as if it were whole: where it stopped instead
+    assert out.startswith("ppf-ftsmc: DIVERGED: diverged at t = ") and "mse_x" not in out
+    assert is_complete(tmp_path / "o")  # a diverged run is a finished result, marked as diverged
     _, table = read_csv(tmp_path / "o" / "timeseries.csv")
     assert 1 < table.shape[0] < 51
     assert np.all(np.isfinite(table))

@@ -58,8 +58,8 @@ def paper(tmp_path_factory):
 def table2(paper) -> dict:
     with open(paper["dir"] / "table2.csv", newline="") as f:
         rows = list(csv.reader(f))
-    return {"header": rows[0], "rows": {row[0]: [float(v) for v in row[1:]] for row in rows[1:]},
-            "order": [row[0] for row in rows[1:]]}
+    return {"header": rows[0], "rows": {row[0]: [float(v) for v in row[1:4]] for row in rows[1:]},
+            "status": {row[0]: row[4:] for row in rows[1:]}, "order": [row[0] for row in rows[1:]]}
 
 
 def _timeseries(path: Path) -> dict[str, np.ndarray]:
@@ -96,8 +96,9 @@ def test_stdout_reports_both_controllers_and_where_the_files_are(paper):
 
 
 def test_table2_csv_columns_and_rows(table2):
-    assert table2["header"] == ["controller", "mse_x", "mse_y", "mse_z"]
+    assert table2["header"] == ["controller", "mse_x", "mse_y", "mse_z", "status", "stop_time"]
     assert table2["order"] == list(CONTROLLERS)
+    assert all(table2["status"][name] == ["ok", ""] for name in CONTROLLERS)
 
 
 def test_table2_equals_summary_and_the_metrics_files(paper, table2):

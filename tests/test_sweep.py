@@ -212,10 +212,10 @@ def test_a_point_diverging_at_the_first_sample_is_a_nan_row(tmp_path, monkeypatc
                         lambda self, ref: _NaNController() if ref == "ppf-ftsmc" else real(self, ref))
     rows = run_sweep(Config(), tmp_path, scales=[1.0], dts=[1e-3], duration=0.1, workers=1)
     bad = next(r for r in rows["scale"] if r["controller"] == "ppf-ftsmc")
-    assert bad["diverged"] is True and bad["diverged_at"] is None
+    assert bad["diverged"] is True and bad["diverged_at"] == 0.0  # stopped at the first sample
     assert all(np.isnan(bad[k]) for k in ("mse_x", "mse_y", "mse_z", "joint_max"))
     good = next(r for r in rows["scale"] if r["controller"] == "conventional-smc")
     assert good["diverged"] is False and np.isfinite(good["mse_z"])
     saved = _row(_read(tmp_path / "sweep_scale.csv"), "ppf-ftsmc", scale=1.0)
-    assert saved["diverged"] == "True" and saved["diverged_at"] == "" and saved["mse_x"] == "nan"
+    assert saved["diverged"] == "True" and saved["diverged_at"] == "0.0" and saved["mse_x"] == "nan"
     assert (tmp_path / "fig_sweep_scale.png").read_bytes()[:8] == PNG_SIGNATURE

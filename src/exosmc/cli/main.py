@@ -7,12 +7,17 @@ one line naming the problem; a run that diverges ends with status 1 after saving
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from exosmc.cli.progress import ProgressBar
 
 EXIT_USER_ERROR = 2
+EXIT_DIVERGED = 1
 
 
 class UserError(Exception):
@@ -115,32 +120,57 @@ def _setup(args, controllers=(), with_duration=True):
     return config, build(config, controllers=controllers)
 
 
-def _writable(directory: Path) -> Path:
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise UserError(f"--out {directory}: cannot create directory ({error.strerror})") from None
-    return directory
+def _writable(out: Path) -> Path:
+    """Check, before any work, that ``--out`` can be written: its nearest existing parent is a
+    writable directory and ``out`` is empty or an exosmc result (it will be replaced)."""
+    from exosmc.files import RESULT_MARKERS
+
+    out = out.absolute()
+    if out.exists():
+        if not out.is_dir():
+            raise UserError(f"--out {out}: exists and is not a directory")
+        if any(out.iterdir()) and not any((out / m).exists() for m in RESULT_MARKERS):
+            raise UserError(f"--out {out}: exists and is not an exosmc result directory (it would be "
+                            "replaced); choose another")
+    parent = out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"--out {out}: cannot create directory ({parent}: Not a directory)")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"--out {out}: cannot create directory (no permission to write in {parent})")
+    return out
+
+
+def _metrics_line(m: dict) -> str:
+    """MSE per axis, or where the run stopped (a partial MSE is not shown as if it were whole)."""
+    from exosmc.experiments.paper_reference import stopped
+
+    where = stopped(m)
+    if where:
+        return f"DIVERGED: {where} (partial run, no MSE)"
+    return f"mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
 
 
 def cmd_simulate(args) -> int:
     from exosmc.experiments.runs import check_initial_error, run_controller
     from exosmc.experiments.toml_writer import dumps
+    from exosmc.files import ResultDirectory, write_text
 
+    out = _writable(args.out)
     _, setup = _setup(args, [args.controller])
     name = check_initial_error(setup, args.controller).name
-    out = _writable(args.out)
-    bar = ProgressBar(enabled=not args.no_progress)
-    result = run_controller(setup, args.controller, progress=lambda d, t: bar(name, d, t))
-    bar.close()
-    result.save(out)
-    (out / "config.toml").write_text(dumps(setup.merged))
+    with ResultDirectory(out, kind="simulate") as staging:
+        bar = ProgressBar(enabled=not args.no_progress)
+        result = run_controller(setup, args.controller, progress=lambda d, t: bar(name, d, t))
+        bar.close()
+        result.save(staging)
+        write_text(staging / "config.toml", dumps(setup.merged))
     m = result.metrics()
-    print(f"{name}: mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
-          f"  funnel exits {m['funnel_exits']}  -> {out}")
+    print(f"{name}: {_metrics_line(m)}  funnel exits {m['funnel_exits']}  -> {out}")
     if not result.ok:
         print(f"exosmc: {result.message}", file=sys.stderr)
-        return 1
+        return EXIT_DIVERGED
     return 0
 
 
@@ -149,20 +179,23 @@ def cmd_paper(args) -> int:
     from exosmc.experiments.paper import paper_controllers
     from exosmc.experiments.runs import check_initial_error
 
+    out = _writable(args.out)
     _, setup = _setup(args, args.controllers)
     for ref in paper_controllers(args.controllers):
         check_initial_error(setup, ref)
-    out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
     summary = run_paper(setup, out, progress=bar, controllers=args.controllers)
     bar.close()
     for name, entry in summary["controllers"].items():
-        m = entry["metrics"]
-        print(f"{name:<17} mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
-              + (f"  DIVERGED: {entry['diverged']}" if entry["diverged"] else ""))
+        print(f"{name:<17} {_metrics_line(entry['metrics'])}")
     ratio = summary["ratio_conventional_over_proposed"]
-    print("ratio conventional/proposed: " + "  ".join(f"{k} {v:.3g}" for k, v in ratio.items()))
+    print("ratio conventional/proposed: " + "  ".join(f"{k} {v:.3g}" if v is not None else f"{k} -"
+                                                      for k, v in ratio.items()))
     print(f"wrote {len(summary['files'])} files to {out} (open {out / 'report.html'})")
+    diverged = [name for name, entry in summary["controllers"].items() if entry["diverged"]]
+    if diverged:
+        print(f"exosmc: diverged: {', '.join(diverged)} (marked in every table)", file=sys.stderr)
+        return EXIT_DIVERGED
     return 0
 
 
@@ -180,23 +213,28 @@ def cmd_sweep(args) -> int:
             raise UserError(f"--dts: {d * 1e3:g} ms is out of range; allowed: (0, 50] ms")
     if not 1 <= args.workers <= 64:
         raise UserError(f"--workers: {args.workers} is out of range; allowed: [1, 64]")
+    out = _writable(args.out)
     controllers = list(CONTROLLERS) if args.controllers is None else args.controllers
     config, _ = _setup(args, controllers, with_duration=False)
-    out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
     rows = run_sweep(config, out, scales=scales, dts=dts, duration=args.duration, workers=args.workers,
                      progress=bar, controllers=controllers)
     bar.close()
     for kind, batch in rows.items():
         for row in batch:
-            flag = " DIVERGED" if row["diverged"] else (f" exits {row['funnel_exits']}" if row["funnel_exits"] else "")
-            print(f"{kind:<5} {row['controller']:<17} scale {row['scale']:<5g} dt {row['dt'] * 1e3:<5g} ms  "
-                  f"mse {row['mse_x']:.2e} {row['mse_y']:.2e} {row['mse_z']:.2e}{flag}")
+            head = f"{kind:<5} {row['controller']:<17} scale {row['scale']:<5g} dt {row['dt'] * 1e3:<5g} ms  "
+            if row["diverged"]:
+                print(head + f"DIVERGED at t = {row['diverged_at']:.3f} s (no MSE)")
+            else:
+                exits = f" exits {row['funnel_exits']}" if row["funnel_exits"] else ""
+                print(head + f"mse {row['mse_x']:.2e} {row['mse_y']:.2e} {row['mse_z']:.2e}{exits}")
+    # a sweep looks for where controllers fail: a diverged point is a finding, marked in its row
     print(f"wrote sweep results to {out}")
     return 0
 
 
 def cmd_export(args) -> int:
+    from exosmc.files import write_text
     from exosmc.model import load_robot
 
     robot = load_robot(args.robot)
@@ -205,7 +243,7 @@ def cmd_export(args) -> int:
         sys.stdout.write(text)
     else:
         try:
-            args.out.write_text(text)
+            write_text(args.out, text)
         except OSError as error:
             raise UserError(f"--out {args.out}: cannot write ({error.strerror})") from None
     return 0
@@ -214,23 +252,60 @@ def cmd_export(args) -> int:
 COMMANDS = {"simulate": cmd_simulate, "paper": cmd_paper, "sweep": cmd_sweep, "export": cmd_export}
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``with`` block cleans up as for Ctrl-C."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``exosmc`` console script; returns the exit status."""
+    """Entry point of the ``exosmc`` console script; returns the exit status.
+
+    0: done; 1: a run diverged (its results are written and marked); 2: a user error (one line on
+    standard error); 130 / 143: interrupted by Ctrl-C / SIGTERM (what was finished is kept in
+    ``<out>.incomplete``).
+    """
     from exosmc.control import ControllerError, GainError
+    from exosmc.files import OutputBusy, OutputRefused
     from exosmc.model import RobotFileError
     from exosmc.schema import OptionError
 
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)
-    except (UserError, OptionError, RobotFileError, GainError, ControllerError) as error:
+    except (UserError, OptionError, RobotFileError, GainError, ControllerError, OutputBusy,
+            OutputRefused) as error:
         print(f"exosmc: error: {error}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except BrokenPipeError:
+        # the reader of our output went away (exosmc paper | head -1): the results are on disk
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        print("exosmc: error: standard output was closed (broken pipe); results are on disk", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except MemoryError:
+        print("exosmc: error: out of memory; lengthen dt or shorten the run", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except OSError as error:  # a full disk, a file or directory that cannot be written or read
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"exosmc: error: {where}{error.strerror or error}", file=sys.stderr)
         return EXIT_USER_ERROR
     except SystemExit as done:  # --help and --version: argparse's own exit, status 0
         return done.code if isinstance(done.code, int) else 0
     except KeyboardInterrupt:
-        print("exosmc: interrupted", file=sys.stderr)
+        print("exosmc: interrupted; what was finished is kept in <out>.incomplete", file=sys.stderr)
         return 130
+    except Terminated:
+        print("exosmc: terminated; what was finished is kept in <out>.incomplete", file=sys.stderr)
+        return 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -11,9 +11,10 @@ import numpy as np
 
 from exosmc.control import registry, stability_condition
 from exosmc.experiments.paper_reference import (AXES, PAPER_CONTROLLERS, PAPER_TABLE_II, paper_levels, ratios,
-                                                table2_markdown, write_table2)
+                                                table2_csv, table2_markdown)
 from exosmc.experiments.paper_report import write_paper_report
 from exosmc.experiments.runs import run_controller
+from exosmc.files import COMPLETE, ResultDirectory, write_text
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.versions import versions
 from exosmc.plots import fig2_workspace, fig3_joints, fig4_errors, fig5_torques
@@ -50,9 +51,18 @@ def run_paper(setup, out_dir, progress=None, controllers=()) -> dict:
     -------
     dict
         The summary (also written as ``summary.json``), with ``files`` listing what was written.
+
+    Notes
+    -----
+    ``out_dir`` is claimed for the run (:class:`exosmc.files.ResultDirectory`): everything is
+    written to a fresh staging directory that replaces ``out_dir`` only when complete, with
+    ``COMPLETE.json`` last. An interrupted run keeps its finished runs in ``<out_dir>.incomplete``.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    with ResultDirectory(out_dir, kind="paper", seed=setup.seed) as staging:
+        return _write_paper(setup, staging, progress, controllers)
+
+
+def _write_paper(setup, out: Path, progress, controllers) -> dict:
     started = time.perf_counter()
     results = {}
     for ref in paper_controllers(controllers):
@@ -63,8 +73,8 @@ def run_paper(setup, out_dir, progress=None, controllers=()) -> dict:
     metrics = {name: result.metrics() for name, result in results.items()}
     sim_wall = time.perf_counter() - started
 
-    write_table2(out, metrics)
-    (out / "table2.md").write_text(table2_markdown(metrics))
+    write_text(out / "table2.csv", table2_csv(metrics))
+    write_text(out / "table2.md", table2_markdown(metrics))
     figures = {
         "fig2_workspace.png": fig2_workspace,
         "fig3_joints.png": fig3_joints,
@@ -86,7 +96,7 @@ def run_paper(setup, out_dir, progress=None, controllers=()) -> dict:
         "fraction_of_samples_held": condition["fraction_held"].tolist(),
         "max_n_bar_covered": condition["max_n_bar_covered"].tolist(),
     }
-    (out / "config.toml").write_text(dumps(setup.merged))
+    write_text(out / "config.toml", dumps(setup.merged))
     summary = {
         "controllers": {name: {"metrics": metrics[name], "status": r.status,
                                "diverged": r.message if r.status != "ok" else None}
@@ -104,8 +114,9 @@ def run_paper(setup, out_dir, progress=None, controllers=()) -> dict:
     }
     write_paper_report(out / "report.html", setup, summary, metrics, out)
     summary["wall_time_s"]["total"] = time.perf_counter() - started
-    summary["files"] = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()) + ["summary.json"]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    summary["files"] = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()) + ["summary.json",
+                                                                                                  COMPLETE]
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
     return summary
 
 

@@ -5,7 +5,7 @@ the ratio of the two controllers, and the paper's other claims measured. Used by
 from __future__ import annotations
 
 import csv
-from pathlib import Path
+import io
 
 import numpy as np
 
@@ -34,37 +34,58 @@ def paper_levels() -> dict:
     return {name: dict(zip(("mse_x", "mse_y", "mse_z"), v)) for name, v in PAPER_TABLE_II.items()}
 
 
+def stopped(m: dict) -> str | None:
+    """``"diverged at t = 0.150 s"`` for a run that did not go to its end (its numbers are partial),
+    else None."""
+    if m.get("status", "ok") == "ok":
+        return None
+    return f"{m['status']} at t = {m['stop_time']:.3f} s"
+
+
 def ratios(metrics: dict) -> dict:
-    """Conventional over proposed MSE per axis, ours and the paper's: ``{"ours": {...}, "paper": {...}}``."""
+    """Conventional over proposed MSE per axis, ours and the paper's: ``{"ours": {...}, "paper": {...}}``.
+    Ours is None on every axis when either run stopped early (a partial MSE is no measure)."""
     a, b = PAPER_CONTROLLERS[1], PAPER_CONTROLLERS[0]
+    whole = stopped(metrics[a]) is None and stopped(metrics[b]) is None
     return {
-        "ours": {f"mse_{x}": metrics[a][f"mse_{x}"] / metrics[b][f"mse_{x}"] for x in AXES},
+        "ours": {f"mse_{x}": metrics[a][f"mse_{x}"] / metrics[b][f"mse_{x}"] if whole else None for x in AXES},
         "paper": {f"mse_{x}": PAPER_TABLE_II[a][i] / PAPER_TABLE_II[b][i] for i, x in enumerate(AXES)},
     }
 
 
+def _mse_cells(m: dict) -> list[str]:
+    """Our MSE per axis, or the stop of a run that did not finish in every cell."""
+    return [stopped(m) or format_number(m[f"mse_{a}"]) for a in AXES]
+
+
 def table2_rows(metrics: dict) -> list[list[str]]:
-    """Rows of Table II: each paper controller's MSE (ours, then the paper's), then the ratio."""
-    rows = [[registry.display_name(name)] + [format_number(metrics[name][f"mse_{a}"]) for a in AXES]
+    """Rows of Table II: each paper controller's MSE (ours, then the paper's), then the ratio. A run
+    that stopped early shows where it stopped instead of a partial MSE."""
+    rows = [[registry.display_name(name)] + _mse_cells(metrics[name])
             + [format_number(v) for v in PAPER_TABLE_II[name]] for name in PAPER_CONTROLLERS]
-    ratio = ratios(metrics)
-    rows.append(["ratio conventional / proposed"] + [format_number(ratio["ours"][f"mse_{a}"]) for a in AXES]
-                + [format_number(ratio["paper"][f"mse_{a}"]) for a in AXES])
+    ours = ratios(metrics)["ours"]
+    rows.append(["ratio conventional / proposed"]
+                + ["-" if ours[f"mse_{a}"] is None else format_number(ours[f"mse_{a}"]) for a in AXES]
+                + [format_number(v) for v in ratios(metrics)["paper"].values()])
     return rows
 
 
 TABLE2_HEADER = ["controller", "X (ours)", "Y (ours)", "Z (ours)", "X (paper)", "Y (paper)", "Z (paper)"]
+TABLE2_COLUMNS = ["controller", "mse_x", "mse_y", "mse_z", "status", "stop_time"]
 
 
-def write_table2(out: Path, metrics: dict) -> list[list]:
-    """table2.csv (controller, mse_x, mse_y, mse_z) for the paper's controllers; returns the rows."""
-    rows = [[name, metrics[name]["mse_x"], metrics[name]["mse_y"], metrics[name]["mse_z"]] for name in PAPER_CONTROLLERS]
-    with open(out / "table2.csv", "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["controller", "mse_x", "mse_y", "mse_z"])
-        for row in rows:
-            writer.writerow([row[0]] + [repr(float(v)) for v in row[1:]])
-    return rows
+def table2_csv(metrics: dict) -> str:
+    """table2.csv for the paper's controllers: ``controller, mse_x, mse_y, mse_z, status, stop_time``;
+    the MSE cells of a run that stopped early are empty (its stop time says where)."""
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(TABLE2_COLUMNS)
+    for name in PAPER_CONTROLLERS:
+        m = metrics[name]
+        whole = stopped(m) is None
+        writer.writerow([name] + [repr(float(m[f"mse_{a}"])) if whole else "" for a in AXES]
+                        + [m.get("status", "ok"), "" if whole else repr(float(m["stop_time"]))])
+    return text.getvalue()
 
 
 def claims_rows(metrics: dict) -> list[list[str]]:
@@ -72,7 +93,7 @@ def claims_rows(metrics: dict) -> list[list[str]]:
     rows = []
     for name, m in metrics.items():
         rows.append([
-            registry.display_name(name),
+            registry.display_name(name) + (f" ({stopped(m)}: partial run)" if stopped(m) else ""),
             format_number(m["chattering_total"]),
             format_number(float(np.sqrt(np.mean(np.square(m["torque_rms"]))))),
             format_number(max(m["torque_peak"])),

@@ -4,6 +4,8 @@ time, to show where each holds and where it fails (funnel exits, divergence)."""
 from __future__ import annotations
 
 import csv
+import io
+import signal
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -15,6 +17,7 @@ from exosmc.experiments.config import Config, build
 from exosmc.experiments.paper_reference import PAPER_CONTROLLERS, paper_levels
 from exosmc.experiments.runs import run_controller
 from exosmc.experiments.toml_writer import dumps
+from exosmc.files import ResultDirectory, write_text
 
 DEFAULT_SCALES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0)
 DEFAULT_DTS = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3)  # beyond 4 ms: where it breaks
@@ -47,20 +50,36 @@ def run_point(job: dict) -> dict:
                                                      "joint_max": [np.nan], "funnel_exits": 0}
     return {
         "controller": registry.controller_class(job["controller"]).name, "scale": job["scale"], "dt": job["dt"],
-        "mse_x": m["mse_x"], "mse_y": m["mse_y"], "mse_z": m["mse_z"],
+        # a diverged run's MSE would be that of its first part only: NaN, and its stop time
+        **{f"mse_{a}": np.nan if diverged else m[f"mse_{a}"] for a in "xyz"},
         "joint_max": float(np.max(m["joint_max"])), "funnel_exits": m["funnel_exits"],
         "diverged": diverged,
-        "diverged_at": float(result.t[-1]) if diverged and len(result.t) else None,
+        "diverged_at": result.stop_time if diverged else None,
         "wall_s": time.perf_counter() - started,
     }
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ("" if row[k] is None else row[k]) for k in COLUMNS})
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: ("" if row[k] is None else row[k]) for k in COLUMNS})
+    write_text(path, text.getvalue())
+
+
+def _ignore_interrupts() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers itself)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop(pool) -> None:
+    """Cancel what has not started and end the workers now (an interrupt must not leave them running)."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in list((getattr(pool, "_processes", None) or {}).values()):  # no public terminate()
+        process.terminate()
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.join(timeout=5)
 
 
 def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS, duration: float | None = None,
@@ -89,10 +108,6 @@ def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS
     dict
         ``{"scale": rows, "dt": rows}``.
     """
-    from exosmc.plots import plot_sweep
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     controllers = list(controllers)
     base = build(config, controllers=controllers)
     dt0 = base.sim.dt
@@ -103,21 +118,33 @@ def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS
     }
     if not len(scales) or not len(dts):
         raise ValueError("run_sweep needs at least one scale and one sampling time")
-    rows: dict[str, list] = {}
-    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
-    try:
-        for kind, batch in jobs.items():
-            mapped = pool.map(run_point, batch) if pool else map(run_point, batch)
-            rows[kind] = []
-            done, total = 0, len(batch)
-            for row in mapped:
-                rows[kind].append(row)
-                done += 1
-                if progress is not None:
-                    progress(f"sweep {kind}", done, total)
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    rows: dict[str, list] = {kind: [] for kind in jobs}
+    with ResultDirectory(out_dir, kind="sweep") as out:
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts) if workers > 1 else None
+        try:
+            for kind, batch in jobs.items():
+                mapped = pool.map(run_point, batch) if pool else map(run_point, batch)
+                for done, row in enumerate(mapped, start=1):
+                    rows[kind].append(row)
+                    if progress is not None:
+                        progress(f"sweep {kind}", done, len(batch))
+        except BaseException:
+            if pool is not None:
+                _stop(pool)
+                pool = None
+            for kind in jobs:  # every finished point is kept (in <out>.incomplete)
+                _write_csv(out / f"sweep_{kind}.csv", rows[kind])
+            raise
+        finally:
+            if pool is not None:
+                pool.shutdown()
+        _write_outputs(out, rows, base, scales, dts, controllers, duration)
+    return rows
+
+
+def _write_outputs(out: Path, rows: dict, base, scales, dts, controllers, duration) -> None:
+    from exosmc.plots import plot_sweep
+
     _write_csv(out / "sweep_scale.csv", rows["scale"])
     _write_csv(out / "sweep_dt.csv", rows["dt"])
     paper = paper_levels()
@@ -125,9 +152,9 @@ def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS
                references=paper)
     dt_rows = [{**r, "dt_ms": r["dt"] * 1e3} for r in rows["dt"]]
     plot_sweep(dt_rows, out / "fig_sweep_dt.png", "dt_ms", "sampling time (ms)", references=paper)
-    (out / "config.toml").write_text(dumps(base.merged))
-    (out / "sweep_settings.toml").write_text(dumps({"sweep": {
+    write_text(out / "config.toml", dumps(base.merged))
+    write_text(out / "sweep_settings.toml", dumps({"sweep": {
         "scales": [float(k) for k in scales], "dts": [float(d) for d in dts],
         "controllers": [registry.controller_class(c).name for c in controllers],
         "duration": duration if duration is not None else base.task.duration}}))
-    return rows
+

@@ -16,6 +16,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from exosmc.control import registry
+from exosmc.files import atomic_path
 
 #: The reference (desired) signal.
 DESIRED_COLOR = "black"
@@ -110,9 +111,8 @@ def save(fig: Figure, path) -> None:
     if path is None:
         return
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with matplotlib.rc_context(STYLE):
-        fig.savefig(path, dpi=DPI, facecolor="white")
+    with matplotlib.rc_context(STYLE), atomic_path(path) as tmp:  # whole or not at all
+        fig.savefig(tmp, dpi=DPI, facecolor="white", format=path.suffix[1:] or "png")
 
 
 def series(results: dict) -> list[tuple[str, str, object]]:

@@ -14,6 +14,8 @@ import numbers
 import re
 from pathlib import Path
 
+from exosmc.files import write_text
+
 from exosmc.report.formatting import format_number
 from exosmc.report.sections import BulletList, Figure, Heading, Paragraph, Preformatted, Table, as_section
 
@@ -212,6 +214,4 @@ def write_report(path, *, title: str, sections, subtitle: str | None = None, toc
     """
     path = Path(path)
     page = render_html(title, sections, subtitle=subtitle, toc=toc, footer=footer)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(page, encoding="utf-8")
-    return path
+    return write_text(path, page)  # whole or not at all

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
@@ -101,6 +102,10 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         raise OptionError(f"duration = {duration!r} is out of range; allowed: (0, 600] s")
     dt, substeps = options.dt, options.substeps
     steps = int(round(duration / dt))
+    if steps < 1:
+        raise OptionError(f"duration = {duration:g} s is shorter than one sample (dt = {dt:g} s); "
+                          "allowed: duration >= dt")
+    check_memory(steps, substeps, n, duration=duration, dt=dt)
     t = np.arange(steps + 1) * dt
     q_d, dq_d, ddq_d = task.reference(t)
 
@@ -172,6 +177,44 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         if progress is not None:
             progress(k + 1, steps)
     return finish(steps + 1, None)
+
+
+#: Bytes a run holds: per sample (recorded arrays, reference rows, signals), per Runge-Kutta step
+#: beyond the first of a sample (pre-sampled tau_p rows), and fixed. Measured with tracemalloc on
+#: CPython 3.11 / NumPy 2 (376 B a sample and 205 B a step for 7 joints), rounded up.
+BYTES_PER_SAMPLE = 200 + 32 * 7
+BYTES_PER_STEP = 120 + 12 * 7
+BYTES_FIXED = 32 * 2**20
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux ``MemAvailable``), or None if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def run_memory(steps: int, substeps: int, n: int) -> int:
+    """Estimated bytes a run of ``steps`` samples with ``substeps`` RK4 steps each holds, n joints."""
+    scale = max(n, 1) / 7
+    return int(BYTES_FIXED + (steps + 1) * BYTES_PER_SAMPLE * scale + steps * (substeps - 1) * BYTES_PER_STEP * scale)
+
+
+def check_memory(steps: int, substeps: int, n: int, *, duration: float, dt: float) -> None:
+    """Refuse, before it starts, a run that would not fit in the memory this machine has free."""
+    need, free = run_memory(steps, substeps, n), available_memory()
+    if free is not None and need > 0.8 * free:
+        raise OptionError(f"a run of {duration:g} s at dt = {dt:g} s with {substeps} substep(s) needs about "
+                          f"{need / 2**30:.3g} GiB; this machine has {free / 2**30:.3g} GiB free "
+                          "(lengthen dt or shorten the run)")
 
 
 def funnel_violation(controller, initial_error: np.ndarray) -> str | None:

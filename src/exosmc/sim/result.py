@@ -4,11 +4,14 @@ read-back and a plot."""
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from exosmc.files import atomic_path, clear_marker, mark_complete, write_text
 
 #: Status of a run that went to its end.
 OK = "ok"
@@ -163,7 +166,8 @@ class Result:
 
     def save(self, directory) -> Path:
         """Write ``timeseries.csv`` (for reading), ``arrays.npz`` (every array, exact),
-        ``metrics.json`` and ``run.json`` into ``directory``; :meth:`load` reads them back.
+        ``metrics.json`` and ``run.json`` into ``directory``, each whole or not at all, then
+        ``COMPLETE.json`` last; :meth:`load` reads them back.
 
         Returns
         -------
@@ -172,17 +176,21 @@ class Result:
         """
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
+        clear_marker(directory)  # a rewrite in progress never passes for complete
+        metrics = self.metrics() if len(self.t) else {}  # computed before anything is written
         header, table = self.columns()
-        np.savetxt(directory / "timeseries.csv", table, delimiter=",", header=",".join(header), comments="",
-                   fmt="%.10g")
+        text = io.StringIO()
+        np.savetxt(text, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
+        write_text(directory / "timeseries.csv", text.getvalue())
         arrays = {name: getattr(self, name) for name in _ARRAYS}
         arrays |= {f"signal_{name}": value for name, value in self.signals.items()}
         if self.funnel_bound is not None:
             arrays["funnel_bound"] = self.funnel_bound
-        np.savez(directory / "arrays.npz", **arrays)
-        metrics = self.metrics() if len(self.t) else {}
-        (directory / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-        (directory / "run.json").write_text(json.dumps(self.run_record(), indent=2) + "\n")
+        with atomic_path(directory / "arrays.npz") as tmp:
+            np.savez(tmp, **arrays)
+        write_text(directory / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+        write_text(directory / "run.json", json.dumps(self.run_record(), indent=2) + "\n")
+        mark_complete(directory, status=self.status)
         return directory
 
     @classmethod

@@ -1,0 +1,224 @@
+"""Output files that appear whole or not at all, and result directories that say whether they are
+complete.
+
+- :func:`atomic_path` / :func:`write_text` / :func:`write_bytes`: a file is written under a
+  temporary name in the same directory, flushed, fsynced and renamed over the target; on any error
+  (a full disk, an interrupt) the temporary file is removed and the target is left as it was.
+- :func:`mark_complete` writes ``COMPLETE.json`` last, listing every file of the directory with
+  its size; :func:`is_complete` checks it.
+- :class:`ResultDirectory`: one process at a time claims an output directory (an ``flock`` on a
+  lock file beside it; a second writer gets :class:`OutputBusy` with the holder's pid), writes
+  into a fresh staging directory, and swaps it in only when it is complete. An interrupted run
+  keeps what it finished in ``<out>.incomplete/`` and leaves an earlier result in ``<out>``
+  untouched, so stale and new files never mix.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+#: Written last into a finished result directory.
+COMPLETE = "COMPLETE.json"
+#: Written into what an interrupted run kept.
+INCOMPLETE = "INCOMPLETE.json"
+#: Files that mark a directory as an exosmc result (also those of earlier versions).
+RESULT_MARKERS = (COMPLETE, INCOMPLETE, "summary.json", "run.json", "sweep_settings.toml")
+
+
+class OutputBusy(RuntimeError):
+    """Another process is writing the same output directory.
+
+    Attributes
+    ----------
+    path : Path
+    pid : int or None
+        The holder's process id, as it wrote it in the lock file.
+    """
+
+    def __init__(self, path: Path, pid: int | None):
+        holder = f"process {pid}" if pid else "another process"
+        super().__init__(f"{path}: {holder} is writing this output directory; wait for it or choose another --out")
+        self.path, self.pid = path, pid
+
+
+class OutputRefused(RuntimeError):
+    """The output directory exists and holds something that is not an exosmc result."""
+
+
+def _fsync_directory(directory: Path) -> None:
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path`` (same suffix); on success it is fsynced and renamed
+    onto ``path``, on any exception it is removed and ``path`` is unchanged."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}{path.suffix}")
+    try:
+        yield tmp
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+    _fsync_directory(path.parent)
+
+
+def write_bytes(path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` whole or not at all; returns the path."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+    return Path(path)
+
+
+def write_text(path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` whole or not at all; returns the path."""
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def _listing(directory: Path) -> dict[str, int]:
+    return {str(p.relative_to(directory)): p.stat().st_size for p in sorted(directory.rglob("*"))
+            if p.is_file() and p.name not in (COMPLETE, INCOMPLETE)}
+
+
+def mark_complete(directory, **extra) -> Path:
+    """Write ``COMPLETE.json`` into ``directory``, last: every other file with its size, and ``extra``."""
+    directory = Path(directory)
+    record = {"complete": True, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **extra,
+              "files": _listing(directory)}
+    return write_text(directory / COMPLETE, json.dumps(record, indent=2) + "\n")
+
+
+def is_complete(directory) -> bool:
+    """True when ``directory`` holds a ``COMPLETE.json`` whose every listed file exists with its size."""
+    directory = Path(directory)
+    try:
+        record = json.loads((directory / COMPLETE).read_text())
+        return record.get("complete") is True and all(
+            (directory / name).stat().st_size == size for name, size in record["files"].items())
+    except (OSError, ValueError, KeyError, AttributeError):
+        return False
+
+
+def clear_marker(directory) -> None:
+    """Remove ``COMPLETE.json`` before rewriting a directory in place, so that it never passes for
+    complete while it is being rewritten."""
+    with contextlib.suppress(FileNotFoundError):
+        (Path(directory) / COMPLETE).unlink()
+
+
+def _read_pid(lock: Path) -> int | None:
+    try:
+        return int(lock.read_text().strip() or 0) or None
+    except (OSError, ValueError):
+        return None
+
+
+class ResultDirectory:
+    """Claim ``out``, write into a fresh staging directory, swap it in when complete.
+
+    Use as ``with ResultDirectory(out) as staging: ...write into staging...``. On a normal exit the
+    staging directory gets ``COMPLETE.json`` and replaces ``out``; on an exception (an interrupt
+    included) what was written is kept in ``<out>.incomplete/`` with ``INCOMPLETE.json`` saying why,
+    and ``out`` is left as it was.
+
+    Raises
+    ------
+    OutputBusy
+        If another process holds ``out``.
+    OutputRefused
+        If ``out`` exists and is not an exosmc result directory (it would be replaced).
+    OSError
+        If the directory cannot be created or written (before any work is done).
+    """
+
+    def __init__(self, out, **marker):
+        self.out = Path(out).absolute()
+        self.marker = marker
+        self.kept: Path | None = None
+
+    def __enter__(self) -> Path:
+        out = self.out
+        if out.exists() and (not out.is_dir() or (any(out.iterdir()) and
+                                                  not any((out / m).exists() for m in RESULT_MARKERS))):
+            raise OutputRefused(f"{out}: exists and is not an exosmc result directory (it would be replaced); "
+                                "choose another --out")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = out.parent / f".{out.name}.lock"
+        self._fd = os.open(self._lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as error:
+            os.close(self._fd)
+            if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise OutputBusy(out, _read_pid(self._lock)) from None
+            raise
+        os.ftruncate(self._fd, 0)
+        os.write(self._fd, f"{os.getpid()}\n".encode())
+        self.staging = out.parent / f".{out.name}.partial-{os.getpid()}"
+        shutil.rmtree(self.staging, ignore_errors=True)
+        try:
+            self.staging.mkdir()
+        except BaseException:
+            self._release()
+            raise
+        return self.staging
+
+    def __exit__(self, kind, error, traceback) -> bool:
+        try:
+            if kind is None:
+                mark_complete(self.staging, **self.marker)
+                self._swap_in()
+            else:
+                self._keep_incomplete(error)
+        finally:
+            self._release()
+        return False
+
+    def _swap_in(self) -> None:
+        out = self.out
+        old = out.parent / f".{out.name}.old-{os.getpid()}"
+        if out.exists():
+            os.rename(out, old)
+        os.rename(self.staging, out)
+        _fsync_directory(out.parent)
+        shutil.rmtree(old, ignore_errors=True)
+
+    def _keep_incomplete(self, error) -> None:
+        if not any(self.staging.rglob("*")):
+            shutil.rmtree(self.staging, ignore_errors=True)
+            return
+        reason = type(error).__name__ + (f": {error}" if str(error) else "")
+        with contextlib.suppress(OSError):
+            write_text(self.staging / INCOMPLETE, json.dumps({"complete": False, "reason": reason,
+                                                             "files": _listing(self.staging)}, indent=2) + "\n")
+        kept = self.out.with_name(self.out.name + ".incomplete")
+        shutil.rmtree(kept, ignore_errors=True)
+        with contextlib.suppress(OSError):
+            os.rename(self.staging, kept)
+            self.kept = kept
+
+    def _release(self) -> None:
+        with contextlib.suppress(OSError):
+            os.ftruncate(self._fd, 0)
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+        os.close(self._fd)

@@ -119,10 +119,10 @@ def each_task_solved_once(cache: dict | None = None):
 
     real, cache = config_module.RectangleTask, ({} if cache is None else cache)
 
-    def cached(robot, **options):
+    def cached(robot, progress=None, **options):  # the progress callback does not change the task
         key = (robot.to_urdf(), repr(sorted(options.items())))
         if key not in cache:
-            cache[key] = real(robot, **options)
+            cache[key] = real(robot, progress=progress, **options)
         return cache[key]
 
     with pytest.MonkeyPatch.context() as patch:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -61,3 +63,50 @@ def register_class(table: dict, cls: type, attribute: str, what: str) -> type:
         raise ValueError(f"{what} name {name!r} is taken by {table[name].__qualname__}")
     table[name] = cls
     return cls
+
+
+def _as_float_vector(name: str, value) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected numbers, got {type(value).__name__}") from None
+    return arr
+
+
+def joint_vectors(n: int, **vectors) -> list[np.ndarray]:
+    """Each keyword as a float64 (n,) array, all finite, before they reach compiled code.
+
+    The fast path (float64 arrays of the right shape, finite) costs one dot product each; only a
+    failure looks closer, to name the argument and the joints.
+
+    Raises
+    ------
+    ValueError
+        Naming the argument: wrong shape (a scalar, a wrong length, a matrix), not numbers, or NaN /
+        inf (with the 1-based joints).
+    """
+    out = []
+    total = 0.0
+    for name, value in vectors.items():
+        arr = value if type(value) is np.ndarray and value.dtype == np.float64 else _as_float_vector(name, value)
+        if arr.shape != (n,):
+            raise ValueError(f"{name}: expected {n} numbers (shape ({n},)), got shape {arr.shape}")
+        total += float(arr @ arr)
+        out.append(arr)
+    if not math.isfinite(total):  # NaN or inf somewhere, or values beyond 1e154: look closer
+        for name, arr in zip(vectors, out):
+            bad = np.flatnonzero(~np.isfinite(arr))
+            if bad.size:
+                raise ValueError(f"{name}: not finite at joint(s) {(bad + 1).tolist()} ({arr[bad[0]]!r})")
+    return out
+
+
+def finite_time(name: str, t) -> float:
+    """``t`` as a finite float (s), or ValueError naming it."""
+    try:
+        value = float(t)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number (s), got {t!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{name}: not finite ({value!r})")
+    return value

@@ -105,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _setup(args, controllers=(), with_duration=True):
+def _setup(args, controllers=(), with_duration=True, progress=None):
     """The configuration and its setup; controllers named by reference are loaded first, so that
     their ``[controller.<name>]`` tables are known when the config is checked. ``--duration`` goes
     into the configuration unless ``with_duration`` is false (the sweep keeps it apart)."""
@@ -117,7 +117,7 @@ def _setup(args, controllers=(), with_duration=True):
     config = Config.from_toml(args.config).replace(scenario=args.scenario, seed=args.seed,
                                                    dt=getattr(args, "dt", None),
                                                    duration=args.duration if with_duration else None)
-    return config, build(config, controllers=controllers)
+    return config, build(config, controllers=controllers, progress=progress)
 
 
 def _writable(out: Path) -> Path:
@@ -158,10 +158,10 @@ def cmd_simulate(args) -> int:
     from exosmc.files import ResultDirectory, write_text
 
     out = _writable(args.out)
-    _, setup = _setup(args, [args.controller])
+    bar = ProgressBar(enabled=not args.no_progress)
+    _, setup = _setup(args, [args.controller], progress=bar)
     name = check_initial_error(setup, args.controller).name
     with ResultDirectory(out, kind="simulate") as staging:
-        bar = ProgressBar(enabled=not args.no_progress)
         result = run_controller(setup, args.controller, progress=lambda d, t: bar(name, d, t))
         bar.close()
         result.save(staging)
@@ -180,10 +180,10 @@ def cmd_paper(args) -> int:
     from exosmc.experiments.runs import check_initial_error
 
     out = _writable(args.out)
-    _, setup = _setup(args, args.controllers)
+    bar = ProgressBar(enabled=not args.no_progress)
+    _, setup = _setup(args, args.controllers, progress=bar)
     for ref in paper_controllers(args.controllers):
         check_initial_error(setup, ref)
-    bar = ProgressBar(enabled=not args.no_progress)
     summary = run_paper(setup, out, progress=bar, controllers=args.controllers)
     bar.close()
     for name, entry in summary["controllers"].items():
@@ -215,8 +215,8 @@ def cmd_sweep(args) -> int:
         raise UserError(f"--workers: {args.workers} is out of range; allowed: [1, 64]")
     out = _writable(args.out)
     controllers = list(CONTROLLERS) if args.controllers is None else args.controllers
-    config, _ = _setup(args, controllers, with_duration=False)
     bar = ProgressBar(enabled=not args.no_progress)
+    config, _ = _setup(args, controllers, with_duration=False, progress=bar)
     rows = run_sweep(config, out, scales=scales, dts=dts, duration=args.duration, workers=args.workers,
                      progress=bar, controllers=controllers)
     bar.close()

@@ -7,12 +7,13 @@ import time
 
 
 class ProgressBar:
-    """Draws ``label [#####-----]  50%  3.2 s`` on a terminal; on a pipe, one line per finished label.
+    """Draws ``label [#####-----]  50%  3.2 s, ~3.1 s left`` on a terminal; on a pipe, a line after
+    the first second, then every ``every`` seconds, and one when a label is done.
 
     Call the instance as ``bar(label, done, total)``; call :meth:`close` at the end.
     """
 
-    def __init__(self, stream=None, width: int = 30, enabled: bool = True):
+    def __init__(self, stream=None, width: int = 30, enabled: bool = True, every: float = 10.0):
         self.stream = sys.stderr if stream is None else stream
         self.width = width
         self.enabled = enabled
@@ -20,6 +21,8 @@ class ProgressBar:
         self._label = None
         self._last_draw = 0.0
         self._started = time.perf_counter()
+        self.every = every
+        self._next_line = 1.0
 
     def __call__(self, label: str, done: int, total: int) -> None:
         if not self.enabled:
@@ -29,17 +32,24 @@ class ProgressBar:
                 self.stream.write("\n")
             self._label = label
             self._started = time.perf_counter()
+            self._next_line = 1.0
         now = time.perf_counter()
+        elapsed = now - self._started
         finished = done >= total
+        left = f", ~{elapsed * (total - done) / done:.0f} s left" if 0 < done < total else ""
         if self.tty and (finished or now - self._last_draw > 0.1):
             filled = int(self.width * done / max(total, 1))
             self.stream.write(f"\r{label:<22} [{'#' * filled}{'-' * (self.width - filled)}] "
-                              f"{100 * done / max(total, 1):3.0f}%  {now - self._started:5.1f} s")
+                              f"{100 * done / max(total, 1):3.0f}%  {elapsed:5.1f} s{left}   ")
             self.stream.flush()
             self._last_draw = now
         elif not self.tty and finished:
-            self.stream.write(f"{label}: done in {now - self._started:.1f} s\n")
+            self.stream.write(f"{label}: done in {elapsed:.1f} s\n")
             self.stream.flush()
+        elif not self.tty and elapsed >= self._next_line:
+            self.stream.write(f"{label}: {100 * done / max(total, 1):.0f}% after {elapsed:.0f} s{left}\n")
+            self.stream.flush()
+            self._next_line = elapsed + self.every
 
     def close(self) -> None:
         if self.tty and self._label is not None:

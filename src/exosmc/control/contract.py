@@ -16,7 +16,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from exosmc.checks import register_class
+from exosmc.checks import finite_time, joint_vectors, register_class
 
 
 @runtime_checkable
@@ -65,6 +65,18 @@ class NeedsAppliedTorque(Protocol):
     def applied_torque(self, tau: np.ndarray) -> None:
         """Called by the closed loop before each ``torque`` call with the torque applied over the
         previous sample, (n,) N m (zeros before the first sample)."""
+
+
+def checked_inputs(n: int, t, q, dq, q_d, dq_d, ddq_d):
+    """The arguments of ``torque`` checked before they reach compiled code (the law's kernel,
+    Pinocchio): t a finite float, each vector float64 (n,) and finite.
+
+    Raises
+    ------
+    ValueError
+        Naming the argument (and the joints, for NaN or inf).
+    """
+    return (finite_time("t", t), *joint_vectors(n, q=q, dq=dq, q_d=q_d, dq_d=dq_d, ddq_d=ddq_d))
 
 
 #: Built-in controllers by name, in the order their modules registered them.

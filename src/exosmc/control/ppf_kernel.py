@@ -1,6 +1,9 @@
 """The PPF-FTSMC law compiled with Numba: the same equations as :meth:`PPFTSMC._law_numpy`, written
 per joint with scalar math, for real-time use. Optional: install the ``fast`` extra (``numba``).
 
+The kernel does not check its arguments: :meth:`exosmc.PPFTSMC.torque` checks every array (shape,
+dtype, finiteness) before it calls it, and nothing else may.
+
 Agreement with the NumPy reference is tested to 1e-12 relative; the two are not bit-identical,
 because NumPy and LLVM evaluate exp, atanh and pow with different (correctly rounded to within an
 ulp) routines.
@@ -96,8 +99,18 @@ def _law(t, e_all, de_all, ddq_d, g, out):  # pragma: no cover - compiled; teste
     return outside_count
 
 
+def _compile(function, **options):
+    """numba.njit with an on-disk cache where numba can place one; without it otherwise (a HOME or
+    a site-packages that cannot be written must not stop ``import exosmc``: it only costs the
+    compilation at each start)."""
+    try:
+        return numba.njit(cache=True, **options)(function)
+    except (RuntimeError, OSError):  # "cannot cache function ...: no locator available"
+        return numba.njit(cache=False, **options)(function)
+
+
 if AVAILABLE:
-    _sign = numba.njit(cache=True, inline="always")(_sign)
-    ppf_ftsmc_law = numba.njit(cache=True)(_law)
+    _sign = _compile(_sign, inline="always")
+    ppf_ftsmc_law = _compile(_law)
 else:  # pragma: no cover
     ppf_ftsmc_law = None

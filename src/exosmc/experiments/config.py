@@ -252,9 +252,10 @@ class Setup:
             raise ConfigError(f"controller.{error}") from None
 
 
-def build(config: Config, controllers=()) -> Setup:
+def build(config: Config, controllers=(), progress=None) -> Setup:
     """Build a :class:`Setup`; every built-in controller and each of ``controllers`` (names or
     references) is built once, so that bad gains are refused before any run starts.
+    ``progress(label, done, total)`` follows the task's inverse kinematics.
 
     Raises
     ------
@@ -276,7 +277,9 @@ def build(config: Config, controllers=()) -> Setup:
     except (TypeError, ValueError) as error:
         raise ConfigError(f"plant.{error}" if not str(error).startswith("plant.") else str(error)) from None
     try:
-        task = RectangleTask(robot, **{k: v for k, v in to_table(config.task).items() if v is not None})
+        follow = None if progress is None else (lambda done, total: progress("inverse kinematics", done, total))
+        task = RectangleTask(robot, progress=follow,
+                             **{k: v for k, v in to_table(config.task).items() if v is not None})
     except ValueError as error:
         raise ConfigError(str(error)) from None
     setup = Setup(config=config, robot=robot, plant=plant, task=task, sim=config.sim)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from exosmc.checks import joint_vectors
 from exosmc.model.mdh import mdh_transform
 from exosmc.model.parameters import RobotParameters, read_robot_file
 from exosmc.robots import DEFAULT_ROBOT_FILE
@@ -124,15 +125,22 @@ class Robot:
     def __repr__(self) -> str:
         return f"Robot({self._params.name!r}, n={self.n}, mass={self.total_mass:.3g} kg)"
 
+    def _vectors(self, **vectors) -> list[np.ndarray]:
+        # Pinocchio checks sizes (with C++ messages) but takes NaN and broadcasts nothing: check
+        # here, naming the argument.
+        return joint_vectors(self.n, **vectors)
+
     # -- dynamics ------------------------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia D(q), (n, n) kg m^2, symmetric positive definite."""
+        q, = self._vectors(q=q)
         upper = pin.crba(self._model, self._data, q)
         # crba fills the upper triangle only.
         return np.where(self._upper_mask.T, upper.T, upper)
 
     def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """C(q, dq) dq + G(q), (n,) N m."""
+        q, dq = self._vectors(q=q, dq=dq)
         return pin.nonLinearEffects(self._model, self._data, q, dq).copy()
 
     def mass_matrix_and_bias(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -141,36 +149,52 @@ class Robot:
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Gravity torque G(q), (n,) N m."""
+        q, = self._vectors(q=q)
         return pin.computeGeneralizedGravity(self._model, self._data, q).copy()
 
     def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Coriolis and centrifugal matrix C(q, dq), (n, n), with D' - 2C skew-symmetric."""
+        q, dq = self._vectors(q=q, dq=dq)
         return pin.computeCoriolisMatrix(self._model, self._data, q, dq).copy()
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """tau = D(q) ddq + C(q, dq) dq + G(q), (n,) N m (recursive Newton-Euler)."""
+        return self.rnea_unchecked(*self._vectors(q=q, dq=dq, ddq=ddq))
+
+    def rnea_unchecked(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """:meth:`inverse_dynamics` for arrays the caller has already checked (float64, (n,),
+        finite): the controllers' hot path. Never pass anything else."""
         return pin.rnea(self._model, self._data, q, dq, ddq).copy()
 
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ddq = D(q)^-1 (tau - C(q, dq) dq - G(q)), (n,) rad/s^2 (articulated-body algorithm)."""
+        return self.aba_unchecked(*self._vectors(q=q, dq=dq, tau=tau))
+
+    def aba_unchecked(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """:meth:`forward_dynamics` for arrays the caller has already checked (float64, (n,),
+        finite): the plant's Runge-Kutta stages. Never pass anything else."""
         return pin.aba(self._model, self._data, q, dq, tau).copy()
 
     def kinetic_energy(self, q: np.ndarray, dq: np.ndarray) -> float:
         """0.5 dq' D(q) dq, J."""
+        q, dq = self._vectors(q=q, dq=dq)
         return float(pin.computeKineticEnergy(self._model, self._data, q, dq))
 
     def potential_energy(self, q: np.ndarray) -> float:
         """Gravitational potential energy, J, zero at the base origin."""
+        q, = self._vectors(q=q)
         return float(pin.computePotentialEnergy(self._model, self._data, q))
 
     # -- kinematics ----------------------------------------------------------------------------
     def forward_kinematics(self, q: np.ndarray) -> np.ndarray:
         """End-effector position in the base frame, (3,) m."""
+        q, = self._vectors(q=q)
         pin.forwardKinematics(self._model, self._data, q)
         return pin.updateFramePlacement(self._model, self._data, self._ee_frame).translation.copy()
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Translational Jacobian of the end-effector point, base-frame axes, (3, n) m/rad."""
+        q, = self._vectors(q=q)
         J = pin.computeFrameJacobian(
             self._model, self._data, q, self._ee_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
@@ -178,6 +202,7 @@ class Robot:
 
     def link_poses(self, q: np.ndarray) -> np.ndarray:
         """Poses of the base, MDH frames 1..n and the end effector, (n + 2, 4, 4), for plotting."""
+        q, = self._vectors(q=q)
         pin.forwardKinematics(self._model, self._data, q)
         pin.updateFramePlacements(self._model, self._data)
         poses = [np.eye(4)]

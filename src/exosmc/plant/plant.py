@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from exosmc.checks import finite_time, joint_vectors
 from exosmc.model.robot import Robot
 from exosmc.plant.contract import ParameterPart, TimeTorquePart, TorquePart
 from exosmc.plant.registry import part_types
@@ -80,6 +81,8 @@ class Plant:
 
     def acceleration(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ddq of the true plant, (n,) rad/s^2, for actuator torque tau (n,) N m at time t s."""
+        t = finite_time("t", t)
+        q, dq, tau = joint_vectors(self.n, q=q, dq=dq, tau=tau)
         for part in self._time_parts:
             tau = tau + part.joint_torque(t, q, dq)
         return self.forced_acceleration(q, dq, tau)
@@ -87,9 +90,14 @@ class Plant:
     def forced_acceleration(self, q: np.ndarray, dq: np.ndarray, tau_total: np.ndarray) -> np.ndarray:
         """ddq for a given actuator torque plus the time-only torques, (n,) N m; the state-dependent
         parts (friction) are added here."""
+        return self.forced_acceleration_unchecked(*joint_vectors(self.n, q=q, dq=dq, tau_total=tau_total))
+
+    def forced_acceleration_unchecked(self, q: np.ndarray, dq: np.ndarray, tau_total: np.ndarray) -> np.ndarray:
+        """:meth:`forced_acceleration` for arrays already checked (the stepper's Runge-Kutta stages,
+        whose state the loop's divergence monitor checks after every sample)."""
         for joint_torque in self._state_torques:
             tau_total = tau_total + joint_torque(0.0, q, dq)
-        return self.robot.forward_dynamics(q, dq, tau_total)
+        return self.robot.aba_unchecked(q, dq, tau_total)
 
     def stepper(self, times: np.ndarray, substeps: int) -> Stepper:
         """Integrates this plant over the sample grid ``times`` s, torque held (see :class:`Stepper`)."""

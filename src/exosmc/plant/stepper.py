@@ -26,7 +26,7 @@ class Stepper:
     """
 
     def __init__(self, plant, times: np.ndarray, substeps: int):
-        self._forced = plant.forced_acceleration
+        self._forced = plant.forced_acceleration_unchecked
         self._substeps = substeps
         times = np.asarray(times, dtype=float)
         dt = float(times[1] - times[0]) if len(times) > 1 else 0.0

@@ -33,6 +33,9 @@ class RectangleTask:
     ----------
     robot : Robot
         Nominal model used for inverse kinematics.
+    progress : callable or None
+        ``progress(done, total)`` after each inverse-kinematics node (a fine ``node_spacing``
+        takes a while).
     **options
         Any field of :class:`exosmc.task.options.TaskOptions` (defaults there):
     width, height : float
@@ -59,7 +62,7 @@ class RectangleTask:
         If an option is out of range, or the rectangle cannot be followed inside the joint limits.
     """
 
-    def __init__(self, robot: Robot, **options):
+    def __init__(self, robot: Robot, *, progress=None, **options):
         opts = TaskOptions(**options)  # every option checked, defaults in one place
         width, height, duration = opts.width, opts.height, opts.duration
         centre, u, v, posture = opts.centre, opts.u, opts.v, opts.posture
@@ -92,11 +95,14 @@ class RectangleTask:
         #: (5,) times at which the hand is at each corner, s.
         self.corner_times = np.concatenate([[0.0], np.cumsum(lengths) / lengths.sum() * self.duration])
         self._ik = PositionIK(robot, posture, margin=joint_margin)
-        self._splines = self._fit_joint_splines(node_spacing, joint_margin)
+        self._splines = self._fit_joint_splines(node_spacing, joint_margin, progress)
 
     # -- workspace path ----------------------------------------------------------------------------
     def _locate(self, t):
-        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        t = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(t)):
+            raise ValueError("t: not finite (NaN or inf); the reference is defined for finite times")
+        t = np.clip(t, 0.0, self.duration)
         side = np.clip(np.searchsorted(self.corner_times, t, side="right") - 1, 0, 3)
         t0, t1 = self.corner_times[side], self.corner_times[side + 1]
         return t, side, t0, t1 - t0
@@ -110,15 +116,19 @@ class RectangleTask:
         return a + np.multiply.outer(s, np.ones(3)) * (b - a) if np.ndim(t) else a + s * (b - a)
 
     # -- joint references --------------------------------------------------------------------------
-    def _fit_joint_splines(self, node_spacing, joint_margin):
+    def _fit_joint_splines(self, node_spacing, joint_margin, progress=None):
         lower, upper = self.robot.joint_limits
         splines, q_seed = [], self.posture.copy()
         bc = ([(1, np.zeros(self.robot.n)), (2, np.zeros(self.robot.n))],) * 2
-        for side in range(4):
-            t0, t1 = self.corner_times[side], self.corner_times[side + 1]
-            nodes = np.linspace(t0, t1, max(8, int(np.ceil((t1 - t0) / node_spacing)) + 1))
+        sides = [np.linspace(t0, t1, max(8, int(np.ceil((t1 - t0) / node_spacing)) + 1))
+                 for t0, t1 in zip(self.corner_times[:-1], self.corner_times[1:])]
+        total, done = sum(len(nodes) for nodes in sides), 0
+        for nodes in sides:
             q_nodes = np.empty((len(nodes), self.robot.n))
             for i, x in enumerate(self.position(nodes)):
+                done += 1
+                if progress is not None:
+                    progress(done, total)
                 try:
                     q_seed = self._ik.solve(x, q_seed)
                 except IKError as error:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exosmc.control.contract import register
+from exosmc.control.contract import checked_inputs, register
 from exosmc.control.gains import gain, resolve_gains
 from exosmc.model.robot import Robot
 
@@ -44,9 +44,10 @@ class ComputedTorquePD:
         self.gains = resolve_gains(self.name, self.declared_gains, robot.n, gains)
 
     def torque(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
-        """Torque command, (n,) N m."""
+        """Torque command, (n,) N m; ValueError for an argument of the wrong shape or not finite."""
+        t, q, dq, q_d, dq_d, ddq_d = checked_inputs(self.robot.n, t, q, dq, q_d, dq_d, ddq_d)
         a = computed_torque_law(q - q_d, dq - dq_d, ddq_d, self.gains["kp"], self.gains["kd"])
-        return self.robot.inverse_dynamics(q, dq, a)
+        return self.robot.rnea_unchecked(q, dq, a)
 
     def reset(self) -> None:
         """Stateless: nothing to forget."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exosmc.control.contract import register
+from exosmc.control.contract import checked_inputs, register
 from exosmc.control.gains import gain, resolve_gains
 from exosmc.model.robot import Robot
 
@@ -50,10 +50,11 @@ class ConventionalSMC:
         self.reset()
 
     def torque(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
-        """Torque command, (n,) N m."""
+        """Torque command, (n,) N m; ValueError for an argument of the wrong shape or not finite."""
+        t, q, dq, q_d, dq_d, ddq_d = checked_inputs(self.robot.n, t, q, dq, q_d, dq_d, ddq_d)
         a, self._sigma = conventional_smc_law(q - q_d, dq - dq_d, ddq_d, self.gains["M"], self.gains["beta"])
         # D0 a + F in one recursive Newton-Euler pass, without forming D0
-        return self.robot.inverse_dynamics(q, dq, a)
+        return self.robot.rnea_unchecked(q, dq, a)
 
     def reset(self) -> None:
         """Forget the last sliding variable."""

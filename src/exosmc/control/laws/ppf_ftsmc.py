@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from exosmc.control import ppf_kernel
-from exosmc.control.contract import register
+from exosmc.control.contract import checked_inputs, register
 from exosmc.control.gains import GainError, gain, resolve_gains
 from exosmc.model.robot import Robot
 
@@ -128,7 +128,11 @@ class PPFTSMC:
 
     # -- control law -------------------------------------------------------------------------------
     def torque(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
-        """Torque command, (n,) N m: rnea(q, dq, a) = D0 a + C0 dq + G0 with a the law's acceleration."""
+        """Torque command, (n,) N m: rnea(q, dq, a) = D0 a + C0 dq + G0 with a the law's acceleration.
+
+        Every argument is checked (shape (n,), float64, finite) before it reaches the compiled law:
+        ValueError names the one at fault."""
+        t, q, dq, q_d, dq_d, ddq_d = checked_inputs(self.robot.n, t, q, dq, q_d, dq_d, ddq_d)
         e = q - q_d
         de = dq - dq_d
         if self.backend == "numba":
@@ -146,7 +150,7 @@ class PPFTSMC:
                 self._outside = self._inside
             self._signals = {"eps": eps, "s": s, "phi": phi, "r": r}
             self._star = star
-        return self.robot.inverse_dynamics(q, dq, a)
+        return self.robot.rnea_unchecked(q, dq, a)
 
     def law_numpy(self, t: float, e: np.ndarray, de: np.ndarray, ddq_d: np.ndarray):
         """The law of eqs. (6)-(23) in NumPy, per joint (the reference implementation).

@@ -258,6 +258,8 @@ def read_robot_file(path: str | Path) -> RobotParameters:
         text = path.read_text(encoding="utf-8")
     except OSError as error:
         raise RobotFileError(f"{path}: cannot read robot file ({error.strerror})") from None
+    except UnicodeDecodeError:
+        raise RobotFileError(f"{path}: not a robot file (not UTF-8 text)") from None
     try:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

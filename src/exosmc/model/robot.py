@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from exosmc.checks import joint_vectors
 from exosmc.model.mdh import mdh_transform
-from exosmc.model.parameters import RobotParameters, read_robot_file
+from exosmc.model.parameters import RobotFileError, RobotParameters, read_robot_file
 from exosmc.robots import DEFAULT_ROBOT_FILE
 
 END_EFFECTOR = "end_effector"
@@ -242,6 +242,14 @@ def load_robot(path: str | Path | None = None) -> Robot:
     Raises
     ------
     exosmc.RobotFileError
-        If the file is unreadable or invalid; the message names the offending key.
+        If the file is unreadable or invalid (the message names the offending key), or if Pinocchio
+        refuses to build the model from it.
     """
-    return Robot(read_robot_file(DEFAULT_ROBOT_FILE if path is None else path))
+    path = DEFAULT_ROBOT_FILE if path is None else path
+    params = read_robot_file(path)
+    try:
+        return Robot(params)
+    except (ValueError, RuntimeError, TypeError, ArithmeticError) as error:
+        # our checks passed but the dynamics library refuses the numbers: say so in one line
+        first = str(error).strip().splitlines()[-1] if str(error).strip() else type(error).__name__
+        raise RobotFileError(f"{Path(str(path)).name}: the dynamics library refuses this robot ({first})") from None

@@ -1,0 +1,412 @@
+"""Results that are never corrupt, mixed or silently wrong, and a package that cannot crash the
+process: the public API fuzzed with wrong shapes and non-finite numbers; every file whole or not at
+all (a full disk injected); one writer per result directory; runs interrupted by signals at random
+moments; diverged runs marked; the command line's one-line refusals; import without a cache."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import each_task_solved_once
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import exosmc
+from exosmc import files
+from exosmc.cli import main
+from exosmc.files import COMPLETE, INCOMPLETE, OutputBusy, ResultDirectory, is_complete
+
+N = 7
+EXOSMC = [sys.executable, "-c", "import sys; from exosmc.cli import main; sys.exit(main())"]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _each_task_solved_once():
+    with each_task_solved_once():
+        yield
+
+
+def cli(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line_error(code, err, *fragments):
+    assert code == 2, err
+    assert "Traceback" not in err and err.count("\n") == 1 and err.startswith("exosmc: error: "), err
+    for fragment in fragments:
+        assert fragment in err, (fragment, err)
+
+
+# -- the public API, fuzzed --------------------------------------------------------------------------
+def _bad_vectors():
+    """Vectors that must be refused: wrong length, a scalar, a matrix, NaN or inf somewhere, text."""
+    wrong_length = st.integers(0, 12).filter(lambda k: k != N).map(lambda k: np.zeros(k))
+    scalar = st.floats(-1, 1).map(np.float64)
+    matrix = st.sampled_from([np.zeros((N, 1)), np.zeros((1, N)), np.zeros((N, N))])
+    non_finite = st.tuples(st.integers(0, N - 1), st.sampled_from([np.nan, np.inf, -np.inf])).map(
+        lambda p: np.where(np.arange(N) == p[0], p[1], 0.1))
+    text = st.just(["a"] * N)
+    return st.one_of(wrong_length, scalar, matrix, non_finite, text)
+
+
+def _controllers(robot):
+    out = [exosmc.PPFTSMC(robot, backend="numpy"), exosmc.ConventionalSMC(robot), exosmc.ComputedTorquePD(robot)]
+    if exosmc.control.ppf_kernel.AVAILABLE:
+        out.append(exosmc.PPFTSMC(robot, backend="numba"))  # the compiled law must never see these
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(bad=_bad_vectors(), position=st.integers(0, 4), which=st.integers(0, 3))
+def test_controllers_refuse_every_bad_argument_before_compiled_code(robot, bad, position, which):
+    controller = _controllers(robot)[which % len(_controllers(robot))]
+    args = [np.full(N, 0.3), np.zeros(N), np.full(N, 0.3), np.zeros(N), np.zeros(N)]
+    args[position] = bad
+    with pytest.raises(ValueError, match=["q", "dq", "q_d", "dq_d", "ddq_d"][position]):
+        controller.torque(0.5, *args)
+
+
+@settings(max_examples=60, deadline=None)
+@given(bad=_bad_vectors(), method=st.sampled_from(["mass_matrix", "bias", "gravity", "coriolis", "inverse_dynamics",
+                                                   "forward_dynamics", "forward_kinematics", "jacobian",
+                                                   "kinetic_energy", "potential_energy", "link_poses"]),
+       position=st.integers(0, 2))
+def test_robot_refuses_every_bad_argument(robot, bad, method, position):
+    arity = {"bias": 2, "coriolis": 2, "kinetic_energy": 2, "inverse_dynamics": 3, "forward_dynamics": 3}.get(method, 1)
+    args = [np.full(N, 0.2)] * arity
+    args[position % arity] = bad
+    with pytest.raises(ValueError):
+        getattr(robot, method)(*args)
+
+
+@settings(max_examples=40, deadline=None)
+@given(bad=_bad_vectors(), position=st.integers(0, 2))
+def test_the_plant_refuses_every_bad_argument(robot, paper_plant, bad, position):
+    args = [np.full(N, 0.2), np.zeros(N), np.zeros(N)]
+    args[position] = bad
+    with pytest.raises(ValueError):
+        paper_plant.acceleration(0.1, *args)
+    with pytest.raises(ValueError):
+        paper_plant.forced_acceleration(*args)
+
+
+@pytest.mark.parametrize("t", [np.nan, np.inf, "soon", None])
+def test_non_finite_or_non_numeric_times_are_refused(robot, task, paper_plant, t):
+    with pytest.raises(ValueError):
+        exosmc.PPFTSMC(robot).torque(t, *([np.zeros(N)] * 5))
+    with pytest.raises(ValueError):
+        paper_plant.acceleration(t, np.zeros(N), np.zeros(N), np.zeros(N))
+    if not isinstance(t, str) and t is not None:
+        with pytest.raises(ValueError, match="not finite"):
+            task.reference(np.array([0.0, t]))
+        with pytest.raises(ValueError, match="not finite"):
+            task.position(t)
+
+
+def test_good_arguments_in_other_forms_give_the_same_answer(robot, rng):
+    """Integers, lists and non-contiguous views are converted, never misread."""
+    q = np.round(rng.uniform(-1, 1, N))
+    view = np.zeros(2 * N)
+    view[::2] = q
+    for controller in _controllers(robot):
+        expected = controller.torque(0.5, q, q * 0.0, q, q * 0.0, q * 0.0)
+        for form in (q.astype(int), q.tolist(), view[::2]):
+            np.testing.assert_array_equal(controller.torque(0.5, form, q * 0.0, q, q * 0.0, q * 0.0), expected)
+    np.testing.assert_array_equal(robot.mass_matrix(q.astype(int)), robot.mass_matrix(q))
+
+
+def test_simulate_refuses_a_run_shorter_than_a_sample_and_one_too_large(robot, task, paper_plant):
+    controller = exosmc.ComputedTorquePD(robot)
+    with pytest.raises(ValueError, match="shorter than one sample"):
+        exosmc.simulate(paper_plant, controller, task, dt=1e-3, duration=4e-4)
+    with pytest.raises(ValueError, match=r"needs about .* GiB; this machine has .* GiB free"):
+        exosmc.simulate(paper_plant, controller, task, dt=1e-7, duration=600.0)
+    with pytest.raises(ValueError, match="initial_error"):
+        exosmc.simulate(paper_plant, controller, task, initial_error=np.nan)
+
+
+# -- files whole or not at all -------------------------------------------------------------------------
+def _no_temporaries(directory: Path) -> list[Path]:
+    return [p for p in directory.rglob("*") if ".tmp-" in p.name]
+
+
+def test_a_full_disk_leaves_the_old_file_and_no_partial_one(tmp_path, monkeypatch):
+    target = tmp_path / "table.csv"
+    files.write_text(target, "old,whole\n")
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(files.os, "fsync", full)
+    with pytest.raises(OSError, match="No space left"):
+        files.write_text(target, "new," * 100000)
+    assert target.read_text() == "old,whole\n" and not _no_temporaries(tmp_path)
+
+
+def test_a_full_disk_while_saving_a_result_leaves_nothing_that_passes_for_complete(robot, task, paper_plant,
+                                                                                  tmp_path, monkeypatch):
+    result = exosmc.simulate(paper_plant, exosmc.ConventionalSMC(robot), task, duration=0.2)
+    result.save(tmp_path / "run")
+    assert is_complete(tmp_path / "run")
+    calls = {"n": 0}
+    real = os.fsync
+
+    def fills_up(fd):
+        calls["n"] += 1
+        if calls["n"] == 3:  # the third file of the rewrite hits a full disk
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(fd)
+
+    monkeypatch.setattr(files.os, "fsync", fills_up)
+    with pytest.raises(OSError):
+        result.save(tmp_path / "run")
+    assert not is_complete(tmp_path / "run") and not _no_temporaries(tmp_path)
+    monkeypatch.undo()
+    result.save(tmp_path / "run")
+    assert is_complete(tmp_path / "run")
+    np.testing.assert_array_equal(exosmc.Result.load(tmp_path / "run").q, result.q)
+
+
+def test_the_cli_on_a_full_disk_says_so_in_one_line_and_keeps_the_earlier_result(capsys, tmp_path, monkeypatch):
+    out = tmp_path / "o"
+    code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--duration", "0.05", "--no-progress",
+                       "--scenario", "nominal", "--out", out)
+    assert code == 0 and is_complete(out), err
+    before = (out / COMPLETE).read_text()
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(files.os, "fsync", full)
+    code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--duration", "0.05", "--no-progress",
+                       "--out", out)
+    one_line_error(code, err, "No space left on device")
+    assert (out / COMPLETE).read_text() == before and is_complete(out)  # the earlier result, untouched
+    assert not (out.parent / "o.incomplete" / COMPLETE).exists()
+
+
+# -- one writer at a time --------------------------------------------------------------------------------
+def test_a_second_writer_is_refused_with_the_holders_pid(capsys, tmp_path):
+    out = tmp_path / "paper"
+    with ResultDirectory(out):
+        code, _, err = cli(capsys, "paper", "--duration", "0.05", "--no-progress", "--out", out)
+        one_line_error(code, err, f"process {os.getpid()} is writing", str(out))
+        with pytest.raises(OutputBusy) as busy:
+            with ResultDirectory(out):
+                pass
+        assert busy.value.pid == os.getpid()
+    assert is_complete(out)  # the holder finished: an (empty) complete result
+
+
+def test_a_writer_in_another_process_is_refused_and_the_lock_dies_with_it(capsys, tmp_path):
+    out = tmp_path / "sim"
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import sys, time; from exosmc.files import ResultDirectory\n"
+        f"with ResultDirectory({str(out)!r}):\n    print('held', flush=True); time.sleep(60)\n")],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--duration", "0.02",
+                           "--no-progress", "--out", out)
+        one_line_error(code, err, f"process {holder.pid} is writing")
+    finally:
+        holder.kill()
+        holder.wait()
+    # SIGKILL released the lock (flock dies with its process): the next writer goes ahead
+    code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--duration", "0.02",
+                       "--no-progress", "--scenario", "nominal", "--out", out)
+    assert code == 0 and is_complete(out), err
+
+
+def test_an_output_that_is_not_a_result_directory_is_never_replaced(capsys, tmp_path):
+    mine = tmp_path / "thesis"
+    mine.mkdir()
+    (mine / "chapter1.tex").write_text("precious")
+    code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--duration", "0.02",
+                       "--no-progress", "--out", mine)
+    one_line_error(code, err, "not an exosmc result directory")
+    assert (mine / "chapter1.tex").read_text() == "precious" and sorted(os.listdir(mine)) == ["chapter1.tex"]
+
+
+# -- interrupted at random moments ------------------------------------------------------------------------
+def _consistent(directory: Path) -> bool:
+    """A complete paper result whose files all come from the run its marker names."""
+    marker = json.loads((directory / COMPLETE).read_text())
+    summary = json.loads((directory / "summary.json").read_text())
+    runs = {p.parent.name for p in directory.glob("runs/*/run.json")}
+    return (is_complete(directory) and marker["seed"] == summary["seed"]
+            and runs == set(summary["controllers"]) and all(is_complete(directory / "runs" / r) for r in runs))
+
+
+@pytest.mark.slow
+def test_runs_interrupted_at_random_moments_never_leave_a_result_that_passes_for_complete(tmp_path):
+    out = tmp_path / "paper"
+    first = subprocess.run([*EXOSMC, "paper", "--duration", "0.3", "--seed", "1", "--no-progress", "--out", str(out)],
+                           capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    assert _consistent(out)
+    rng = np.random.default_rng(8)
+    outcomes = []
+    for trial in range(4):
+        child = subprocess.Popen([*EXOSMC, "paper", "--duration", "0.3", "--seed", str(10 + trial), "--no-progress",
+                                  "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        time.sleep(float(rng.uniform(1.0, 4.0)))
+        sig = (signal.SIGINT, signal.SIGTERM)[trial % 2]
+        child.send_signal(sig)
+        _, err = child.communicate(timeout=60)
+        outcomes.append(child.returncode)
+        assert "Traceback" not in err, err
+        assert child.returncode in (0, 130, 143), err
+        # what is in --out is whole and from one run: the earlier one, or this one if it finished
+        assert _consistent(out)
+        seed = json.loads((out / "summary.json").read_text())["seed"]
+        assert seed == (10 + trial if child.returncode == 0 else json.loads((out / COMPLETE).read_text())["seed"])
+        kept = out.with_name("paper.incomplete")
+        if child.returncode != 0 and kept.exists():
+            assert not (kept / COMPLETE).exists() and (kept / INCOMPLETE).exists()
+            assert not is_complete(kept)
+    assert any(code != 0 for code in outcomes), outcomes  # at least one was really interrupted
+    assert not list(tmp_path.glob(".paper.partial-*"))  # staging never left behind
+
+
+def _processes_mentioning(text: str) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if text in (entry / "cmdline").read_bytes().decode(errors="replace"):
+                    found.append(int(entry.name))
+            except OSError:
+                continue
+    return found
+
+
+@pytest.mark.slow
+def test_sigterm_on_a_sweep_keeps_the_finished_points_and_stops_the_workers(tmp_path):
+    out = tmp_path / "sweep-under-test"
+    child = subprocess.Popen([*EXOSMC, "sweep", "--duration", "1", "--workers", "2", "--no-progress",
+                              "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    kept = out.with_name(out.name + ".incomplete")
+    staging = list(tmp_path.glob(f".{out.name}.partial-*"))
+    deadline = time.time() + 60
+    while not staging and time.time() < deadline:
+        time.sleep(0.2)
+        staging = list(tmp_path.glob(f".{out.name}.partial-*"))
+    time.sleep(4.0)  # some points finish, most do not
+    child.send_signal(signal.SIGTERM)
+    _, err = child.communicate(timeout=60)
+    assert child.returncode == 143, err
+    assert "Traceback" not in err
+    assert not out.exists() and kept.is_dir() and not (kept / COMPLETE).exists()
+    rows = (kept / "sweep_scale.csv").read_text().splitlines()
+    assert rows[0].startswith("controller,scale,dt") and len(rows) >= 2  # finished points are there
+    time.sleep(0.5)
+    assert _processes_mentioning(str(out)) == []  # no worker left running
+
+
+# -- divergence is a result, marked, exit 1 ---------------------------------------------------------------
+def test_a_diverged_run_is_marked_in_every_table_and_exits_1(capsys, tmp_path):
+    out = tmp_path / "paper"
+    config = tmp_path / "slow.toml"
+    config.write_text("[sim]\ndt = 0.02\n")  # the PPF-FTSMC sampled every 20 ms leaves its funnel and diverges
+    code, stdout, err = cli(capsys, "paper", "--config", config, "--duration", "1", "--no-progress", "--out", out)
+    assert code == 1, err
+    assert err.splitlines()[-1].startswith("exosmc: diverged: ppf-ftsmc")
+    assert is_complete(out)
+    rows = {line.split(",")[0]: line.split(",") for line in (out / "table2.csv").read_text().splitlines()}
+    name, mse_x, mse_y, mse_z, status, stop_time = rows["ppf-ftsmc"]
+    assert (mse_x, mse_y, mse_z, status) == ("", "", "", "diverged") and 0.0 < float(stop_time) < 1.0
+    assert rows["conventional-smc"][4:] == ["ok", ""] and float(rows["conventional-smc"][1]) > 0
+    markdown = (out / "table2.md").read_text()
+    ppf_row = next(line for line in markdown.splitlines() if line.startswith("| PPF-FTSMC"))
+    assert ppf_row.count("diverged at t = ") == 3
+    assert "ppf-ftsmc" in stdout and "DIVERGED" in stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ratio_conventional_over_proposed"] == {"mse_x": None, "mse_y": None, "mse_z": None}
+
+
+# -- the command line's one-line refusals ------------------------------------------------------------------
+@pytest.mark.parametrize("table", [
+    "[sim]\ninitial_error = nan\n",
+    "[sim]\ndt = inf\n",
+    "[plant.wearer]\nbody_mass = nan\n",
+    "[controller.ppf-ftsmc]\nk = inf\n",
+    "[controller.conventional-smc]\nM = [0.1, 0.1, nan, 0.1, 0.1, 0.1, 0.1]\n",
+    "[task]\nwidth = nan\n",
+    "[plant.perturbation]\nnoise_rms = inf\n",
+])
+def test_non_finite_numbers_in_any_key_are_refused(capsys, tmp_path, table):
+    config = tmp_path / "c.toml"
+    config.write_text(table)
+    key = table.split("\n")[1].split(" =")[0]
+    code, _, err = cli(capsys, "simulate", "--controller", "ppf-ftsmc", "--config", config, "--duration", "0.05",
+                       "--no-progress", "--out", tmp_path / "o")
+    one_line_error(code, err, key)
+
+
+def test_binary_files_and_robot_files_the_dynamics_library_refuses(capsys, tmp_path, monkeypatch):
+    binary = tmp_path / "robot.toml"
+    binary.write_bytes(bytes(range(256)) * 8)
+    code, _, err = cli(capsys, "export", "urdf", "--robot", binary)
+    one_line_error(code, err, "robot.toml", "not UTF-8")
+    config = tmp_path / "c.toml"
+    config.write_bytes(b"\xff\xfe\x00garbage")
+    code, _, err = cli(capsys, "simulate", "--controller", "ppf-ftsmc", "--config", config, "--out", tmp_path / "o")
+    one_line_error(code, err, "c.toml", "not UTF-8")
+
+    from exosmc.model import robot as robot_module
+
+    def refuses(params):
+        raise ValueError("From file: inertia.hpp\nin function: Inertia\nmass must be positive")
+
+    monkeypatch.setattr(robot_module, "build_pinocchio_model", refuses)
+    code, _, err = cli(capsys, "export", "mjcf")
+    one_line_error(code, err, "the dynamics library refuses this robot", "mass must be positive")
+
+
+def test_a_closed_pipe_is_one_line_and_the_results_are_whole(tmp_path):
+    out = tmp_path / "o"
+    child = subprocess.Popen([*EXOSMC, "simulate", "--controller", "computed-torque", "--duration", "0.05",
+                              "--scenario", "nominal", "--no-progress", "--out", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child.stdout.close()  # the reader went away (exosmc ... | head -0)
+    err = child.stderr.read().decode()
+    child.wait(timeout=60)
+    assert child.returncode == 2 and "Traceback" not in err and err.count("\n") == 1, err
+    assert "broken pipe" in err and is_complete(out)
+
+
+def test_a_run_too_large_for_memory_is_refused_before_it_starts(capsys, tmp_path):
+    started = time.perf_counter()
+    code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--dt", "1e-7", "--duration", "600",
+                       "--no-progress", "--out", tmp_path / "o")
+    one_line_error(code, err, "needs about", "GiB", "free")
+    assert time.perf_counter() - started < 30 and not (tmp_path / "o").exists()
+
+
+# -- import anywhere ------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("prelude, backend", [
+    # numba present but no cache directory it can use (an unwritable HOME and site-packages)
+    ("import numba.core.caching as c; c.CacheImpl._locator_classes = []", "numba"),
+    ("import sys; sys.modules['numba'] = None", "numpy"),  # numba not installed
+])
+def test_import_works_without_a_cache_and_without_numba(tmp_path, prelude, backend):
+    if backend == "numba":
+        pytest.importorskip("numba")
+    code = (f"{prelude}\nimport numpy as np, exosmc\nr = exosmc.load_robot()\nc = exosmc.PPFTSMC(r)\n"
+            "z = np.zeros(7)\nprint(c.backend, np.isfinite(c.torque(0.1, z + 0.01, z, z, z, z)).all())\n")
+    env = {**os.environ, "HOME": str(tmp_path / "no-such-home")}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == [backend, "True"]

@@ -6,6 +6,10 @@ import math
 
 import numpy as np
 
+from exosmc.jit import all_finite
+
+_FLOAT64 = np.dtype(np.float64)
+
 
 def check_range(name: str, value, low: float, high: float, *, low_open: bool = False, high_open: bool = False):
     """Raise ValueError unless every element of ``value`` lies in the given interval.
@@ -73,11 +77,21 @@ def _as_float_vector(name: str, value) -> np.ndarray:
     return arr
 
 
+def already_joint_vectors(n: int, arrays: tuple) -> bool:
+    """True when every array is already a finite float64 (n,) ndarray: the hot path's check, a few
+    attribute tests and one compiled pass (false means: look closer with :func:`joint_vectors`)."""
+    for array in arrays:
+        if (type(array) is not np.ndarray or array.dtype is not _FLOAT64 or array.shape != (n,)
+                or not array.flags.c_contiguous):
+            return False
+    return all_finite(arrays)
+
+
 def joint_vectors(n: int, **vectors) -> list[np.ndarray]:
     """Each keyword as a float64 (n,) array, all finite, before they reach compiled code.
 
-    The fast path (float64 arrays of the right shape, finite) costs one dot product each; only a
-    failure looks closer, to name the argument and the joints.
+    The fast path (float64 arrays of the right shape, finite) is a few attribute checks and one
+    compiled pass over the values (:func:`exosmc.jit.all_finite`).
 
     Raises
     ------
@@ -86,14 +100,12 @@ def joint_vectors(n: int, **vectors) -> list[np.ndarray]:
         inf (with the 1-based joints).
     """
     out = []
-    total = 0.0
     for name, value in vectors.items():
-        arr = value if type(value) is np.ndarray and value.dtype == np.float64 else _as_float_vector(name, value)
+        arr = value if type(value) is np.ndarray and value.dtype is _FLOAT64 else _as_float_vector(name, value)
         if arr.shape != (n,):
             raise ValueError(f"{name}: expected {n} numbers (shape ({n},)), got shape {arr.shape}")
-        total += float(arr @ arr)
-        out.append(arr)
-    if not math.isfinite(total):  # NaN or inf somewhere, or values beyond 1e154: look closer
+        out.append(np.ascontiguousarray(arr))  # one memory layout for the compiled code
+    if not all_finite(tuple(out)):  # only a failure looks closer, to name the argument
         for name, arr in zip(vectors, out):
             bad = np.flatnonzero(~np.isfinite(arr))
             if bad.size:

@@ -16,7 +16,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from exosmc.checks import finite_time, joint_vectors, register_class
+from exosmc.checks import already_joint_vectors, finite_time, joint_vectors, register_class
 
 
 @runtime_checkable
@@ -76,6 +76,8 @@ def checked_inputs(n: int, t, q, dq, q_d, dq_d, ddq_d):
     ValueError
         Naming the argument (and the joints, for NaN or inf).
     """
+    if type(t) is float and t - t == 0.0 and already_joint_vectors(n, (q, dq, q_d, dq_d, ddq_d)):
+        return t, q, dq, q_d, dq_d, ddq_d  # the closed loop's case: nothing to convert
     return (finite_time("t", t), *joint_vectors(n, q=q, dq=dq, q_d=q_d, dq_d=dq_d, ddq_d=ddq_d))
 
 

@@ -15,18 +15,13 @@ import math
 
 import numpy as np
 
-try:  # numba is an optional extra
-    import numba
-except ImportError:  # pragma: no cover - exercised where numba is absent
-    numba = None
+from exosmc.jit import AVAILABLE, compile_kernel
 
 #: Row order of the gain table passed to the kernel.
 GAIN_ORDER = ("k", "lambda", "phi_f", "phi_0", "delta", "alpha", "mu", "gamma_u", "gamma_l", "nu_1", "nu_2",
               "beta_1", "beta_2", "beta_3", "beta_4", "funnel_margin")
 #: Row order of the kernel's output table.
 OUT_ROWS = ("a", "eps", "s", "phi", "r", "star", "outside")
-
-AVAILABLE = numba is not None
 
 
 def gain_table(gains: dict) -> np.ndarray:
@@ -99,18 +94,8 @@ def _law(t, e_all, de_all, ddq_d, g, out):  # pragma: no cover - compiled; teste
     return outside_count
 
 
-def _compile(function, **options):
-    """numba.njit with an on-disk cache where numba can place one; without it otherwise (a HOME or
-    a site-packages that cannot be written must not stop ``import exosmc``: it only costs the
-    compilation at each start)."""
-    try:
-        return numba.njit(cache=True, **options)(function)
-    except (RuntimeError, OSError):  # "cannot cache function ...: no locator available"
-        return numba.njit(cache=False, **options)(function)
-
-
 if AVAILABLE:
-    _sign = _compile(_sign, inline="always")
-    ppf_ftsmc_law = _compile(_law)
+    _sign = compile_kernel(_sign, inline="always")
+    ppf_ftsmc_law = compile_kernel(_law)
 else:  # pragma: no cover
     ppf_ftsmc_law = None

@@ -111,3 +111,22 @@ def test_numba_and_numpy_runs_agree(robot, task):
 def test_backend_is_validated(robot):
     with pytest.raises(ValueError, match="backend 'fortran' is unknown; allowed: auto, numpy, numba"):
         exosmc.PPFTSMC(robot, backend="fortran")
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_blocks_of_presampled_tau_p_join_bit_for_bit(robot, task, substeps, monkeypatch):
+    """tau_p is sampled a block at a time; across block edges the run equals the plain loop's."""
+    from exosmc.plant.stepper import Stepper
+
+    monkeypatch.setattr(Stepper, "BLOCK", 37)  # many edges in a short run, one not on a round number
+    plant = exosmc.make_plant(robot, "paper", rng=5)
+    fast = exosmc.simulate(plant, exosmc.ConventionalSMC(robot), task, dt=2e-3, substeps=substeps, duration=0.5)
+    plain = exosmc.simulate(_PlainPlant(plant), exosmc.ConventionalSMC(robot), task, dt=2e-3, substeps=substeps,
+                            duration=0.5)
+    np.testing.assert_array_equal(fast.q, plain.q)
+    stepper = plant.stepper(np.arange(251) * 2e-3, substeps)
+    q, dq = fast.q[0], fast.dq[0]
+    for k in range(250):
+        q, dq = stepper.advance(k, q, dq, fast.tau[k])
+        assert len(stepper._stage[0]) <= 37 * substeps  # the memory held is one block, not the run
+    np.testing.assert_array_equal(q, fast.q[-1])

@@ -179,12 +179,12 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     return finish(steps + 1, None)
 
 
-#: Bytes a run holds: per sample (recorded arrays, reference rows, signals), per Runge-Kutta step
-#: beyond the first of a sample (pre-sampled tau_p rows), and fixed. Measured with tracemalloc on
-#: CPython 3.11 / NumPy 2 (376 B a sample and 205 B a step for 7 joints), rounded up.
-BYTES_PER_SAMPLE = 200 + 32 * 7
-BYTES_PER_STEP = 120 + 12 * 7
-BYTES_FIXED = 32 * 2**20
+#: Bytes a run holds per sample (recorded state, torque and signals, the reference and its row
+#: views, the end-effector path) for 7 joints, and fixed (the stepper's block of pre-sampled tau_p,
+#: whatever the run's length). Measured with tracemalloc on CPython 3.11 / NumPy 2 (970 B a
+#: sample; 4 MB for a block at 4 substeps), rounded up.
+BYTES_PER_SAMPLE = 1200
+BYTES_FIXED = 64 * 2**20
 
 
 def available_memory() -> int | None:
@@ -204,8 +204,7 @@ def available_memory() -> int | None:
 
 def run_memory(steps: int, substeps: int, n: int) -> int:
     """Estimated bytes a run of ``steps`` samples with ``substeps`` RK4 steps each holds, n joints."""
-    scale = max(n, 1) / 7
-    return int(BYTES_FIXED + (steps + 1) * BYTES_PER_SAMPLE * scale + steps * (substeps - 1) * BYTES_PER_STEP * scale)
+    return int(BYTES_FIXED * max(substeps, 1) / 4 + (steps + 1) * BYTES_PER_SAMPLE * max(n, 1) / 7)
 
 
 def check_memory(steps: int, substeps: int, n: int, *, duration: float, dt: float) -> None:

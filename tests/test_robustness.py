@@ -77,6 +77,17 @@ def test_controllers_refuse_every_bad_argument_before_compiled_code(robot, bad, 
         controller.torque(0.5, *args)
 
 
+@settings(max_examples=30, deadline=None)
+@given(bad=_bad_vectors(), position=st.integers(0, 2))
+def test_the_readable_law_refuses_every_bad_argument(robot, bad, position):
+    args = [np.full(N, 0.001), np.zeros(N), np.zeros(N)]
+    args[position] = bad
+    with pytest.raises(ValueError, match=["e", "de", "ddq_d"][position]):
+        exosmc.PPFTSMC(robot, backend="numpy").law_numpy(0.5, *args)
+    with pytest.raises(ValueError, match="not finite"):
+        exosmc.PPFTSMC(robot).funnel_bound([0.0, np.nan])
+
+
 @settings(max_examples=60, deadline=None)
 @given(bad=_bad_vectors(), method=st.sampled_from(["mass_matrix", "bias", "gravity", "coriolis", "inverse_dynamics",
                                                    "forward_dynamics", "forward_kinematics", "jacobian",

@@ -64,7 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     refs = "a registered name (" + known + "), path/to/file.py:ClassName or package.module:ClassName"
 
     parser = _Parser(prog="exosmc", description="Robust control of the ETS-MARSE exoskeleton: the PEDS 2023 "
-                     "PPF-FTSMC, its comparison SMC, and the paper's experiment.")
+                     "PPF-FTSMC, its comparison SMC, and the paper's experiment.",
+                     epilog="Exit status: 0 done; 1 a run diverged (written, and marked in every table); 2 a user "
+                            "error (one line); 130 / 143 interrupted (finished work kept in <out>.incomplete).")
     from exosmc import __version__
 
     parser.add_argument("--version", action="version", version=f"exosmc {__version__}")

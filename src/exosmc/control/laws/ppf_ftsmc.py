@@ -37,6 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from exosmc.control import ppf_kernel
+from exosmc.checks import finite_time, joint_vectors
 from exosmc.control.contract import checked_inputs, register
 from exosmc.control.gains import GainError, gain, resolve_gains
 from exosmc.model.robot import Robot
@@ -115,13 +116,15 @@ class PPFTSMC:
     def funnel(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(phi, dphi, ddphi) at time t s, each (n,) rad, rad/s, rad/s^2 (eq. 7 and derivatives)."""
         g = self.gains
-        decay = np.exp(-g["alpha"] * t)
+        decay = np.exp(-g["alpha"] * finite_time("t", t))
         gap = g["phi_0"] - g["phi_f"]
         return g["phi_f"] + gap * decay, -g["alpha"] * gap * decay, g["alpha"] ** 2 * gap * decay
 
     def funnel_bound(self, t) -> np.ndarray:
         """delta phi(t): the prescribed error bound, rad; (n,) for scalar t, (len(t), n) for arrays."""
         t = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(t)):
+            raise ValueError("t: not finite (NaN or inf)")
         g = self.gains
         phi = g["phi_f"] + (g["phi_0"] - g["phi_f"]) * np.exp(-np.multiply.outer(t, g["alpha"]))
         return g["delta"] * phi
@@ -143,7 +146,7 @@ class PPFTSMC:
                 self._outside = self._inside
             a = out[0]
         else:
-            a, eps, s, phi, r, star, outside = self.law_numpy(t, e, de, ddq_d)
+            a, eps, s, phi, r, star, outside = self._law_numpy(t, e, de, ddq_d)
             if outside.any():
                 self._count_exits(t, outside)
             else:
@@ -153,7 +156,14 @@ class PPFTSMC:
         return self.robot.rnea_unchecked(q, dq, a)
 
     def law_numpy(self, t: float, e: np.ndarray, de: np.ndarray, ddq_d: np.ndarray):
-        """The law of eqs. (6)-(23) in NumPy, per joint (the reference implementation).
+        """The law of eqs. (6)-(23) in NumPy, per joint (the reference implementation); its
+        arguments are checked (ValueError names the one at fault), see :meth:`_law_numpy`.
+        """
+        t = finite_time("t", t)
+        return self._law_numpy(t, *joint_vectors(self.robot.n, e=e, de=de, ddq_d=ddq_d))
+
+    def _law_numpy(self, t: float, e: np.ndarray, de: np.ndarray, ddq_d: np.ndarray):
+        """The law of eqs. (6)-(23) in NumPy, per joint, for checked arguments.
 
         Parameters
         ----------

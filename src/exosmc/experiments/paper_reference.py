@@ -63,10 +63,10 @@ def table2_rows(metrics: dict) -> list[list[str]]:
     that stopped early shows where it stopped instead of a partial MSE."""
     rows = [[registry.display_name(name)] + _mse_cells(metrics[name])
             + [format_number(v) for v in PAPER_TABLE_II[name]] for name in PAPER_CONTROLLERS]
-    ours = ratios(metrics)["ours"]
+    ratio = ratios(metrics)
     rows.append(["ratio conventional / proposed"]
-                + ["-" if ours[f"mse_{a}"] is None else format_number(ours[f"mse_{a}"]) for a in AXES]
-                + [format_number(v) for v in ratios(metrics)["paper"].values()])
+                + ["-" if v is None else format_number(v) for v in ratio["ours"].values()]
+                + [format_number(v) for v in ratio["paper"].values()])
     return rows
 
 

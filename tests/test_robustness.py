@@ -421,3 +421,26 @@ def test_import_works_without_a_cache_and_without_numba(tmp_path, prelude, backe
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == [backend, "True"]
+
+
+def test_devices_and_huge_files_are_refused_before_they_are_read(capsys, tmp_path):
+    """/dev/zero as a robot or config file would be read forever: refused at once, in one line."""
+    config = tmp_path / "c.toml"
+    config.write_text('[robot]\nfile = "/dev/zero"\n')
+    code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--config", config, "--out", tmp_path / "o")
+    one_line_error(code, err, "robot.file", "/dev/zero", "not a regular file")
+    code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--config", "/dev/zero",
+                       "--out", tmp_path / "o")
+    one_line_error(code, err, "/dev/zero", "not a regular file")
+    huge = tmp_path / "huge.toml"
+    with open(huge, "wb") as f:
+        f.truncate(5 * 2**20)
+    code, _, err = cli(capsys, "export", "urdf", "--robot", huge)
+    one_line_error(code, err, "huge.toml", "too large")
+
+
+def test_a_node_spacing_that_would_take_minutes_is_refused(capsys, tmp_path):
+    config = tmp_path / "c.toml"
+    config.write_text("[task]\nnode_spacing = 1e-300\n")
+    code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--config", config, "--out", tmp_path / "o")
+    one_line_error(code, err, "task.node_spacing = 1e-300", "[1e-05, 0.05] s")

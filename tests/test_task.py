@@ -218,7 +218,7 @@ def test_rectangle_reaching_the_stretched_arm_refused(robot):
         ({"height": -0.1}, r"task\.height .*\(0, 0\.5\]"),
         ({"duration": 0.0}, r"task\.duration .*\(0, 120\]"),
         ({"duration": 200.0}, r"task\.duration .*\(0, 120\]"),
-        ({"node_spacing": 0.1}, r"task\.node_spacing .*\(0, 0\.05\]"),
+        ({"node_spacing": 0.1}, r"task\.node_spacing .*\[1e-05, 0\.05\]"),
         ({"joint_margin": 0.6}, r"task\.joint_margin .*\[0, 0\.5\]"),
         ({"u": (1.0, 0.0, 0.0), "v": (2.0, 0.0, 0.0)}, r"must not be parallel"),
         ({"u": (0.0, 0.0, 0.0)}, r"task\.u: expected 3 finite numbers"),

@@ -69,6 +69,37 @@ def register_class(table: dict, cls: type, attribute: str, what: str) -> type:
     return cls
 
 
+#: Largest text file (config, robot file) read, bytes: a few kB is usual; this refuses a device or a
+#: wrong file before reading it into memory.
+MAX_TEXT_FILE = 4 * 2**20
+
+
+def read_small_text(path) -> str:
+    """The UTF-8 text of a regular file of at most :data:`MAX_TEXT_FILE` bytes.
+
+    Raises
+    ------
+    OSError
+        If it cannot be read.
+    ValueError
+        If it is not a regular file, is too large, or is not UTF-8 (the message says which).
+    """
+    import os
+    import stat
+
+    with open(path, "rb") as f:
+        info = os.fstat(f.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise ValueError("not a regular file")
+        if info.st_size > MAX_TEXT_FILE:
+            raise ValueError(f"too large ({info.st_size} bytes; allowed: at most {MAX_TEXT_FILE})")
+        data = f.read(MAX_TEXT_FILE + 1)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError("not UTF-8 text") from None
+
+
 def _as_float_vector(name: str, value) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)

@@ -21,6 +21,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from exosmc.checks import read_small_text
 from exosmc.control import registry
 from exosmc.control.gains import GainError
 from exosmc.experiments.toml_writer import dumps
@@ -151,13 +152,13 @@ class Config:
             return cls()
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = read_small_text(path)
         except FileNotFoundError:
             raise ConfigError(f"{path}: config file not found") from None
         except OSError as error:
             raise ConfigError(f"{path}: cannot read config file ({error.strerror})") from None
-        except UnicodeDecodeError:
-            raise ConfigError(f"{path}: not valid TOML (not UTF-8 text)") from None
+        except ValueError as error:
+            raise ConfigError(f"{path}: not valid TOML ({error})") from None
         try:
             document = tomllib.loads(text)
         except tomllib.TOMLDecodeError as error:

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from exosmc.checks import read_small_text
+
 
 class RobotFileError(ValueError):
     """A robot file is missing a key, has a value of the wrong kind, or is physically impossible."""
@@ -255,11 +257,11 @@ def read_robot_file(path: str | Path) -> RobotParameters:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_small_text(path)
     except OSError as error:
         raise RobotFileError(f"{path}: cannot read robot file ({error.strerror})") from None
-    except UnicodeDecodeError:
-        raise RobotFileError(f"{path}: not a robot file (not UTF-8 text)") from None
+    except ValueError as error:
+        raise RobotFileError(f"{path}: not a robot file ({error})") from None
     try:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

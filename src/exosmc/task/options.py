@@ -21,7 +21,8 @@ class TaskOptions:
     v: list = option(kind="vector3", factory=lambda: [0.5, 0.0, -1.0], doc="direction of the height side")
     posture: list | None = option(None, "numbers", unit="rad", doc="preferred posture (default: DEFAULT_POSTURE_DEG)")
     duration: float = option(8.0, "number", low=0.0, high=120.0, low_open=True, unit="s", doc="one lap")
-    node_spacing: float = option(0.005, "number", low=0.0, high=0.05, low_open=True, unit="s",
+    # below 10 us an 8 s task needs about a million IK solves: minutes of work for nothing
+    node_spacing: float = option(0.005, "number", low=1e-5, high=0.05, unit="s",
                                  doc="time between inverse-kinematics nodes")
     joint_margin: float = option(0.1, "number", low=0.0, high=0.5, unit="rad", doc="kept from the joint limits")
 

@@ -444,3 +444,27 @@ def test_a_node_spacing_that_would_take_minutes_is_refused(capsys, tmp_path):
     config.write_text("[task]\nnode_spacing = 1e-300\n")
     code, _, err = cli(capsys, "simulate", "--controller", "computed-torque", "--config", config, "--out", tmp_path / "o")
     one_line_error(code, err, "task.node_spacing = 1e-300", "[1e-05, 0.05] s")
+
+
+@pytest.mark.parametrize("returned, words", [
+    (0.0, ["shape ()", "expected (7,)"]), (np.zeros(9), ["shape (9,)"]), (None, ["NoneType"]),
+    ([0.0] * 7, None),  # a list of 7 numbers is taken as it is
+])
+def test_a_controller_returning_the_wrong_shape_is_stopped_not_broadcast(robot, task, returned, words):
+    class Sloppy:
+        name = "sloppy"
+
+        def reset(self):
+            pass
+
+        def torque(self, t, q, dq, q_d, dq_d, ddq_d):
+            return returned
+
+    plant = exosmc.make_plant(robot, "nominal")
+    if words is None:
+        result = exosmc.simulate(plant, Sloppy(), task, duration=0.01)
+        assert result.tau.shape == (11, 7) and not result.tau.any()
+        return
+    with pytest.raises(ValueError) as error:
+        exosmc.simulate(plant, Sloppy(), task, duration=0.01)
+    assert all(w in str(error.value) for w in ["sloppy.torque returned", "t = 0.0000 s", *words])

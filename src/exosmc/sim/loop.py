@@ -154,11 +154,14 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     measure, apply, advance, record = sensor.measure, actuator.apply, stepper.advance, recorder.record
     signals = controller.signals if isinstance(controller, HasSignals) else None
     applied = np.zeros(n) if isinstance(controller, NeedsAppliedTorque) else None
+    shape = (n,)
     for k in range(steps + 1):
         q_m, dq_m = measure(times[k], q, dq)
         if applied is not None:
             controller.applied_torque(applied)
         command = controller.torque(times[k], q_m, dq_m, ref_q[k], ref_dq[k], ref_ddq[k])
+        if type(command) is not np.ndarray or command.shape != shape or command.dtype is not F64:
+            command = _as_torque(controller, command, n, times[k])
         for monitor in watch:
             stop = monitor.check_torque(times[k], command)
             if stop is not None:
@@ -228,6 +231,24 @@ def funnel_violation(controller, initial_error: np.ndarray) -> str | None:
     j = int(np.argmax(np.abs(e0) >= bound)) + 1
     return (f"initial_error of joint {j} is {e0[j - 1]:g} rad; it must satisfy "
             f"|e(0)| < delta phi_0 = {bound[j - 1]:g} rad")
+
+
+F64 = np.dtype(np.float64)
+
+
+def _as_torque(controller, command, n: int, t: float) -> np.ndarray:
+    """A controller's torque as a float64 (n,) array, or ValueError saying what it returned (a
+    scalar or a wrong length would otherwise be broadcast over the joints without a word)."""
+    try:
+        if command is None:  # asarray would make it a NaN
+            raise TypeError
+        tau = np.asarray(command, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{controller.name}.torque returned {type(command).__name__} at t = {t:.4f} s; "
+                         f"expected {n} numbers (N m)") from None
+    if tau.shape != (n,):
+        raise ValueError(f"{controller.name}.torque returned shape {tau.shape} at t = {t:.4f} s; expected ({n},)")
+    return tau
 
 
 def _describe(stage) -> dict:

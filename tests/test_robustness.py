@@ -183,6 +183,8 @@ def test_a_full_disk_while_saving_a_result_leaves_nothing_that_passes_for_comple
     with pytest.raises(OSError):
         result.save(tmp_path / "run")
     assert not is_complete(tmp_path / "run") and not _no_temporaries(tmp_path)
+    with pytest.raises(ValueError, match="not a complete result"):
+        exosmc.Result.load(tmp_path / "run")  # a reader is told, not handed a mix
     monkeypatch.undo()
     result.save(tmp_path / "run")
     assert is_complete(tmp_path / "run")

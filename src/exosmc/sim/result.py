@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exosmc.files import atomic_path, clear_marker, mark_complete, write_text
+from exosmc.files import atomic_path, clear_marker, is_complete, mark_complete, write_text
 
 #: Status of a run that went to its end.
 OK = "ok"
@@ -194,9 +194,19 @@ class Result:
         return directory
 
     @classmethod
-    def load(cls, directory) -> "Result":
-        """The result that :meth:`save` wrote into ``directory``, arrays equal bit for bit."""
+    def load(cls, directory, *, require_complete: bool = True) -> "Result":
+        """The result that :meth:`save` wrote into ``directory``, arrays equal bit for bit.
+
+        Raises
+        ------
+        ValueError
+            If ``directory`` does not pass :func:`exosmc.files.is_complete` (a save that was
+            interrupted, or files changed since), unless ``require_complete`` is false.
+        """
         directory = Path(directory)
+        if require_complete and not is_complete(directory):
+            raise ValueError(f"{directory}: not a complete result (no valid COMPLETE.json: an interrupted save, "
+                             "or files changed since); Result.load(..., require_complete=False) reads it anyway")
         record = json.loads((directory / "run.json").read_text())
         with np.load(directory / "arrays.npz") as data:
             arrays = {name: data[name] for name in data.files}

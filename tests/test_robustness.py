@@ -207,6 +207,7 @@ def test_the_cli_on_a_full_disk_says_so_in_one_line_and_keeps_the_earlier_result
     one_line_error(code, err, "No space left on device")
     assert (out / COMPLETE).read_text() == before and is_complete(out)  # the earlier result, untouched
     assert not (out.parent / "o.incomplete" / COMPLETE).exists()
+    assert not list(tmp_path.glob(".o.partial-*"))  # nothing left half-way
 
 
 # -- one writer at a time --------------------------------------------------------------------------------
@@ -470,3 +471,22 @@ def test_a_controller_returning_the_wrong_shape_is_stopped_not_broadcast(robot, 
     with pytest.raises(ValueError) as error:
         exosmc.simulate(plant, Sloppy(), task, duration=0.01)
     assert all(w in str(error.value) for w in ["sloppy.torque returned", "t = 0.0000 s", *words])
+
+
+def test_a_full_disk_when_marking_complete_keeps_the_work_and_the_earlier_result(tmp_path, monkeypatch):
+    out = tmp_path / "r"
+    with ResultDirectory(out) as staging:
+        files.write_text(staging / "a.txt", "earlier")
+    assert is_complete(out)
+
+    def full(directory, **extra):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(files, "mark_complete", full)
+    with pytest.raises(OSError, match="No space left"):
+        with ResultDirectory(out) as staging:
+            files.write_text(staging / "a.txt", "newer")
+    assert (out / "a.txt").read_text() == "earlier" and is_complete(out)
+    kept = tmp_path / "r.incomplete"
+    assert (kept / "a.txt").read_text() == "newer" and not is_complete(kept)
+    assert not list(tmp_path.glob(".r.partial-*"))

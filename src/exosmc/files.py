@@ -186,8 +186,12 @@ class ResultDirectory:
     def __exit__(self, kind, error, traceback) -> bool:
         try:
             if kind is None:
-                mark_complete(self.staging, **self.marker)
-                self._swap_in()
+                try:
+                    mark_complete(self.staging, **self.marker)
+                    self._swap_in()
+                except BaseException as failure:  # a full disk at the very end: keep, then say so
+                    self._keep_incomplete(failure)
+                    raise
             else:
                 self._keep_incomplete(error)
         finally:

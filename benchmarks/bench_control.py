@@ -1,11 +1,16 @@
-"""Speed of the controller and the closed loop, as ratios against bare Pinocchio baselines.
+"""Speed of the controllers and the closed loop, as ratios against bare Pinocchio baselines.
 
-Run: ``python benchmarks/bench_control.py``. Prints, side by side in one process:
+Run: ``python benchmarks/bench_control.py [--batch 64]``. Prints, side by side in one process:
 
-1. the median time of one ``PPFTSMC.torque`` call against one bare ``crba`` + ``nonLinearEffects``
-   call (the dynamics any model-based controller needs): target ratio <= 8;
-2. the 8-s closed loop at 1 kHz (``exosmc.simulate``, paper scenario) against a bare computed-torque
-   loop written here on Pinocchio with the same RK4 and the same plant model: target ratio <= 1.5.
+1. the median time of one ``torque`` call of each built-in controller against one bare ``crba`` +
+   ``nonLinearEffects`` call (the dynamics any model-based controller needs): target ratio <= 8;
+2. one 8-s run at 1 kHz on the ``paper`` plant with ``exosmc.simulate`` (the compiled loop, and
+   the reference loop for comparison) against a bare computed-torque loop written here on
+   Pinocchio with the same RK4: target 0.3 for the PPF-FTSMC (goal 0.2);
+3. ``exosmc.simulate_batch`` of 64 ``paper`` plants (64 seeds), time per run against the same bare
+   loop: target 0.15 (goal 0.1);
+4. the first call's compilation: a fresh process with an empty compilation cache, against the
+   same with the cache filled.
 
 Timings are medians of repeats, so the ratios are stable on a shared machine even when the absolute
 numbers are not.
@@ -13,8 +18,12 @@ numbers are not.
 
 from __future__ import annotations
 
+import argparse
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -55,7 +64,32 @@ def bare_loop(model: pin.Model, q_d, dq_d, ddq_d, dt: float, kp: float = 400.0, 
     return q
 
 
+COLD_START = """
+import time
+start = time.perf_counter()
+import exosmc
+robot = exosmc.load_robot()
+task = exosmc.RectangleTask(robot)
+plant = exosmc.make_plant(robot, "paper")
+ready = time.perf_counter()
+for cls in (exosmc.PPFTSMC, exosmc.ConventionalSMC, exosmc.ComputedTorquePD):
+    exosmc.simulate(plant, cls(robot), task, duration=0.01)
+print(ready - start, time.perf_counter() - ready)
+"""
+
+
+def first_call(cache_dir: str) -> tuple[float, float]:
+    """(import + robot + task, first short run of each built-in controller) s in a new process."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    done = subprocess.run([sys.executable, "-c", COLD_START], capture_output=True, text=True, env=env, check=True)
+    setup, runs = done.stdout.split()
+    return float(setup), float(runs)
+
+
 def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--batch", type=int, default=64, help="plants in the batch (default 64)")
+    args = parser.parse_args()
     robot = exosmc.load_robot()
     rng = np.random.default_rng(0)
     lower, upper = robot.joint_limits
@@ -64,14 +98,13 @@ def main() -> int:
     q_d = q + 1e-3 * rng.normal(size=robot.n)
     dq_d, ddq_d = dq + 1e-3, np.zeros(robot.n)
     model, data = robot.model, robot.model.createData()
+    classes = (exosmc.PPFTSMC, exosmc.ConventionalSMC, exosmc.ComputedTorquePD)
 
-    controller = exosmc.PPFTSMC(robot)
-    t_ctrl = median_us(lambda: controller.torque(1.0, q, dq, q_d, dq_d, ddq_d))
-    plain = exosmc.PPFTSMC(robot, backend="numpy")
-    t_plain = median_us(lambda: plain.torque(1.0, q, dq, q_d, dq_d, ddq_d))
     t_dyn = median_us(lambda: (pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, dq)))
-    smc = exosmc.ConventionalSMC(robot)
-    t_smc = median_us(lambda: smc.torque(1.0, q, dq, q_d, dq_d, ddq_d))
+    t_torque = {}
+    for cls in classes:
+        controller = cls(robot)
+        t_torque[cls.name] = median_us(lambda: controller.torque(1.0, q, dq, q_d, dq_d, ddq_d))
 
     task = exosmc.RectangleTask(robot)
     plant = exosmc.make_plant(robot, "paper")
@@ -79,7 +112,7 @@ def main() -> int:
     t_grid = np.arange(int(round(task.duration / dt)) + 1) * dt
     refs = task.reference(t_grid)
 
-    def timed(fn, repeats=3):
+    def timed(fn, repeats=5):
         samples = []
         for _ in range(repeats):
             start = time.perf_counter()
@@ -87,26 +120,37 @@ def main() -> int:
             samples.append(time.perf_counter() - start)
         return statistics.median(samples)
 
+    for cls in classes:  # compile (or load) every kernel before timing
+        exosmc.simulate(plant, cls(robot), task, duration=0.01)
     t_bare = timed(lambda: bare_loop(plant.robot.model, *refs, dt))
-    t_loop = timed(lambda: exosmc.simulate(plant, exosmc.PPFTSMC(robot), task, dt=dt))
-    t_loop_ct = timed(lambda: exosmc.simulate(plant, exosmc.ComputedTorquePD(robot), task, dt=dt))
-    nominal = exosmc.make_plant(robot, "nominal")
-    t_bare_nominal = timed(lambda: bare_loop(nominal.robot.model, *refs, dt))
-    t_loop_nominal = timed(lambda: exosmc.simulate(nominal, exosmc.PPFTSMC(robot), task, dt=dt))
+    t_run = {cls.name: timed(lambda: exosmc.simulate(plant, cls(robot), task, dt=dt)) for cls in classes}
+    t_reference = timed(lambda: exosmc.simulate(plant, exosmc.PPFTSMC(robot), task, dt=dt, loop="reference"),
+                        repeats=3)
+    plants = [exosmc.make_plant(robot, "paper", rng=seed) for seed in range(args.batch)]
+    t_batch = {cls.name: timed(lambda: exosmc.simulate_batch(plants, cls(robot), task, dt=dt), repeats=1)
+               / len(plants) for cls in classes}
+    with tempfile.TemporaryDirectory() as cache:
+        cold = first_call(cache)
+        warm = first_call(cache)
 
-    print(f"{'measurement':<46} {'time':>12} {'ratio':>8} {'target':>8}")
-    print(f"{'bare crba + nonLinearEffects (one call)':<46} {t_dyn:9.2f} us {1.0:8.2f}")
-    print(f"{'PPFTSMC.torque, ' + controller.backend + ' backend (one call)':<46} {t_ctrl:9.2f} us "
-          f"{t_ctrl / t_dyn:8.2f} {'<= 8':>8}")
-    print(f"{'PPFTSMC.torque, numpy backend (one call)':<46} {t_plain:9.2f} us {t_plain / t_dyn:8.2f}")
-    print(f"{'ConventionalSMC.torque (one call)':<46} {t_smc:9.2f} us {t_smc / t_dyn:8.2f}")
-    print(f"{'bare computed-torque loop, 8 s at 1 kHz, RK4':<46} {t_bare:10.3f} s {1.0:8.2f}")
-    print(f"{'exosmc.simulate PPF-FTSMC, paper scenario':<46} {t_loop:10.3f} s {t_loop / t_bare:8.2f} {'<= 1.5':>8}")
-    print(f"{'  (the bare loop has no friction, no tau_p, records nothing)':<46}")
-    print(f"{'exosmc.simulate computed torque, paper':<46} {t_loop_ct:10.3f} s {t_loop_ct / t_bare:8.2f}")
-    print(f"{'exosmc.simulate PPF-FTSMC, nominal plant':<46} {t_loop_nominal:10.3f} s "
-          f"{t_loop_nominal / t_bare_nominal:8.2f} {'<= 1.5':>8}")
-    print(f"real-time factor of the PPF-FTSMC loop: {task.duration / t_loop:.1f}x")
+    print(f"{'measurement':<52} {'time':>12} {'ratio':>8} {'target':>8}")
+    print(f"{'bare crba + nonLinearEffects (one call)':<52} {t_dyn:9.2f} us {1.0:8.2f}")
+    for name, t in t_torque.items():
+        print(f"{name + '.torque (one call, arguments checked)':<52} {t:9.2f} us {t / t_dyn:8.2f} {'<= 8':>8}")
+    print(f"{'bare computed-torque loop, 8 s at 1 kHz, RK4':<52} {t_bare:10.3f} s {1.0:8.2f}")
+    targets = {"ppf-ftsmc": "<= 0.3"}
+    for name, t in t_run.items():
+        print(f"{'simulate ' + name + ', paper, compiled loop':<52} {t:10.3f} s {t / t_bare:8.2f} "
+              f"{targets.get(name, ''):>8}")
+    print(f"{'simulate ppf-ftsmc, paper, reference loop':<52} {t_reference:10.3f} s {t_reference / t_bare:8.2f}")
+    for name, t in t_batch.items():
+        print(f"{f'simulate_batch {name}, {len(plants)} paper plants, per run':<52} {t:10.3f} s "
+              f"{t / t_bare:8.2f} {'<= 0.15':>8}")
+    print(f"first call, empty compilation cache: import + robot + task {cold[0]:.1f} s, "
+          f"first run of each controller {cold[1]:.1f} s")
+    print(f"first call, filled cache:            import + robot + task {warm[0]:.1f} s, "
+          f"first run of each controller {warm[1]:.2f} s")
+    print(f"real-time factor of the PPF-FTSMC loop: {task.duration / t_run['ppf-ftsmc']:.0f}x")
     return 0
 
 

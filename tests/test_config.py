@@ -23,7 +23,7 @@ CONTROLLERS = builtin_names()
 DEFAULT_GAINS = {name: default_gains(controller_class(name)) for name in CONTROLLERS}
 #: The merged [sim] table of an empty config: every SimOptions default (duration unset: the task's).
 SIM_DEFAULTS = {"dt": 1e-3, "substeps": 1, "torque_limit": "none", "initial_error": 0.0, "max_speed": 100.0,
-                "on_divergence": "raise"}
+                "on_divergence": "raise", "loop": "auto"}
 
 
 def validate(document: dict) -> Config:

@@ -1,70 +1,239 @@
-"""The fast paths against their plain references: the Numba PPF-FTSMC law against the NumPy law,
-torque by one RNEA pass against D0 a + F, and the closed loop's pre-sampled tau_p with the forced
-RK4 against the plain loop that evaluates the plant at every stage (bit for bit, seeded)."""
+"""The compiled closed loop against the reference loop, bit for bit (they call the same kernels in
+the same order), and the pieces of the fast path against plain references: tau_p by rotation
+against the exact sum of sinusoids, the kernel stepper against the textbook RK4 loop, batches
+against runs one by one, and the reference loop taking over (saying why) where a component has no
+kernel."""
+
+import warnings
 
 import numpy as np
 import pytest
 
 import exosmc
-from exosmc.control import ppf_kernel
-from exosmc.sim import rk4_step
+from exosmc.control.kernel import CompiledLaw, compile_law
+from exosmc.jit import AVAILABLE
+from exosmc.plant.parts.perturbation import BLOCK, perturbation_at, perturbation_block
+from exosmc.schema import OptionError
+from exosmc.sim import ReferenceLoopWarning, rk4_step
 
-needs_numba = pytest.mark.skipif(not ppf_kernel.AVAILABLE, reason="numba not installed")
+needs_numba = pytest.mark.skipif(not AVAILABLE, reason="numba not installed")
+CONTROLLERS = (exosmc.PPFTSMC, exosmc.ConventionalSMC, exosmc.ComputedTorquePD)
 
 
-def _states(robot, rng, count):
-    """Random states: errors inside, at the edge of and outside the funnel, and exactly zero."""
-    lower, upper = robot.joint_limits
-    for i in range(count):
-        t = float(rng.uniform(0.0, 8.0))
-        bound = 0.01 + 0.09 * np.exp(-2.0 * t)  # delta phi(t) with the paper's gains
-        scale = (0.3, 0.9, 0.999, 2.0)[i % 4]
-        e = rng.uniform(-scale, scale, robot.n) * bound
-        if i % 5 == 0:
-            e[rng.integers(robot.n)] = 0.0  # eps = 0 exactly: the sat() limit branch
-        q_d = rng.uniform(lower + 0.2, upper - 0.2)
-        yield t, q_d + e, rng.normal(0, 0.3, robot.n), q_d, rng.normal(0, 0.3, robot.n), rng.normal(0, 1, robot.n)
+def _both(plant, controller, task, **options):
+    """The same run on the compiled and on the reference loop."""
+    fast = exosmc.simulate(plant, controller, task, loop="compiled", **options)
+    reference = exosmc.simulate(plant, controller, task, loop="reference", **options)
+    assert (fast.info.loop, reference.info.loop) == ("compiled", "reference")
+    return fast, reference
+
+
+def _assert_same_run(fast, reference):
+    for name in ("t", "q", "dq", "tau", "x"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(reference, name), err_msg=name)
+    assert fast.signals.keys() == reference.signals.keys()
+    for name in fast.signals:
+        np.testing.assert_array_equal(fast.signals[name], reference.signals[name], err_msg=name)
+    assert fast.counters == reference.counters
+    assert (fast.status, fast.message, fast.stop_time) == (reference.status, reference.message, reference.stop_time)
 
 
 @needs_numba
-@pytest.mark.parametrize("gains", [{}, {"k": np.linspace(50, 200, 7), "beta_4": np.linspace(0.1, 2, 7),
-                                        "delta": 0.7, "phi_f": 0.02, "gamma_l": 0.3}])
-def test_numba_law_matches_numpy_law(robot, rng, gains):
-    fast = exosmc.PPFTSMC(robot, backend="numba", **gains)
-    plain = exosmc.PPFTSMC(robot, backend="numpy", **gains)
-    for t, q, dq, q_d, dq_d, ddq_d in _states(robot, rng, 200):
-        tau_fast = fast.torque(t, q, dq, q_d, dq_d, ddq_d)
-        tau_plain = plain.torque(t, q, dq, q_d, dq_d, ddq_d)
-        # |tau| ~ 1..1e4 N m near the funnel edge; both evaluate the same IEEE operations except
-        # exp, atanh and pow, each within an ulp: 1e-12 relative leaves room for their spread.
-        np.testing.assert_allclose(tau_fast, tau_plain, rtol=1e-12, atol=1e-12 * np.abs(tau_plain).max())
-        for name in ("eps", "s", "phi", "r"):
-            np.testing.assert_allclose(fast.signals()[name], plain.signals()[name], rtol=1e-12, atol=1e-14)
-        np.testing.assert_array_equal(fast.diagnostics["saturated"], plain.diagnostics["saturated"])
-    assert fast.counters()["funnel_exits"] == plain.counters()["funnel_exits"] > 0
+@pytest.mark.parametrize("scenario", ["nominal", "paper"])
+@pytest.mark.parametrize("cls", CONTROLLERS)
+def test_compiled_loop_equals_reference_loop_bit_for_bit_over_whole_runs(robot, task, cls, scenario):
+    """The issue asks 1e-12 rad; the two loops perform the same operations in the same order, so
+    they agree exactly, over the whole 8-s task."""
+    fast, reference = _both(exosmc.make_plant(robot, scenario), cls(robot), task)
+    assert fast.status == "ok" and len(fast.t) == 8001
+    _assert_same_run(fast, reference)
 
 
-def test_torque_by_rnea_equals_mass_matrix_form(robot, rng):
-    """rnea(q, dq, a) is D0 a + C0 dq + G0: the controllers' one-pass torque against the explicit form."""
-    controller = exosmc.PPFTSMC(robot, backend="numpy")
-    for t, q, dq, q_d, dq_d, ddq_d in _states(robot, rng, 50):
-        a = controller.law_numpy(t, q - q_d, dq - dq_d, ddq_d)[0]
-        explicit = robot.mass_matrix(q) @ a + robot.bias(q, dq)
-        np.testing.assert_allclose(controller.torque(t, q, dq, q_d, dq_d, ddq_d), explicit,
-                                   rtol=1e-12, atol=1e-12 * np.abs(explicit).max())
+@needs_numba
+@pytest.mark.parametrize("substeps", [2, 3])
+def test_substeps_torque_limit_and_funnel_exits_agree(robot, task, substeps):
+    # a start near the funnel's edge and a tight saturation: exits and clipped samples to count
+    plant = exosmc.make_plant(robot, "paper", rng=7, scale=2.0)
+    fast, reference = _both(plant, exosmc.PPFTSMC(robot), task, dt=2e-3, substeps=substeps, duration=1.5,
+                            initial_error=0.099, torque_limit=[20, 20, 10, 10, 2, 1, 1])
+    _assert_same_run(fast, reference)
+    assert fast.counters["funnel_exits"] > 0 and sum(fast.counters["saturated_samples"]) > 0
 
 
-def test_sampled_perturbation_equals_calls(robot):
-    plant = exosmc.make_plant(robot, "paper", rng=11)
-    times = np.arange(4001) * 5e-4
-    sampled = plant.external_torques(times)
-    called = np.array([plant.external_torque(t) for t in times])
-    np.testing.assert_allclose(sampled, called, rtol=0, atol=1e-15 * np.abs(called).max())
+@needs_numba
+def test_divergence_stops_both_loops_at_the_same_sample(robot, task):
+    # computed torque at 20 ms with stiff gains is unstable: the state runs away
+    options = dict(dt=0.02, duration=8.0, on_divergence="return", max_speed=50.0)
+    fast, reference = _both(exosmc.make_plant(robot, "paper"), exosmc.ComputedTorquePD(robot, kp=4e4, kd=400),
+                            task, **options)
+    assert fast.status == "diverged" and fast.stop_time < 8.0
+    _assert_same_run(fast, reference)
+    with pytest.raises(exosmc.SimulationDiverged, match="the state diverged"):
+        exosmc.simulate(exosmc.make_plant(robot, "paper"), exosmc.ComputedTorquePD(robot, kp=4e4, kd=400), task,
+                        **{**options, "on_divergence": "raise"})
+
+
+def _nan_after_half_a_second(model, t, q, dq, q_d, dq_d, ddq_d, tau_applied, g, state, signals, tau_out, work):
+    """A law of the compiled kind written here: PD, then NaN from t = 0.5 s."""
+    for i in range(q.shape[0]):
+        tau_out[i] = -g[0, i] * (q[i] - q_d[i]) - g[1, i] * (dq[i] - dq_d[i])
+        signals[0, i] = tau_applied[i]
+    if t >= 0.5:
+        tau_out[2] = np.nan
+    state[0] += 1.0
+    return 0
+
+
+_nan_law = compile_law(_nan_after_half_a_second)
+
+
+class BrokenPD(CompiledLaw):
+    """An outside controller with a compiled law (the fast path is open to it) that also asks for
+    the applied torque: the compiled loop hands it over as the reference loop does."""
+
+    name = "broken-pd"
+    declared_gains = (exosmc.control.gain("kp", 50.0), exosmc.control.gain("kd", 5.0))
+    law = _nan_law
+    signal_names = ("applied",)
+
+    def __init__(self, robot, **gains):
+        self.robot = robot
+        self.gains = exosmc.control.gains.resolve_gains(self.name, self.declared_gains, robot.n, gains)
+        self._init_kernel()
+
+    def initial_state(self, n):
+        return np.zeros(1)
+
+    def applied_torque(self, tau):
+        self.law_kernel.applied[:] = tau
+
+
+@needs_numba
+def test_a_non_finite_torque_stops_both_loops_and_the_applied_torque_is_handed_over(robot, task):
+    controller = BrokenPD(robot)
+    fast, reference = _both(exosmc.make_plant(robot, "nominal"), controller, task, duration=1.0,
+                            on_divergence="return", torque_limit=5.0)
+    _assert_same_run(fast, reference)
+    assert fast.status == "diverged" and fast.stop_time == 0.5 and "joint(s) [3]" in fast.message
+    assert len(fast.t) == 500 and controller.law_kernel.state[0] == 501  # the law ran at 0.5 s too
+    # the law saw at sample k the torque applied over sample k - 1 (after the saturation)
+    np.testing.assert_array_equal(fast.signals["applied"][1:], fast.tau[:-1])
+    np.testing.assert_array_equal(fast.signals["applied"][0], np.zeros(7))
+
+
+@needs_numba
+def test_batch_equals_runs_one_by_one(robot, task):
+    plants = [exosmc.make_plant(robot, "paper", rng=seed, scale=scale)
+              for seed, scale in ((1, 1.0), (2, 0.5), (3, 2.0), (4, 1.5))]
+    controller = exosmc.PPFTSMC(robot)
+    done = []
+    batch = exosmc.simulate_batch(plants, controller, task, dt=2e-3, duration=2.0,
+                                  progress=lambda i, total: done.append((i, total)))
+    assert done == [(1, 4), (2, 4), (3, 4), (4, 4)]
+    for plant, result in zip(plants, batch):
+        alone = exosmc.simulate(plant, controller, task, dt=2e-3, duration=2.0)
+        _assert_same_run(result, alone)
+    assert not np.array_equal(batch[0].q, batch[1].q)  # the plants do differ
+
+
+def test_batch_refuses_what_it_cannot_share(robot, task):
+    plants = [exosmc.make_plant(robot, "nominal")] * 2
+    with pytest.raises(TypeError, match="rngs="):
+        exosmc.simulate_batch(plants, exosmc.ComputedTorquePD(robot), task, rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match="1 generators for 2 plants"):
+        exosmc.simulate_batch(plants, exosmc.ComputedTorquePD(robot), task, rngs=[np.random.default_rng(0)])
+    assert exosmc.simulate_batch([], exosmc.ComputedTorquePD(robot), task) == []
+
+
+class PythonPD:
+    """A controller written in Python only: the reference loop must take it, and say so."""
+
+    name = "python-pd"
+
+    def __init__(self, robot):
+        self.robot = robot
+
+    def reset(self):
+        pass
+
+    def torque(self, t, q, dq, q_d, dq_d, ddq_d):
+        return self.robot.inverse_dynamics(q, dq, ddq_d - 400 * (q - q_d) - 40 * (dq - dq_d))
+
+
+@needs_numba
+def test_a_python_controller_takes_the_reference_loop_and_says_why(robot, task):
+    plant = exosmc.make_plant(robot, "paper")
+    with pytest.warns(ReferenceLoopWarning, match="controller 'python-pd' .PythonPD. has no compiled law kernel"):
+        slow = exosmc.simulate(plant, PythonPD(robot), task, duration=0.3)
+    assert slow.info.loop == "reference" and "python-pd" in slow.info.loop_reason
+    # the same law compiled: the same numbers to rounding (the Python one forms D0 a + F by rnea too)
+    fast = exosmc.simulate(plant, exosmc.ComputedTorquePD(robot), task, duration=0.3)
+    np.testing.assert_allclose(slow.q, fast.q, rtol=0, atol=1e-12)
+    with pytest.raises(OptionError, match="loop = 'compiled' is not possible: controller 'python-pd'"):
+        exosmc.simulate(plant, PythonPD(robot), task, duration=0.3, loop="compiled")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # asked for: no warning
+        exosmc.simulate(plant, PythonPD(robot), task, duration=0.1, loop="reference")
+
+
+class Spring:
+    """A plant part written in Python only (a torque part without a kernel)."""
+
+    part_name = "spring"
+
+    def joint_torque(self, t, q, dq):
+        return -0.5 * q
+
+    def describe(self):
+        return {"stiffness": 0.5}
+
+
+@needs_numba
+def test_a_python_plant_part_takes_the_reference_loop(robot, task):
+    plant = exosmc.Plant.from_parts(robot, {"spring": Spring()})
+    assert plant.kernel_blocker() == "plant part 'spring' (Spring) has no compiled kernel"
+    with pytest.warns(ReferenceLoopWarning, match="plant part 'spring'"):
+        result = exosmc.simulate(plant, exosmc.ComputedTorquePD(robot), task, duration=0.2)
+    assert result.status == "ok" and result.info.loop == "reference"
+    with pytest.raises(ValueError, match="no compiled kernel"):
+        plant.kernel()
+
+
+def test_tau_p_by_rotation_equals_the_exact_sum_of_sinusoids(robot):
+    """Every stage of a whole 8-s run at 3 substeps, block by block, against perturbation_at at the
+    same stage times: within 1e-12 of the signal's size (measured: about 1e-13)."""
+    plant = exosmc.make_plant(robot, "paper", rng=3)
+    tables = plant.kernel().perturbation
+    substeps, dt = 3, 1e-3
+    h = dt / substeps
+    times = np.arange(8001) * dt
+    stages = np.zeros((BLOCK * substeps, 3, robot.n))
+    exact = np.empty(robot.n)
+    worst, size = 0.0, 0.0
+    for first in range(0, 8000, BLOCK):
+        count = min(BLOCK, 8000 - first)
+        perturbation_block(*tables, times, first, count, h, substeps, stages)
+        for k in range(0, count, 17):  # a sample of each block, its first and last included
+            for j in range(substeps):
+                start = times[first + k] + j * h
+                for m, t in enumerate((start, start + 0.5 * h, start + h)):
+                    perturbation_at(*tables, t, exact)
+                    worst = max(worst, np.abs(stages[k * substeps + j, m] - exact).max())
+                    size = max(size, np.abs(exact).max())
+    assert size > 1.0 and worst <= 1e-12 * size
+
+
+def test_tau_p_steps_switch_at_their_time(robot):
+    part = exosmc.plant.ExternalPerturbation(n=robot.n, step_time=[0.01], step_amplitude=[[2.0] * robot.n])
+    stages = np.zeros((4, 3, robot.n))
+    perturbation_block(*part.tables(), np.arange(5) * 5e-3, 0, 4, 5e-3, 1, stages)
+    # samples at 0, 5, 10, 15 ms; stages at t, t + 2.5 ms, t + 5 ms
+    np.testing.assert_array_equal(stages[:, :, 0], [[0, 0, 0], [0, 0, 2], [2, 2, 2], [2, 2, 2]])
 
 
 class _PlainPlant:
     """The same plant seen only through ``acceleration(t, q, dq, tau)``: the loop must then take
-    its plain path, evaluating tau_p inside every Runge-Kutta stage."""
+    its plain path, evaluating tau_p (exactly) inside every Runge-Kutta stage."""
 
     def __init__(self, plant):
         self._plant = plant
@@ -75,20 +244,23 @@ class _PlainPlant:
 
 
 @pytest.mark.parametrize("substeps", [1, 3])
-def test_fast_loop_bit_for_bit_against_plain_loop(robot, task, substeps):
+def test_kernel_stepper_against_the_plain_stepper(robot, task, substeps):
+    """The plant's own stepper (tau_p by rotation) against RK4 on plant.acceleration (tau_p exact):
+    they differ by tau_p's rounding only (1e-13 N m), which a 1-s run keeps below 1e-11 rad."""
     plant = exosmc.make_plant(robot, "paper", rng=5)
     fast = exosmc.simulate(plant, exosmc.PPFTSMC(robot), task, dt=2e-3, substeps=substeps, duration=1.0)
-    plain = exosmc.simulate(_PlainPlant(plant), exosmc.PPFTSMC(robot), task, dt=2e-3, substeps=substeps,
-                            duration=1.0)
-    np.testing.assert_array_equal(fast.q, plain.q)
-    np.testing.assert_array_equal(fast.tau, plain.tau)
+    with pytest.warns(ReferenceLoopWarning, match="the plant .*has no compiled kernel"):
+        plain = exosmc.simulate(_PlainPlant(plant), exosmc.PPFTSMC(robot), task, dt=2e-3, substeps=substeps,
+                                duration=1.0)
+    np.testing.assert_allclose(fast.q, plain.q, rtol=0, atol=1e-11)
 
 
 def test_plain_loop_is_the_textbook_loop(robot, task):
     """The plain path itself against a loop written here: controller, hold, RK4 with plant.acceleration."""
     plant = exosmc.make_plant(robot, "paper", rng=5)
     controller = exosmc.ConventionalSMC(robot)
-    result = exosmc.simulate(_PlainPlant(plant), controller, task, dt=1e-3, duration=0.5)
+    with pytest.warns(ReferenceLoopWarning):
+        result = exosmc.simulate(_PlainPlant(plant), controller, task, dt=1e-3, duration=0.5)
     t = np.arange(501) * 1e-3
     q_d, dq_d, ddq_d = task.reference(t)
     q, dq = q_d[0].copy(), dq_d[0].copy()
@@ -99,34 +271,43 @@ def test_plain_loop_is_the_textbook_loop(robot, task):
     np.testing.assert_array_equal(result.q[-1], q)
 
 
-@needs_numba
-def test_numba_and_numpy_runs_agree(robot, task):
-    plant = exosmc.make_plant(robot, "paper")
-    fast = exosmc.simulate(plant, exosmc.PPFTSMC(robot, backend="numba"), task, duration=2.0)
-    plain = exosmc.simulate(plant, exosmc.PPFTSMC(robot, backend="numpy"), task, duration=2.0)
-    # a stable closed loop does not amplify the 1e-15 differences of the two laws much
-    np.testing.assert_allclose(fast.q, plain.q, rtol=0, atol=1e-10)
-
-
-def test_backend_is_validated(robot):
-    with pytest.raises(ValueError, match="backend 'fortran' is unknown; allowed: auto, numpy, numba"):
-        exosmc.PPFTSMC(robot, backend="fortran")
+def test_rk4_step_is_the_classical_method_on_an_oscillator():
+    """q'' = -w^2 q from (1, 0): the classical method's step is the Taylor series of the exact
+    rotation up to (w h)^4, so its errors are the first terms left out: (w h)^6 / 720 in q and
+    w (w h)^5 / 120 in dq (to 1 %: the next terms are (w h)^2 smaller)."""
+    w, h = 3.0, 0.01
+    q, dq = rk4_step(lambda t, q, dq, tau: -w * w * q, 0.0, np.array([1.0]), np.array([0.0]), np.zeros(1), h)
+    assert q[0] - np.cos(w * h) == pytest.approx((w * h) ** 6 / 720, rel=0.01)
+    assert dq[0] + w * np.sin(w * h) == pytest.approx(w * (w * h) ** 5 / 120, rel=0.01)
 
 
 @pytest.mark.parametrize("substeps", [1, 2])
-def test_blocks_of_presampled_tau_p_join_bit_for_bit(robot, task, substeps, monkeypatch):
-    """tau_p is sampled a block at a time; across block edges the run equals the plain loop's."""
+def test_generic_stepper_blocks_join_bit_for_bit(robot, task, substeps, monkeypatch):
+    """A plant with a Python part takes the generic Stepper, tau_p sampled a block at a time;
+    across block edges the run equals the plain loop's."""
     from exosmc.plant.stepper import Stepper
 
     monkeypatch.setattr(Stepper, "BLOCK", 37)  # many edges in a short run, one not on a round number
-    plant = exosmc.make_plant(robot, "paper", rng=5)
-    fast = exosmc.simulate(plant, exosmc.ConventionalSMC(robot), task, dt=2e-3, substeps=substeps, duration=0.5)
-    plain = exosmc.simulate(_PlainPlant(plant), exosmc.ConventionalSMC(robot), task, dt=2e-3, substeps=substeps,
-                            duration=0.5)
+    paper = exosmc.make_plant(robot, "paper", rng=5)
+    plant = exosmc.Plant.from_parts(robot, {**paper.parts, "spring": Spring()})
+    with pytest.warns(ReferenceLoopWarning):
+        fast = exosmc.simulate(plant, exosmc.ConventionalSMC(robot), task, dt=2e-3, substeps=substeps, duration=0.5)
+        plain = exosmc.simulate(_PlainPlant(plant), exosmc.ConventionalSMC(robot), task, dt=2e-3, substeps=substeps,
+                                duration=0.5)
     np.testing.assert_array_equal(fast.q, plain.q)
     stepper = plant.stepper(np.arange(251) * 2e-3, substeps)
+    assert isinstance(stepper, Stepper)
     q, dq = fast.q[0], fast.dq[0]
     for k in range(250):
         q, dq = stepper.advance(k, q, dq, fast.tau[k])
         assert len(stepper._stage[0]) <= 37 * substeps  # the memory held is one block, not the run
     np.testing.assert_array_equal(q, fast.q[-1])
+
+
+@needs_numba
+def test_progress_is_reported_from_the_compiled_loop(robot, task):
+    seen = []
+    exosmc.simulate(exosmc.make_plant(robot, "nominal"), exosmc.ComputedTorquePD(robot), task, duration=3.0,
+                    progress=lambda done, total: seen.append((done, total)))
+    assert seen[-1] == (3000, 3000) and len(seen) >= 2 and all(total == 3000 for _, total in seen)
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen)

@@ -118,6 +118,20 @@ def test_table2_recomputed_from_the_time_series(paper, table2, name):
         assert recomputed == pytest.approx(value, rel=1e-6), axis
 
 
+#: Table II of the default scenario (seed 2023) as the reference loop on Pinocchio's aba and rnea
+#: gave it before the compiled kernels: the kernels agree with Pinocchio to rounding, and the
+#: closed loop may not amplify that beyond 1e-9 relative.
+TABLE_II_BEFORE_THE_KERNELS = {
+    "ppf-ftsmc": (4.3565573103239625e-08, 1.0606145392890731e-07, 1.1343397813284447e-06),
+    "conventional-smc": (0.09031190008014603, 0.027777859647106228, 0.35926625979124993),
+}
+
+
+def test_table2_is_what_it_was_before_the_compiled_kernels(table2):
+    for name, before in TABLE_II_BEFORE_THE_KERNELS.items():
+        np.testing.assert_allclose(table2["rows"][name], before, rtol=1e-9, atol=0, err_msg=name)
+
+
 def test_acceptance_criterion_proposed_below_1e5_and_10x_below_conventional(table2):
     proposed, conventional = table2["rows"]["ppf-ftsmc"], table2["rows"]["conventional-smc"]
     for axis, p, c in zip(AXES, proposed, conventional):

@@ -61,10 +61,8 @@ def _bad_vectors():
 
 
 def _controllers(robot):
-    out = [exosmc.PPFTSMC(robot, backend="numpy"), exosmc.ConventionalSMC(robot), exosmc.ComputedTorquePD(robot)]
-    if exosmc.control.ppf_kernel.AVAILABLE:
-        out.append(exosmc.PPFTSMC(robot, backend="numba"))  # the compiled law must never see these
-    return out
+    # each law is compiled code (with numba): it must never see these
+    return [exosmc.PPFTSMC(robot), exosmc.ConventionalSMC(robot), exosmc.ComputedTorquePD(robot)]
 
 
 @settings(max_examples=60, deadline=None)
@@ -77,13 +75,7 @@ def test_controllers_refuse_every_bad_argument_before_compiled_code(robot, bad, 
         controller.torque(0.5, *args)
 
 
-@settings(max_examples=30, deadline=None)
-@given(bad=_bad_vectors(), position=st.integers(0, 2))
-def test_the_readable_law_refuses_every_bad_argument(robot, bad, position):
-    args = [np.full(N, 0.001), np.zeros(N), np.zeros(N)]
-    args[position] = bad
-    with pytest.raises(ValueError, match=["e", "de", "ddq_d"][position]):
-        exosmc.PPFTSMC(robot, backend="numpy").law_numpy(0.5, *args)
+def test_the_funnel_refuses_a_non_finite_time(robot):
     with pytest.raises(ValueError, match="not finite"):
         exosmc.PPFTSMC(robot).funnel_bound([0.0, np.nan])
 
@@ -309,8 +301,11 @@ def _processes_mentioning(text: str) -> list[int]:
 @pytest.mark.slow
 def test_sigterm_on_a_sweep_keeps_the_finished_points_and_stops_the_workers(tmp_path):
     out = tmp_path / "sweep-under-test"
-    child = subprocess.Popen([*EXOSMC, "sweep", "--duration", "1", "--workers", "2", "--no-progress",
-                              "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # the compiled loop runs the scale sweep in well under a second: the dt sweep at 50 us (about
+    # a second a point, 24 points) is what is still running when the signal comes
+    child = subprocess.Popen([*EXOSMC, "sweep", "--duration", "4", "--dts", ",".join(["0.05"] * 12), "--workers", "2",
+                              "--no-progress", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True)
     kept = out.with_name(out.name + ".incomplete")
     staging = list(tmp_path.glob(f".{out.name}.partial-*"))
     deadline = time.time() + 60
@@ -410,20 +405,33 @@ def test_a_run_too_large_for_memory_is_refused_before_it_starts(capsys, tmp_path
 
 
 # -- import anywhere ------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("prelude, backend", [
+@pytest.mark.slow
+@pytest.mark.parametrize("prelude, loop", [
     # numba present but no cache directory it can use (an unwritable HOME and site-packages)
-    ("import numba.core.caching as c; c.CacheImpl._locator_classes = []", "numba"),
-    ("import sys; sys.modules['numba'] = None", "numpy"),  # numba not installed
+    ("import numba.core.caching as c; c.CacheImpl._locator_classes = []", "compiled"),
+    ("import sys; sys.modules['numba'] = None", "reference"),  # numba not installed
 ])
-def test_import_works_without_a_cache_and_without_numba(tmp_path, prelude, backend):
-    if backend == "numba":
+def test_import_and_runs_work_without_a_cache_and_without_numba(tmp_path, prelude, loop):
+    """Without a cache everything compiles at first use; without numba the same laws run as Python
+    on the reference loop, with one line saying so, and give the compiled run's numbers."""
+    if loop == "compiled":
         pytest.importorskip("numba")
     code = (f"{prelude}\nimport numpy as np, exosmc\nr = exosmc.load_robot()\nc = exosmc.PPFTSMC(r)\n"
-            "z = np.zeros(7)\nprint(c.backend, np.isfinite(c.torque(0.1, z + 0.01, z, z, z, z)).all())\n")
+            "z = np.zeros(7)\nassert np.isfinite(c.torque(0.1, z + 0.01, z, z, z, z)).all()\n"
+            "x = exosmc.simulate(exosmc.make_plant(r, 'paper'), c, exosmc.RectangleTask(r), dt=0.01, duration=0.3)\n"
+            "print(x.info.loop, repr(float(x.q[-1, 0])))\n")
     env = {**os.environ, "HOME": str(tmp_path / "no-such-home")}
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == [backend, "True"]
+    ran, q_end = done.stdout.split()
+    assert ran == loop
+    if loop == "reference":
+        assert done.stderr.count("\n") <= 2 and "numba is not installed" in done.stderr  # one warning
+    robot = exosmc.load_robot()
+    here = exosmc.simulate(exosmc.make_plant(robot, "paper"), exosmc.PPFTSMC(robot), exosmc.RectangleTask(robot),
+                           dt=0.01, duration=0.3)
+    # Pinocchio (no numba) and our kernels agree to rounding; a 0.3-s run keeps it below 1e-12 rad
+    assert abs(float(q_end) - here.q[-1, 0]) <= 1e-12
 
 
 def test_devices_and_huge_files_are_refused_before_they_are_read(capsys, tmp_path):

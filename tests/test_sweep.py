@@ -173,8 +173,8 @@ def test_setups_are_not_reused_across_sweeps_of_another_config(monkeypatch, task
 
     def smc_mse(document=None, scenario="paper", seed=2023):
         config = Config.from_dict(document or {}).replace(scenario=scenario, seed=seed)
-        row = sweep_module.run_point({"config": config, "scale": 1.0, "dt": 1e-3, "controller": "conventional-smc",
-                                      "duration": 0.2, "controllers": list(CONTROLLERS)})
+        row, = sweep_module.run_point({"config": config, "scale": 1.0, "dt": 1e-3, "controller": "conventional-smc",
+                                       "duration": 0.2, "controllers": list(CONTROLLERS)})
         return _mse(row)
 
     paper = smc_mse()
@@ -219,3 +219,17 @@ def test_a_point_diverging_at_the_first_sample_is_a_nan_row(tmp_path, monkeypatc
     saved = _row(_read(tmp_path / "sweep_scale.csv"), "ppf-ftsmc", scale=1.0)
     assert saved["diverged"] == "True" and saved["diverged_at"] == "0.0" and saved["mse_x"] == "nan"
     assert (tmp_path / "fig_sweep_scale.png").read_bytes()[:8] == PNG_SIGNATURE
+
+
+def test_the_scale_batch_gives_the_rows_of_points_run_one_by_one(monkeypatch, task_solved_once):
+    """The scale sweep runs each controller's plants in one simulate_batch: its rows equal those of
+    the same points run alone, to the bit."""
+    monkeypatch.setattr(sweep_module, "_SETUPS", {})
+    common = {"config": Config.from_dict({}), "dt": 2e-3, "controller": "ppf-ftsmc", "duration": 0.3,
+              "controllers": list(CONTROLLERS)}
+    batch = sweep_module.run_scales({**common, "scales": [0.0, 1.0, 2.5]})
+    for row in batch:
+        alone, = sweep_module.run_point({**common, "scale": row["scale"]})
+        np.testing.assert_array_equal(_mse(row), _mse(alone))
+        assert (row["funnel_exits"], row["diverged"]) == (alone["funnel_exits"], alone["diverged"])
+    assert [row["scale"] for row in batch] == [0.0, 1.0, 2.5] and _mse(batch[0]).max() < _mse(batch[2]).min()

@@ -8,7 +8,7 @@ from exosmc.control import (ComputedTorquePD, ConventionalSMC, ControllerError, 
                             make_controller)
 from exosmc.model import Robot, RobotFileError, RobotParameters, load_robot
 from exosmc.plant import Plant, make_plant
-from exosmc.sim import Result, SimOptions, SimulationDiverged, simulate
+from exosmc.sim import Result, SimOptions, SimulationDiverged, simulate, simulate_batch
 from exosmc.task import RectangleTask
 
 __version__ = "0.1.0"
@@ -16,5 +16,5 @@ __version__ = "0.1.0"
 __all__ = [
     "ComputedTorquePD", "ConventionalSMC", "ControllerError", "GainError", "PPFTSMC", "Plant", "RectangleTask",
     "Result", "Robot", "RobotFileError", "RobotParameters", "SimOptions", "SimulationDiverged", "__version__",
-    "load_robot", "make_controller", "make_plant", "simulate",
+    "load_robot", "make_controller", "make_plant", "simulate", "simulate_batch",
 ]

@@ -3,7 +3,12 @@ every compiled call. Without numba everything here falls back to NumPy."""
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import shutil
+import time
+from pathlib import Path
 
 try:  # numba is an optional extra
     import numba
@@ -12,17 +17,79 @@ except ImportError:  # pragma: no cover - exercised where numba is absent
 
 AVAILABLE = numba is not None
 
+#: A cache directory of another version of the sources is removed when unused for this long, s.
+STALE_CACHE_AGE = 7 * 86400
 
-def compile_kernel(function, **options):
+
+def source_digest() -> str:
+    """A digest of every source file of the package (16 hex digits)."""
+    package = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _place_cache() -> None:
+    """Numba's cache of a compiled function is keyed by its own file only, not by the files of the
+    kernels it calls and inlines: after an edit of one kernel, a cached caller would silently run
+    the old code. So the cache lives in a directory named after a digest of all the package's
+    sources (``~/.cache/exosmc/numba-<digest>``), unless NUMBA_CACHE_DIR is set; the directories of
+    other versions are removed once unused for :data:`STALE_CACHE_AGE`."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    try:
+        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "exosmc"
+        here = root / f"numba-{source_digest()}"
+        numba.config.CACHE_DIR = str(here)
+        if here.is_dir():
+            os.utime(here)  # in use: keep it
+        if root.is_dir():
+            for other in root.glob("numba-*"):
+                if other != here and time.time() - other.stat().st_mtime > STALE_CACHE_AGE:
+                    shutil.rmtree(other, ignore_errors=True)
+    except (OSError, RuntimeError):  # no home, unreadable sources: numba's own places
+        pass
+
+
+if AVAILABLE:
+    _place_cache()
+
+
+def compile_kernel(function, signature=None, **options):
     """``numba.njit`` with an on-disk cache where numba can place one, without it otherwise: a HOME
     or a site-packages that cannot be written must not stop ``import exosmc`` (it only costs the
-    compilation at each start). Returns ``function`` unchanged without numba."""
+    compilation at each start). Returns ``function`` unchanged without numba.
+
+    A ``signature`` (a numba signature) is compiled for by :func:`ready`, at first use rather
+    than at import, and is then the kernel's only one: that is what lets it be passed to other
+    compiled code as a first-class function (the closed loop takes each controller's law so), and
+    keeps a cached compiled caller valid whichever law it is given."""
     if not AVAILABLE:
         return function
     try:
-        return numba.njit(cache=True, **options)(function)
+        kernel = numba.njit(cache=True, **options)(function)
     except (RuntimeError, OSError):  # "cannot cache function ...: no locator available"
-        return numba.njit(cache=False, **options)(function)
+        kernel = numba.njit(cache=False, **options)(function)
+    if signature is not None:
+        kernel._exosmc_signature = signature
+    return kernel
+
+
+def ready(kernel):
+    """``kernel`` compiled for the signature given to :func:`compile_kernel` (once; from the cache
+    when it is there), with no other compilation allowed; unchanged without one or without numba."""
+    signature = getattr(kernel, "_exosmc_signature", None)
+    if signature is not None and not kernel.signatures:
+        kernel.compile(signature)
+        kernel.disable_compile()
+    return kernel
+
+
+def plain_function(kernel):
+    """The Python function a compiled kernel was made from (``kernel`` itself without numba)."""
+    return getattr(kernel, "py_func", kernel)
 
 
 def _all_finite(arrays) -> bool:

@@ -12,6 +12,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from pathlib import Path
 
 from exosmc.cli.progress import ProgressBar
@@ -262,6 +263,11 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning on the command line: one line, no source location (it is about the run, not the code)."""
+    print(f"exosmc: warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv=None) -> int:
     """Entry point of the ``exosmc`` console script; returns the exit status.
 
@@ -279,7 +285,9 @@ def main(argv=None) -> int:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         args = build_parser().parse_args(argv)
-        return COMMANDS[args.command](args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warning
+            return COMMANDS[args.command](args)
     except (UserError, OptionError, RobotFileError, GainError, ControllerError, OutputBusy,
             OutputRefused) as error:
         print(f"exosmc: error: {error}", file=sys.stderr)

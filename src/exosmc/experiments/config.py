@@ -238,6 +238,10 @@ class Setup:
         """Seed of the plant's generator."""
         return self.config.plant.seed
 
+    def plant_at(self, scale: float):
+        """This setup's plant with every part ``scale`` times as large (the same seed)."""
+        return build_plant(self.config.replace(scale=scale), self.robot)
+
     def controller(self, ref: str):
         """A fresh controller by name or ``file.py:Class`` with this config's gains.
 
@@ -271,12 +275,7 @@ def build(config: Config, controllers=(), progress=None) -> Setup:
         config.sim.check_joints(robot.n)
     except OptionError as error:
         raise ConfigError(str(error)) from None
-    parts = {name: (False if not fields.pop("enabled") else fields)
-             for name, fields in config.plant.merged_parts(robot.n).items()}
-    try:
-        plant = make_plant(robot, config.plant.scenario, rng=config.plant.seed, scale=config.plant.scale, **parts)
-    except (TypeError, ValueError) as error:
-        raise ConfigError(f"plant.{error}" if not str(error).startswith("plant.") else str(error)) from None
+    plant = build_plant(config, robot)
     try:
         follow = None if progress is None else (lambda done, total: progress("inverse kinematics", done, total))
         task = RectangleTask(robot, progress=follow,
@@ -289,6 +288,17 @@ def build(config: Config, controllers=(), progress=None) -> Setup:
         setup.controller(name)
     setup.merged = config.merged(robot.n, [registry.controller_class(c).name for c in controllers], task=task)
     return setup
+
+
+def build_plant(config: Config, robot):
+    """The true plant (:class:`exosmc.plant.Plant`) of ``config`` for the nominal ``robot``
+    (ConfigError naming the key)."""
+    parts = {name: (False if not fields.pop("enabled") else fields)
+             for name, fields in config.plant.merged_parts(robot.n).items()}
+    try:
+        return make_plant(robot, config.plant.scenario, rng=config.plant.seed, scale=config.plant.scale, **parts)
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"plant.{error}" if not str(error).startswith("plant.") else str(error)) from None
 
 
 def read_config(path) -> Config:

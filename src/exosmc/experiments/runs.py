@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 from exosmc.experiments.config import ConfigError
-from exosmc.sim import Result, simulate
+from exosmc.sim import Result, simulate, simulate_batch
 from exosmc.sim.loop import funnel_violation
 
 
@@ -19,6 +19,14 @@ def run_controller(setup, ref: str, progress=None, **sim_overrides) -> Result:
     options = dataclasses.replace(setup.sim, on_divergence="return", **sim_overrides)
     controller = check_initial_error(setup, ref, options.initial_error)
     return simulate(setup.plant, controller, setup.task, options=options, progress=progress)
+
+
+def run_batch(setup, ref: str, plants, progress=None, **sim_overrides) -> list[Result]:
+    """Controller ``ref`` of the setup on each of ``plants`` along the setup's task, in one
+    :func:`exosmc.simulate_batch`; diverged runs are kept as data, as in :func:`run_controller`."""
+    options = dataclasses.replace(setup.sim, on_divergence="return", **sim_overrides)
+    controller = check_initial_error(setup, ref, options.initial_error)
+    return simulate_batch(plants, controller, setup.task, options=options, progress=progress)
 
 
 def check_initial_error(setup, ref: str, initial_error=None):

@@ -15,7 +15,7 @@ import numpy as np
 from exosmc.control import registry
 from exosmc.experiments.config import Config, build
 from exosmc.experiments.paper_reference import PAPER_CONTROLLERS, paper_levels
-from exosmc.experiments.runs import run_controller
+from exosmc.experiments.runs import run_batch, run_controller
 from exosmc.experiments.toml_writer import dumps
 from exosmc.files import ResultDirectory, write_text
 
@@ -35,28 +35,50 @@ def _setup(config: Config, scale: float, controllers):
     return _SETUPS[key]
 
 
-def run_point(job: dict) -> dict:
-    """One sweep point: ``job`` has config, scale, dt, controller, duration."""
-    started = time.perf_counter()
-    for ref in job["controllers"]:  # a worker process loads controllers named by reference itself
-        registry.controller_class(ref)
-    setup = _setup(job["config"], job["scale"], job["controllers"])
-    overrides = {"dt": job["dt"]}
-    if job["duration"] is not None:
-        overrides["duration"] = job["duration"]
-    result = run_controller(setup, job["controller"], **overrides)
+def _row(job: dict, scale: float, dt: float, result, wall: float) -> dict:
     diverged = result.status != "ok"
     m = result.metrics() if len(result.t) > 1 else {"mse_x": np.nan, "mse_y": np.nan, "mse_z": np.nan,
                                                      "joint_max": [np.nan], "funnel_exits": 0}
     return {
-        "controller": registry.controller_class(job["controller"]).name, "scale": job["scale"], "dt": job["dt"],
+        "controller": registry.controller_class(job["controller"]).name, "scale": scale, "dt": dt,
         # a diverged run's MSE would be that of its first part only: NaN, and its stop time
         **{f"mse_{a}": np.nan if diverged else m[f"mse_{a}"] for a in "xyz"},
         "joint_max": float(np.max(m["joint_max"])), "funnel_exits": m["funnel_exits"],
         "diverged": diverged,
         "diverged_at": result.stop_time if diverged else None,
-        "wall_s": time.perf_counter() - started,
+        "wall_s": wall,
     }
+
+
+def _overrides(job: dict) -> dict:
+    overrides = {"dt": job["dt"]}
+    if job["duration"] is not None:
+        overrides["duration"] = job["duration"]
+    return overrides
+
+
+def run_point(job: dict) -> list[dict]:
+    """One sweep point: ``job`` has config, scale, dt, controller, controllers, duration."""
+    started = time.perf_counter()
+    for ref in job["controllers"]:  # a worker process loads controllers named by reference itself
+        registry.controller_class(ref)
+    setup = _setup(job["config"], job["scale"], job["controllers"])
+    result = run_controller(setup, job["controller"], **_overrides(job))
+    return [_row(job, job["scale"], job["dt"], result, time.perf_counter() - started)]
+
+
+def run_scales(job: dict) -> list[dict]:
+    """One controller at every scale of ``job["scales"]`` in one :func:`exosmc.simulate_batch`
+    (the plants differ in size only; the task and the controller are shared); ``wall_s`` of a row is
+    the batch's time per run."""
+    started = time.perf_counter()
+    for ref in job["controllers"]:
+        registry.controller_class(ref)
+    setup = _setup(job["config"], 1.0, job["controllers"])
+    plants = [setup.plant if scale == 1.0 else setup.plant_at(scale) for scale in job["scales"]]
+    results = run_batch(setup, job["controller"], plants, **_overrides(job))
+    wall = (time.perf_counter() - started) / len(plants)
+    return [_row(job, scale, job["dt"], result, wall) for scale, result in zip(job["scales"], results)]
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -112,22 +134,26 @@ def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS
     base = build(config, controllers=controllers)
     dt0 = base.sim.dt
     common = {"config": config, "duration": duration, "controllers": controllers}
-    jobs = {
-        "scale": [{**common, "scale": float(k), "dt": dt0, "controller": c} for k in scales for c in controllers],
-        "dt": [{**common, "scale": 1.0, "dt": float(dt), "controller": c} for dt in dts for c in controllers],
-    }
     if not len(scales) or not len(dts):
         raise ValueError("run_sweep needs at least one scale and one sampling time")
+    # the scale sweep: one batch of plants per controller; the dt sweep: one run per point
+    jobs = {
+        "scale": (run_scales, [{**common, "scales": [float(k) for k in scales], "dt": dt0, "controller": c}
+                               for c in controllers]),
+        "dt": (run_point, [{**common, "scale": 1.0, "dt": float(dt), "controller": c}
+                           for dt in dts for c in controllers]),
+    }
+    totals = {"scale": len(scales) * len(controllers), "dt": len(dts) * len(controllers)}
     rows: dict[str, list] = {kind: [] for kind in jobs}
     with ResultDirectory(out_dir, kind="sweep") as out:
         pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts) if workers > 1 else None
         try:
-            for kind, batch in jobs.items():
-                mapped = pool.map(run_point, batch) if pool else map(run_point, batch)
-                for done, row in enumerate(mapped, start=1):
-                    rows[kind].append(row)
+            for kind, (work, batch) in jobs.items():
+                mapped = pool.map(work, batch) if pool else map(work, batch)
+                for done_rows in mapped:
+                    rows[kind].extend(done_rows)
                     if progress is not None:
-                        progress(f"sweep {kind}", done, len(batch))
+                        progress(f"sweep {kind}", len(rows[kind]), totals[kind])
         except BaseException:
             if pool is not None:
                 _stop(pool)

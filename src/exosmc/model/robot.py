@@ -3,6 +3,11 @@
 A :class:`Robot` wraps an immutable ``pinocchio.Model`` and a private ``pinocchio.Data`` workspace.
 Methods are pure functions of their arguments (the workspace is scratch space, never state), but a
 single Robot must not be used from two threads at once: use :meth:`Robot.copy` for each thread.
+
+Inverse and forward dynamics and the end-effector position, which the closed loop evaluates at
+every step, run on the compiled kernels of :mod:`exosmc.model.rbd_kernels` when numba is installed
+(the compiled closed loop calls the same kernels, on :attr:`Robot.tables`); they are held against
+Pinocchio to 1e-12 in the tests. Without numba, Pinocchio computes them.
 """
 
 from __future__ import annotations
@@ -13,6 +18,8 @@ import numpy as np
 import pinocchio as pin
 
 from exosmc.checks import joint_vectors
+from exosmc.jit import AVAILABLE as COMPILED
+from exosmc.model import rbd_kernels
 from exosmc.model.mdh import mdh_transform
 from exosmc.model.parameters import RobotFileError, RobotParameters, read_robot_file
 from exosmc.robots import DEFAULT_ROBOT_FILE
@@ -82,6 +89,8 @@ class Robot:
         self._data = self._model.createData()
         self._ee_frame = self._model.getFrameId(END_EFFECTOR)
         self._upper_mask = np.triu(np.ones((params.n, params.n), dtype=bool), 1)
+        self._tables = rbd_kernels.pack_model(self._model, self._ee_frame)
+        self._work = rbd_kernels.workspace(params.n)
 
     # -- identity ------------------------------------------------------------------------------
     @property
@@ -93,6 +102,12 @@ class Robot:
     def model(self) -> pin.Model:
         """The underlying Pinocchio model. Treat as read-only."""
         return self._model
+
+    @property
+    def tables(self) -> np.ndarray:
+        """The rigid body packed for the compiled kernels, (n + 1, 26), read-only (see
+        :func:`exosmc.model.rbd_kernels.pack_model`)."""
+        return self._tables
 
     @property
     def n(self) -> int:
@@ -163,17 +178,25 @@ class Robot:
 
     def rnea_unchecked(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """:meth:`inverse_dynamics` for arrays the caller has already checked (float64, (n,),
-        finite): the controllers' hot path. Never pass anything else."""
-        return pin.rnea(self._model, self._data, q, dq, ddq).copy()
+        C-contiguous, finite). Never pass anything else."""
+        if not COMPILED:
+            return pin.rnea(self._model, self._data, q, dq, ddq).copy()
+        tau = np.empty(self.n)
+        rbd_kernels.rnea(self._tables, q, dq, ddq, tau, self._work)
+        return tau
 
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ddq = D(q)^-1 (tau - C(q, dq) dq - G(q)), (n,) rad/s^2 (articulated-body algorithm)."""
-        return self.aba_unchecked(*self._vectors(q=q, dq=dq, tau=tau))
+        return self.forward_dynamics_unchecked(*self._vectors(q=q, dq=dq, tau=tau))
 
-    def aba_unchecked(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def forward_dynamics_unchecked(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """:meth:`forward_dynamics` for arrays the caller has already checked (float64, (n,),
-        finite): the plant's Runge-Kutta stages. Never pass anything else."""
-        return pin.aba(self._model, self._data, q, dq, tau).copy()
+        C-contiguous, finite): the plant's Runge-Kutta stages. Never pass anything else."""
+        if not COMPILED:
+            return pin.aba(self._model, self._data, q, dq, tau).copy()
+        ddq = np.empty(self.n)
+        rbd_kernels.forward_dynamics(self._tables, q, dq, tau, ddq, self._work)
+        return ddq
 
     def kinetic_energy(self, q: np.ndarray, dq: np.ndarray) -> float:
         """0.5 dq' D(q) dq, J."""
@@ -191,6 +214,17 @@ class Robot:
         q, = self._vectors(q=q)
         pin.forwardKinematics(self._model, self._data, q)
         return pin.updateFramePlacement(self._model, self._data, self._ee_frame).translation.copy()
+
+    def end_effector_path(self, q: np.ndarray) -> np.ndarray:
+        """End-effector positions for joint positions q (m, n) rad, (m, 3) m, base frame."""
+        q = np.ascontiguousarray(q, dtype=float).reshape(-1, self.n)
+        if not np.all(np.isfinite(q)):
+            raise ValueError("q: not finite (NaN or inf)")
+        if not COMPILED:
+            return np.array([self.forward_kinematics(row) for row in q]).reshape(-1, 3)
+        x = np.empty((len(q), 3))
+        rbd_kernels.ee_positions(self._tables, q, x, self._work)
+        return x
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Translational Jacobian of the end-effector point, base-frame axes, (3, n) m/rad."""

@@ -14,8 +14,11 @@ import numpy as np
 from exosmc.checks import finite_time, joint_vectors
 from exosmc.model.robot import Robot
 from exosmc.plant.contract import ParameterPart, TimeTorquePart, TorquePart
+from exosmc.plant.kernels import PlantKernel, no_perturbation
+from exosmc.plant.parts.friction import JointFriction, no_friction
+from exosmc.plant.parts.perturbation import ExternalPerturbation
 from exosmc.plant.registry import part_types
-from exosmc.plant.stepper import Stepper
+from exosmc.plant.stepper import KernelStepper, Stepper
 
 
 @dataclass(frozen=True)
@@ -97,10 +100,34 @@ class Plant:
         whose state the loop's divergence monitor checks after every sample)."""
         for joint_torque in self._state_torques:
             tau_total = tau_total + joint_torque(0.0, q, dq)
-        return self.robot.aba_unchecked(q, dq, tau_total)
+        return self.robot.forward_dynamics_unchecked(q, dq, tau_total)
 
-    def stepper(self, times: np.ndarray, substeps: int) -> Stepper:
-        """Integrates this plant over the sample grid ``times`` s, torque held (see :class:`Stepper`)."""
+    def kernel_blocker(self) -> str | None:
+        """Why this plant has no :class:`~exosmc.plant.kernels.PlantKernel` (a torque part without a
+        compiled kernel), or None when it has one."""
+        for name, part in self.parts.items():
+            if isinstance(part, TorquePart) and not isinstance(part, (JointFriction, ExternalPerturbation)):
+                return f"plant part {name!r} ({type(part).__name__}) has no compiled kernel"
+        return None
+
+    def kernel(self) -> PlantKernel:
+        """The arrays of the compiled plant step (ValueError when :meth:`kernel_blocker` says why not)."""
+        blocker = self.kernel_blocker()
+        if blocker is not None:
+            raise ValueError(blocker)
+        n = self.n
+        friction = next((p for p in self.parts.values() if isinstance(p, JointFriction)), None)
+        tau_p = next((p for p in self.parts.values() if isinstance(p, ExternalPerturbation)), None)
+        return PlantKernel(model=self.robot.tables,
+                           friction=no_friction(n) if friction is None else friction.table(n),
+                           perturbation=no_perturbation(n) if tau_p is None else tau_p.tables())
+
+    def stepper(self, times: np.ndarray, substeps: int):
+        """Integrates this plant over the sample grid ``times`` s, torque held: a
+        :class:`~exosmc.plant.stepper.KernelStepper` when every part has a kernel, else a
+        :class:`~exosmc.plant.stepper.Stepper`."""
+        if self.kernel_blocker() is None:
+            return KernelStepper(self.kernel(), times, substeps)
         return Stepper(self, times, substeps)
 
     def lumped_uncertainty(self, nominal: Robot, t: float, q, dq, tau) -> np.ndarray:

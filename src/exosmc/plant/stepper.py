@@ -1,16 +1,69 @@
 """Fixed-step integration of a plant over a run's sample grid, torque held (zero-order hold).
 
-The plant's time-only torques (tau_p) are a known function of time: the stepper samples them ahead,
-vectorised, a block of samples at a time, at every Runge-Kutta stage time, formed with the same floating-point operations as
-:func:`rk4_step` forms them, instead of inside each stage. The result equals the plain loop's
-(``rk4_step`` with ``plant.acceleration``) bit for bit (tested).
+Three steppers, from fastest to most general:
+
+- :class:`KernelStepper`, for a plant whose parts all have kernels: the compiled plant step
+  (:func:`exosmc.plant.kernels.rk4_plant_step`), tau_p formed a block of samples at a time by
+  :func:`~exosmc.plant.parts.perturbation.perturbation_block`: what the compiled closed loop does;
+- :class:`Stepper`, for a plant with a Python torque part: tau_p sampled ahead, a block at a time,
+  at every Runge-Kutta stage time formed as :func:`rk4_step` forms them; equal to the plain loop's
+  bit for bit (tested);
+- :class:`PlainStepper`, for any object with ``acceleration(t, q, dq, tau)``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from exosmc.plant import kernels
 from exosmc.plant.integrators import rk4_step, rk4_step_forced
+from exosmc.plant.parts import perturbation
+
+
+class KernelStepper:
+    """Advances a plant given as a :class:`~exosmc.plant.kernels.PlantKernel` from sample k to
+    k + 1 with ``substeps`` RK4 steps, with the compiled closed loop's kernels and blocks.
+
+    Parameters
+    ----------
+    kernel : PlantKernel
+    times : (m,) s
+        The sample times t_k (uniform).
+    substeps : int
+        RK4 steps per sample.
+    """
+
+    #: Samples per tau_p block (the compiled loop's, so both form the same numbers).
+    BLOCK = perturbation.BLOCK
+
+    def __init__(self, kernel, times: np.ndarray, substeps: int):
+        self._kernel = kernel
+        self._times = np.ascontiguousarray(times, dtype=float)
+        self._substeps = substeps
+        dt = float(self._times[1] - self._times[0]) if len(self._times) > 1 else 0.0
+        self._h = dt / substeps
+        n = kernel.model.shape[0] - 1
+        self._stages = np.zeros((self.BLOCK * substeps, 3, n))
+        self._work = np.zeros(kernels.workspace_size(n))
+        self._block = -1
+
+    def advance(self, k: int, q: np.ndarray, dq: np.ndarray, tau: np.ndarray):
+        """(q, dq) at sample k + 1 (new arrays) from (q, dq) at sample k under the held torque tau
+        (n,) N m."""
+        block = k // self.BLOCK
+        if block != self._block:
+            first = block * self.BLOCK
+            count = min(self.BLOCK, len(self._times) - 1 - first)
+            perturbation.perturbation_block(*self._kernel.perturbation, self._times, first, count, self._h,
+                                            self._substeps, self._stages)
+            self._block = block
+        q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)  # stepped in place
+        tau = np.ascontiguousarray(tau, dtype=float)
+        model, friction, stages, work, h = self._kernel.model, self._kernel.friction, self._stages, self._work, self._h
+        base = (k - block * self.BLOCK) * self._substeps
+        for j in range(self._substeps):
+            kernels.rk4_plant_step(model, friction, q, dq, tau, stages[base + j], h, work)
+        return q, dq
 
 
 class Stepper:

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
@@ -13,6 +14,7 @@ import numpy as np
 from exosmc.control.contract import HasCounters, HasFunnel, HasSignals, NeedsAppliedTorque
 from exosmc.plant.stepper import PlainStepper
 from exosmc.schema import OptionError, plain
+from exosmc.sim import compiled, fast_path
 from exosmc.sim.monitors import DivergenceMonitor, Stop
 from exosmc.sim.options import SimOptions
 from exosmc.sim.recorder import Recorder
@@ -38,6 +40,11 @@ class SimulationDiverged(RuntimeError):
         self.time, self.joints, self.partial = time, joints, partial
 
 
+class ReferenceLoopWarning(UserWarning):
+    """A run took the reference loop because a component has no compiled kernel (the message
+    names it); the numbers are the same, the run is slower."""
+
+
 @runtime_checkable
 class ProvidesStepper(Protocol):
     """A plant that integrates itself over a run (the :class:`exosmc.plant.Plant` fast path)."""
@@ -48,9 +55,9 @@ class ProvidesStepper(Protocol):
 
 def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torque_limit=None, *,
              initial_error=None, duration: float | None = None, max_speed: float = 100.0,
-             on_divergence: str = "raise", options: SimOptions | None = None, sensor=None, actuator=None,
-             monitors=(), rng: np.random.Generator | None = None,
-             progress: Callable[[int, int], None] | None = None) -> Result:
+             on_divergence: str = "raise", loop: str = "auto", options: SimOptions | None = None, sensor=None,
+             actuator=None, monitors=(), rng: np.random.Generator | None = None,
+             progress: Callable[[int, int], None] | None = None, reference=None) -> Result:
     """Run ``controller`` on ``plant`` along ``task`` and record everything.
 
     Parameters
@@ -61,8 +68,10 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         Built on the nominal model; sampled every ``dt``.
     task : exosmc.task.RectangleTask
         Gives ``reference(t)``, ``position(t)`` and ``duration``.
-    dt, substeps, torque_limit, initial_error, duration, max_speed, on_divergence
-        See :class:`exosmc.sim.SimOptions` (``torque_limit`` None means none).
+    dt, substeps, torque_limit, initial_error, duration, max_speed, on_divergence, loop
+        See :class:`exosmc.sim.SimOptions` (``torque_limit`` None means none). The compiled loop
+        and the reference loop call the same kernels in the same order: their runs are equal bit
+        for bit (tested); ``Result.info.loop`` says which one ran.
     options : SimOptions or None
         All of the above at once; when given, those keywords must be left at their defaults.
     sensor, actuator : stage objects or None
@@ -73,7 +82,10 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     rng : numpy.random.Generator or None
         Given to the stages' ``reset`` (sensor noise and the like).
     progress : callable or None
-        Called as progress(done, total) after each sample.
+        Called as progress(done, total) as the samples are done.
+    reference : tuple or None
+        (q_d, dq_d, ddq_d), each (m, n), the task's reference on the run's sample grid, when the
+        caller has it already (:func:`simulate_batch`); None: asked from ``task``.
 
     Returns
     -------
@@ -88,26 +100,15 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     ValueError
         For an out-of-range option or an initial error outside the funnel.
     """
-    given = dict(dt=dt, substeps=substeps, torque_limit="none" if torque_limit is None else torque_limit,
-                 initial_error=0.0 if initial_error is None else initial_error, duration=duration,
-                 max_speed=max_speed, on_divergence=on_divergence)
-    if options is None:
-        options = SimOptions(**given)
-    elif (defaults := SimOptions()) and any(plain(v) != plain(getattr(defaults, k)) for k, v in given.items()):
-        raise ValueError("simulate: pass either options= or the individual options, not both")
+    options = resolve_options(options, dt=dt, substeps=substeps, torque_limit=torque_limit,
+                              initial_error=initial_error, duration=duration, max_speed=max_speed,
+                              on_divergence=on_divergence, loop=loop)
     n = plant.n
     options.check_joints(n)
+    t = sample_times(options, task, n)
+    dt, substeps, steps = options.dt, options.substeps, len(t) - 1
     duration = task.duration if options.duration is None else options.duration
-    if not 0.0 < duration <= 600.0:
-        raise OptionError(f"duration = {duration!r} is out of range; allowed: (0, 600] s")
-    dt, substeps = options.dt, options.substeps
-    steps = int(round(duration / dt))
-    if steps < 1:
-        raise OptionError(f"duration = {duration:g} s is shorter than one sample (dt = {dt:g} s); "
-                          "allowed: duration >= dt")
-    check_memory(steps, substeps, n, duration=duration, dt=dt)
-    t = np.arange(steps + 1) * dt
-    q_d, dq_d, ddq_d = task.reference(t)
+    q_d, dq_d, ddq_d = task.reference(t) if reference is None else reference
 
     e0 = np.broadcast_to(np.asarray(options.initial_error, dtype=float), (n,))
     outside = funnel_violation(controller, e0)
@@ -125,10 +126,15 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     actuator.reset(n, rng)
     for monitor in watch:
         monitor.reset()
-    stepper = (plant.stepper(t, substeps) if isinstance(plant, ProvidesStepper)
-               else PlainStepper(plant, t, substeps))
     recorder = Recorder(t, q_d, dq_d, ddq_d)
-    info = RunInfo(controller=controller.name,
+    why_not = fast_path.blocker(plant, controller, sensor, actuator, monitors) if options.loop != "reference" else None
+    if options.loop == "compiled" and why_not is not None:
+        raise OptionError(f"loop = 'compiled' is not possible: {why_not}")
+    use_compiled = options.loop != "reference" and why_not is None
+    if why_not is not None:
+        warnings.warn(f"the reference loop runs: {why_not}", ReferenceLoopWarning, stacklevel=2)
+    info = RunInfo(controller=controller.name, loop="compiled" if use_compiled else "reference",
+                   loop_reason="" if why_not is None else why_not,
                    gains={k: np.asarray(v).tolist() for k, v in getattr(controller, "gains", {}).items()},
                    plant=_describe(plant), dt=dt, substeps=substeps,
                    duration=float(duration), torque_limit=None if limit is None else limit.tolist(),
@@ -149,6 +155,17 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
             raise SimulationDiverged(stop.message, stop.time, list(stop.joints), partial)
         return partial
 
+    if use_compiled:
+        code, k, q, dq, command = fast_path.run(controller, plant, actuator, t, q_d, dq_d, ddq_d, q, dq, substeps,
+                                                options.max_speed, recorder, progress)
+        if code == compiled.TORQUE_NOT_FINITE:
+            return stopped(k, watch[0].check_torque(float(t[k]), command))
+        if code == compiled.STATE_DIVERGED:
+            return stopped(k, watch[0].check_state(float(t[k]), q, dq))
+        return finish(steps + 1, None)
+
+    stepper = (plant.stepper(t, substeps) if isinstance(plant, ProvidesStepper)
+               else PlainStepper(plant, t, substeps))
     # Python floats and per-sample row views, made once: indexing them in the loop is cheaper.
     times, ref_q, ref_dq, ref_ddq = t.tolist(), list(q_d), list(dq_d), list(ddq_d)
     measure, apply, advance, record = sensor.measure, actuator.apply, stepper.advance, recorder.record
@@ -180,6 +197,34 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         if progress is not None:
             progress(k + 1, steps)
     return finish(steps + 1, None)
+
+
+def resolve_options(options: SimOptions | None, **given) -> SimOptions:
+    """``options``, or the SimOptions of the individual keywords of :func:`simulate` (ValueError
+    when both are given)."""
+    given["torque_limit"] = "none" if given.get("torque_limit") is None else given["torque_limit"]
+    given["initial_error"] = 0.0 if given.get("initial_error") is None else given["initial_error"]
+    if options is None:
+        return SimOptions(**given)
+    defaults = SimOptions()
+    if any(plain(v) != plain(getattr(defaults, k)) for k, v in given.items()):
+        raise ValueError("simulate: pass either options= or the individual options, not both")
+    return options
+
+
+def sample_times(options: SimOptions, task, n: int) -> np.ndarray:
+    """The run's sample times t_k = k dt, (steps + 1,) s, after checking the duration and the
+    memory the run needs."""
+    duration = task.duration if options.duration is None else options.duration
+    if not 0.0 < duration <= 600.0:
+        raise OptionError(f"duration = {duration!r} is out of range; allowed: (0, 600] s")
+    dt, substeps = options.dt, options.substeps
+    steps = int(round(duration / dt))
+    if steps < 1:
+        raise OptionError(f"duration = {duration:g} s is shorter than one sample (dt = {dt:g} s); "
+                          "allowed: duration >= dt")
+    check_memory(steps, substeps, n, duration=duration, dt=dt)
+    return np.arange(steps + 1) * dt
 
 
 #: Bytes a run holds per sample (recorded state, torque and signals, the reference and its row
@@ -256,4 +301,5 @@ def _describe(stage) -> dict:
     return describe() if callable(describe) else {"kind": type(stage).__name__}
 
 
-__all__ = ["ProvidesStepper", "SimulationDiverged", "funnel_violation", "simulate"]
+__all__ = ["ProvidesStepper", "ReferenceLoopWarning", "SimulationDiverged", "funnel_violation", "resolve_options",
+           "sample_times", "simulate"]

@@ -8,6 +8,29 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from exosmc.jit import compile_kernel
+
+
+def torque_finite(tau) -> bool:
+    """Whether every entry of tau (n,) N m is finite (the divergence monitor's torque test)."""
+    for i in range(tau.shape[0]):
+        if not tau[i] - tau[i] == 0.0:  # NaN and +-inf give NaN
+            return False
+    return True
+
+
+def state_within(q, dq, max_speed) -> bool:
+    """Whether q (n,) rad is finite and every |dq| (n,) rad/s is below ``max_speed`` (the divergence
+    monitor's state test; a NaN speed fails it)."""
+    for i in range(q.shape[0]):
+        if not (q[i] - q[i] == 0.0 and abs(dq[i]) < max_speed):
+            return False
+    return True
+
+
+torque_finite = compile_kernel(torque_finite, inline="always")
+state_within = compile_kernel(state_within, inline="always")
+
 
 @dataclass(frozen=True)
 class Stop:
@@ -53,7 +76,8 @@ class DivergenceMonitor:
     """Stops a run whose torque becomes non-finite or whose state becomes non-finite or faster
     than ``max_speed`` rad/s.
 
-    One cheap test per sample (a dot product); the joints are named only when it fails.
+    One cheap test per sample (:func:`torque_finite`, :func:`state_within`, which the compiled
+    loop calls too); the joints are named only when it fails.
     """
 
     def __init__(self, max_speed: float, controller: str = "?"):
@@ -65,7 +89,7 @@ class DivergenceMonitor:
 
     def check_torque(self, t: float, tau: np.ndarray) -> Stop | None:
         """A non-finite torque stops the run."""
-        if np.isfinite(tau @ tau) or np.all(np.isfinite(tau)):
+        if torque_finite(tau):
             return None
         bad = first_bad(np.isfinite(tau))
         return Stop("diverged", f"{self.controller} returned a non-finite torque at t = {t:.4f} s, joint(s) {bad}",
@@ -73,7 +97,7 @@ class DivergenceMonitor:
 
     def check_state(self, t: float, q: np.ndarray, dq: np.ndarray) -> Stop | None:
         """A non-finite or too fast state stops the run."""
-        if dq @ dq < self.max_speed**2 and np.isfinite(q @ q):
+        if state_within(q, dq, self.max_speed):
             return None
         bad = first_bad(np.isfinite(q) & (np.abs(dq) < self.max_speed))
         return Stop("diverged", f"the state diverged at t = {t:.4f} s: joint(s) {bad} non-finite or faster than "

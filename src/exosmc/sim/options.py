@@ -10,6 +10,7 @@ import numpy as np
 from exosmc.schema import check_length, option, validate_options
 
 ON_DIVERGENCE = ("raise", "return")
+LOOPS = ("auto", "compiled", "reference")
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,10 @@ class SimOptions:
     on_divergence : {"raise", "return"}
         Raise :class:`SimulationDiverged` (with the partial result), or return the partial result
         with ``status == "diverged"``.
+    loop : {"auto", "compiled", "reference"}
+        "auto": the compiled loop when every component has a kernel, else the reference loop (one
+        warning line says which component forced it); "compiled": refuse a run it cannot take;
+        "reference": the Python loop (same kernels, same numbers, slower).
     """
 
     dt: float = option(1e-3, "number", low=0.0, high=0.05, low_open=True, unit="s",
@@ -47,6 +52,8 @@ class SimOptions:
                               doc="a joint faster than this counts as divergence")
     on_divergence: str = option("raise", "string", choices=ON_DIVERGENCE,
                                 doc="raise SimulationDiverged, or return the partial result")
+    loop: str = option("auto", "string", choices=LOOPS,
+                       doc="the compiled loop when every component has a kernel, or the reference loop")
 
     def __post_init__(self):
         if self.torque_limit is None:

@@ -36,7 +36,7 @@ class Recorder:
                message: str = "", stop_time: float | None = None) -> Result:
         """The first ``upto`` samples as a :class:`Result`; x from the forward kinematics of ``robot``."""
         t, q = self.t[:upto], self.q[:upto]
-        x = np.array([robot.forward_kinematics(qi) for qi in q]).reshape(-1, 3)
+        x = robot.end_effector_path(q)
         return Result(t=t, q=q, dq=self.dq[:upto], q_d=self.q_d[:upto], dq_d=self.dq_d[:upto],
                       ddq_d=self.ddq_d[:upto], tau=self.tau[:upto], x=x,
                       x_d=np.asarray(task.position(t)).reshape(-1, 3),

@@ -43,6 +43,10 @@ class RunInfo:
         Actuator saturation in force, N m.
     sensor, actuator : dict
         The stages' descriptions.
+    loop : str
+        "compiled" or "reference": which closed loop ran (their numbers are the same).
+    loop_reason : str
+        Why the reference loop ran ("" when the compiled one did or it was asked for).
     """
 
     controller: str
@@ -54,6 +58,8 @@ class RunInfo:
     torque_limit: list | None = None
     sensor: dict = field(default_factory=dict)
     actuator: dict = field(default_factory=dict)
+    loop: str = "reference"
+    loop_reason: str = ""
 
     def to_dict(self) -> dict:
         """Plain data (for JSON)."""

@@ -11,6 +11,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from exosmc.jit import compile_kernel
+
 
 @runtime_checkable
 class Sensor(Protocol):
@@ -52,13 +54,29 @@ class IdealSensor:
         return {"kind": "ideal"}
 
 
+def saturate_into(tau, limit, counts, out):
+    """``out`` = tau (n,) N m clipped to +-limit (n,) N m (inf: no limit); ``counts`` (n,) int64 is
+    incremented where it clipped. The kernel both loops call."""
+    for i in range(tau.shape[0]):
+        value = tau[i]
+        if value > limit[i]:
+            value = limit[i]
+            counts[i] += 1
+        elif value < -limit[i]:
+            value = -limit[i]
+            counts[i] += 1
+        out[i] = value
+
+
+saturate_into = compile_kernel(saturate_into, inline="always")
+
+
 def saturate(tau: np.ndarray, limit: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """tau clipped to +-limit (N m); ``counts`` (n,) int is incremented where it clipped, in place."""
-    clipped = np.abs(tau) > limit
-    if clipped.any():
-        counts += clipped
-        return np.clip(tau, -limit, limit)
-    return tau
+    """tau clipped to +-limit (N m), a new array; ``counts`` (n,) int64 is incremented where it
+    clipped, in place."""
+    out = np.empty(tau.shape[0])
+    saturate_into(np.ascontiguousarray(tau, dtype=float), np.ascontiguousarray(limit, dtype=float), counts, out)
+    return out
 
 
 class IdealActuator:
@@ -68,23 +86,28 @@ class IdealActuator:
     ----------
     limit : None or (n,) array
         Saturation, N m; None for none.
+
+    Attributes
+    ----------
+    saturated : (n,) int64
+        Per joint, the samples whose command was clipped since :meth:`reset`.
     """
 
     def __init__(self, limit: np.ndarray | None = None):
-        self.limit = None if limit is None else np.asarray(limit, dtype=float)
-        self._saturated = np.zeros(0, dtype=int)
+        self.limit = None if limit is None else np.ascontiguousarray(limit, dtype=float)
+        self.saturated = np.zeros(0, dtype=np.int64)
 
     def reset(self, n: int, rng=None) -> None:
         """Zero the saturation counts."""
-        self._saturated = np.zeros(n, dtype=int)
+        self.saturated = np.zeros(n, dtype=np.int64)
 
     def apply(self, t: float, tau: np.ndarray) -> np.ndarray:
         """The command, clipped to the limit if there is one."""
-        return tau if self.limit is None else saturate(tau, self.limit, self._saturated)
+        return tau if self.limit is None else saturate(tau, self.limit, self.saturated)
 
     def counters(self) -> dict:
         """``saturated_samples``: per joint, the samples whose command was clipped."""
-        return {"saturated_samples": self._saturated.tolist()}
+        return {"saturated_samples": self.saturated.tolist()}
 
     def describe(self) -> dict:
         """Plain data for reports."""

@@ -2,20 +2,29 @@
 
 from __future__ import annotations
 
-import numpy as np
-
-from exosmc.control.contract import checked_inputs, register
+from exosmc.control.contract import register
 from exosmc.control.gains import gain, resolve_gains
+from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
+from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
 
 
-def computed_torque_law(e: np.ndarray, de: np.ndarray, ddq_d: np.ndarray, kp: np.ndarray, kd: np.ndarray):
-    """The law over plain arrays: a = ddq_d - kp e - kd de, (n,) rad/s^2."""
-    return ddq_d - kp * e - kd * de
+def computed_torque_law(model, t, q, dq, q_d, dq_d, ddq_d, tau_applied, g, state, signals, tau_out, work):
+    """tau = rnea(q, dq, ddq_d - kp e - kd de), as a compiled law kernel
+    (:mod:`exosmc.control.kernel`); gain rows kp (1/s^2), kd (1/s)."""
+    n = q.shape[0]
+    a = work[:n]
+    for i in range(n):
+        a[i] = ddq_d[i] - g[0, i] * (q[i] - q_d[i]) - g[1, i] * (dq[i] - dq_d[i])
+    rbd_kernels.rnea(model, q, dq, a, tau_out, work[LAW_VECTORS * n:])
+    return 0
+
+
+computed_torque_law = compile_law(computed_torque_law)
 
 
 @register
-class ComputedTorquePD:
+class ComputedTorquePD(CompiledLaw):
     """Computed torque with PD feedback: tau = D0 (ddq_d - kp e - kd de) + F.
 
     Exact linearisation on the nominal model, no robust term.
@@ -38,25 +47,9 @@ class ComputedTorquePD:
         gain("kp", 400.0, unit="1/s^2", doc="stiffness (natural frequency 20 rad/s)"),
         gain("kd", 40.0, unit="1/s", doc="damping (critically damped with kp = 400)"),
     )
+    law = computed_torque_law
 
     def __init__(self, robot: Robot, **gains):
         self.robot = robot
         self.gains = resolve_gains(self.name, self.declared_gains, robot.n, gains)
-
-    def torque(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
-        """Torque command, (n,) N m; ValueError for an argument of the wrong shape or not finite."""
-        t, q, dq, q_d, dq_d, ddq_d = checked_inputs(self.robot.n, t, q, dq, q_d, dq_d, ddq_d)
-        a = computed_torque_law(q - q_d, dq - dq_d, ddq_d, self.gains["kp"], self.gains["kd"])
-        return self.robot.rnea_unchecked(q, dq, a)
-
-    def reset(self) -> None:
-        """Stateless: nothing to forget."""
-
-    def signals(self) -> dict[str, np.ndarray]:
-        """No internal signals."""
-        return {}
-
-    @property
-    def diagnostics(self) -> dict:
-        """No internal signals."""
-        return {}
+        self._init_kernel()

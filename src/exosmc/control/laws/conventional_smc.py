@@ -2,24 +2,36 @@
 
 from __future__ import annotations
 
-import numpy as np
-
-from exosmc.control.contract import checked_inputs, register
+from exosmc.control.contract import register
 from exosmc.control.gains import gain, resolve_gains
+from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
+from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
 
 
-def conventional_smc_law(e: np.ndarray, de: np.ndarray, ddq_d: np.ndarray, M: np.ndarray, beta: np.ndarray):
-    """The law over plain arrays: (a, sigma), each (n,).
+def conventional_smc_law(model, t, q, dq, q_d, dq_d, ddq_d, tau_applied, g, state, signals, tau_out, work):
+    """tau = rnea(q, dq, a), a = ddq_d - beta de - M sign(sigma), sigma = de + beta e (rad/s), as a
+    compiled law kernel (:mod:`exosmc.control.kernel`); gain rows M (rad/s^2), beta (1/s)."""
+    n = q.shape[0]
+    a = work[:n]
+    for i in range(n):
+        M, beta = g[0, i], g[1, i]
+        e = q[i] - q_d[i]
+        de = dq[i] - dq_d[i]
+        sigma = de + beta * e
+        switch = M if sigma > 0.0 else (-M if sigma < 0.0 else 0.0 * M)  # M sign(sigma)
+        a[i] = ddq_d[i] - beta * de - switch
+        signals[0, i] = sigma
+    # D0 a + F in one recursive Newton-Euler pass, without forming D0
+    rbd_kernels.rnea(model, q, dq, a, tau_out, work[LAW_VECTORS * n:])
+    return 0
 
-    a = ddq_d - beta de - M sign(sigma) rad/s^2 with sigma = de + beta e rad/s; e rad, de rad/s.
-    """
-    sigma = de + beta * e
-    return ddq_d - beta * de - M * np.sign(sigma), sigma
+
+conventional_smc_law = compile_law(conventional_smc_law)
 
 
 @register
-class ConventionalSMC:
+class ConventionalSMC(CompiledLaw):
     """tau = D0 (ddq_d - beta de - M sign(de + beta e)) + F   (paper eq. 28).
 
     Its sliding variable sigma = de + beta e obeys dsigma/dt = N - M sign(sigma): it rejects only a
@@ -43,28 +55,10 @@ class ConventionalSMC:
         gain("M", 0.1, low_open=False, unit="rad/s^2", doc="switching gain (paper eq. 29)"),
         gain("beta", 20.0, unit="1/s", doc="sliding-surface slope (paper eq. 29)"),
     )
+    law = conventional_smc_law
+    signal_names = ("sigma",)
 
     def __init__(self, robot: Robot, **gains):
         self.robot = robot
         self.gains = resolve_gains(self.name, self.declared_gains, robot.n, gains)
-        self.reset()
-
-    def torque(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
-        """Torque command, (n,) N m; ValueError for an argument of the wrong shape or not finite."""
-        t, q, dq, q_d, dq_d, ddq_d = checked_inputs(self.robot.n, t, q, dq, q_d, dq_d, ddq_d)
-        a, self._sigma = conventional_smc_law(q - q_d, dq - dq_d, ddq_d, self.gains["M"], self.gains["beta"])
-        # D0 a + F in one recursive Newton-Euler pass, without forming D0
-        return self.robot.rnea_unchecked(q, dq, a)
-
-    def reset(self) -> None:
-        """Forget the last sliding variable."""
-        self._sigma = np.full(self.robot.n, np.nan)
-
-    def signals(self) -> dict[str, np.ndarray]:
-        """sigma (sliding variable, rad/s) of the last call."""
-        return {"sigma": self._sigma}
-
-    @property
-    def diagnostics(self) -> dict:
-        """Last sigma."""
-        return {"sigma": self._sigma.copy()}
+        self._init_kernel()

@@ -26,23 +26,24 @@ Numerical points the paper leaves open (spec, points 1-3):
 3. The initial error must satisfy |e(0)| < delta phi_0; the closed loop checks it.
 
 The torque is D0 a + F with a = ddq_d - w (tau0 + reaching), computed as one recursive Newton-Euler
-pass, rnea(q, dq, a), which is the same quantity without forming D0. The law itself has two
-implementations: :meth:`PPFTSMC.law_numpy`, the readable reference, and a Numba kernel
-(:mod:`exosmc.control.ppf_kernel`, the ``fast`` extra) that the ``"auto"`` backend uses when Numba
-is installed; the two agree to 1e-12 relative (tested).
+pass, rnea(q, dq, a), which is the same quantity without forming D0. The law is one function,
+:func:`ppf_ftsmc_law`, written per joint with scalar math: compiled with Numba when it is installed
+(for ``torque`` and for the compiled closed loop alike), run as Python otherwise.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from exosmc.control import ppf_kernel
-from exosmc.checks import finite_time, joint_vectors
-from exosmc.control.contract import checked_inputs, register
+from exosmc.checks import finite_time
+from exosmc.control.contract import register
 from exosmc.control.gains import GainError, gain, resolve_gains
+from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
+from exosmc.jit import compile_kernel
+from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
-
-BACKENDS = ("auto", "numpy", "numba")
 
 #: The gains, defaults from paper eq. (27); the kernel's table rows follow ppf_kernel.GAIN_ORDER.
 GAINS = (
@@ -67,8 +68,97 @@ GAINS = (
 )
 
 
+def _sign(x: float) -> float:
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return 0.0
+
+
+_sign = compile_kernel(_sign, inline="always")
+
+#: Rows of the signals table.
+SIGNALS = ("eps", "s", "phi", "r")
+
+
+def ppf_ftsmc_law(model, t, q, dq, q_d, dq_d, ddq_d, tau_applied, g, state, signals, tau_out, work):
+    """The law of eqs. (6)-(23) per joint (see the module docstring), as a compiled law kernel
+    (:mod:`exosmc.control.kernel`). Gain rows follow :data:`GAINS`.
+
+    state (3n + 1,): [0, n) joints outside the funnel at the last call (1.0 or 0.0), [n, 2n) funnel
+    exits per joint, [2n] time of the first exit (NaN: none yet), [2n + 1, 3n + 1) the unsaturated
+    |eps|^(gamma-1) deps. Returns the number of joints outside the funnel now.
+    """
+    n = q.shape[0]
+    a = work[:n]
+    outside_count = 0
+    for i in range(n):
+        k, lam, phi_f, phi_0, delta, alpha = g[0, i], g[1, i], g[2, i], g[3, i], g[4, i], g[5, i]
+        mu, gamma_u, gamma_l, nu_1, nu_2 = g[6, i], g[7, i], g[8, i], g[9, i], g[10, i]
+        beta_1, beta_2, beta_3, beta_4, margin = g[11, i], g[12, i], g[13, i], g[14, i], g[15, i]
+
+        decay = math.exp(-alpha * t)
+        spread = phi_0 - phi_f
+        phi = phi_f + spread * decay  # (7)
+        dphi = -alpha * spread * decay
+        ddphi = alpha**2 * spread * decay
+        bound = delta * phi
+
+        e = q[i] - q_d[i]
+        de = dq[i] - dq_d[i]
+        outside = abs(e) >= bound
+        if outside:  # point 2: count an exit, then evaluate at the clipped edge
+            outside_count += 1
+            if state[i] == 0.0:
+                state[n + i] += 1.0
+                if state[2 * n] != state[2 * n]:  # NaN: the first exit of the run
+                    state[2 * n] = t
+        state[i] = 1.0 if outside else 0.0
+        limit = (1.0 - margin) * bound
+        if e > limit:
+            e = limit
+        elif e < -limit:
+            e = -limit
+
+        gap = bound * bound - e * e  # delta^2 phi^2 - e^2 > 0
+        r = delta / gap
+        eps = math.atanh(e / bound)  # (10)
+        v = phi * de - dphi * e
+        deps = r * v  # (11)
+        dr = 2.0 * delta * (e * de - delta * delta * phi * dphi) / (gap * gap)
+
+        abs_eps = abs(eps)
+        sign_eps = _sign(eps)
+        gamma = 1.0 + gamma_u if abs_eps > 1.0 else 1.0 - gamma_l  # (13)
+        s = deps + k * eps + lam * abs_eps**gamma * sign_eps  # (12)
+
+        # sat(|eps|^(gamma-1) deps, mu); at eps = 0 its limit is mu sign(deps) (point 1).
+        star = abs_eps ** (gamma - 1.0) * deps if abs_eps > 0.0 else mu * _sign(deps)
+        sat = min(max(star, -mu), mu)
+
+        tau0 = dr * v - r * ddphi * e + k * deps + lam * gamma * sat  # (20)
+        abs_s = abs(s)
+        sign_s = _sign(s)
+        reaching = beta_1 * s + beta_2 * abs_s**nu_1 * sign_s + beta_3 * abs_s**nu_2 * sign_s + beta_4 * sign_s
+        w = 1.0 / (phi * r)
+
+        a[i] = ddq_d[i] - w * (tau0 + reaching)  # (19), (22), (23)
+        signals[0, i] = eps
+        signals[1, i] = s
+        signals[2, i] = phi
+        signals[3, i] = r
+        state[2 * n + 1 + i] = star
+    # D0 a + C0 dq + G0 in one recursive Newton-Euler pass, without forming D0
+    rbd_kernels.rnea(model, q, dq, a, tau_out, work[LAW_VECTORS * n:])
+    return outside_count
+
+
+ppf_ftsmc_law = compile_law(ppf_ftsmc_law)
+
+
 @register
-class PPFTSMC:
+class PPFTSMC(CompiledLaw):
     """The paper's PPF-FTSMC on the nominal robot model.
 
     Parameters
@@ -81,8 +171,6 @@ class PPFTSMC:
         paper eq. (27) (:data:`GAINS`). Ranges: delta in (0, 1],
         0 < phi_f < phi_0, alpha, k, lambda, mu, gamma_u, beta_4 > 0, gamma_l in (0, 0.5),
         nu_1 > 1, nu_2 in (0.5, 1), beta_1..beta_3 >= 0, funnel_margin in (0, 0.5).
-    backend : {"auto", "numpy", "numba"}
-        Implementation of the law: "auto" takes Numba when installed, else NumPy.
 
     Raises
     ------
@@ -95,22 +183,21 @@ class PPFTSMC:
     color = "#0072b2"  # blue
     rank = 0
     declared_gains = GAINS
+    law = ppf_ftsmc_law
+    signal_names = SIGNALS
 
-    def __init__(self, robot: Robot, backend: str = "auto", **gains):
+    def __init__(self, robot: Robot, **gains):
         self.robot = robot
         self.gains = resolve_gains(self.name, self.declared_gains, robot.n, gains)
-        g = self.gains
-        if np.any(g["phi_f"] >= g["phi_0"]):
+        if np.any(self.gains["phi_f"] >= self.gains["phi_0"]):
             raise GainError(f"{self.name}.phi_f must be < phi_0 (allowed: 0 < phi_f < phi_0)")
-        if backend not in BACKENDS:
-            raise ValueError(f"backend {backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
-        if backend == "numba" and not ppf_kernel.AVAILABLE:
-            raise ValueError("backend 'numba' needs the numba package (pip install 'exosmc[fast]')")
-        self.backend = "numba" if backend == "auto" and ppf_kernel.AVAILABLE else ("numpy" if backend == "auto" else backend)
-        if self.backend == "numba":
-            self._gain_table = ppf_kernel.gain_table(g)
-            self._out = np.zeros((len(ppf_kernel.OUT_ROWS), robot.n))
-        self.reset()
+        self._init_kernel()
+
+    def initial_state(self, n: int) -> np.ndarray:
+        """Inside the funnel, no exits, no first exit time, star NaN (see :func:`ppf_ftsmc_law`)."""
+        state = np.zeros(3 * n + 1)
+        state[2 * n:] = np.nan
+        return state
 
     # -- funnel ------------------------------------------------------------------------------------
     def funnel(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -129,149 +216,27 @@ class PPFTSMC:
         phi = g["phi_f"] + (g["phi_0"] - g["phi_f"]) * np.exp(-np.multiply.outer(t, g["alpha"]))
         return g["delta"] * phi
 
-    # -- control law -------------------------------------------------------------------------------
-    def torque(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
-        """Torque command, (n,) N m: rnea(q, dq, a) = D0 a + C0 dq + G0 with a the law's acceleration.
-
-        Every argument is checked (shape (n,), float64, finite) before it reaches the compiled law:
-        ValueError names the one at fault."""
-        t, q, dq, q_d, dq_d, ddq_d = checked_inputs(self.robot.n, t, q, dq, q_d, dq_d, ddq_d)
-        e = q - q_d
-        de = dq - dq_d
-        if self.backend == "numba":
-            out = self._out
-            if ppf_kernel.ppf_ftsmc_law(float(t), e, de, ddq_d, self._gain_table, out):
-                self._count_exits(t, out[6] > 0.5)
-            else:
-                self._outside = self._inside
-            a = out[0]
-        else:
-            a, eps, s, phi, r, star, outside = self._law_numpy(t, e, de, ddq_d)
-            if outside.any():
-                self._count_exits(t, outside)
-            else:
-                self._outside = self._inside
-            self._signals = {"eps": eps, "s": s, "phi": phi, "r": r}
-            self._star = star
-        return self.robot.rnea_unchecked(q, dq, a)
-
-    def law_numpy(self, t: float, e: np.ndarray, de: np.ndarray, ddq_d: np.ndarray):
-        """The law of eqs. (6)-(23) in NumPy, per joint (the reference implementation); its
-        arguments are checked (ValueError names the one at fault), see :meth:`_law_numpy`.
-        """
-        t = finite_time("t", t)
-        return self._law_numpy(t, *joint_vectors(self.robot.n, e=e, de=de, ddq_d=ddq_d))
-
-    def _law_numpy(self, t: float, e: np.ndarray, de: np.ndarray, ddq_d: np.ndarray):
-        """The law of eqs. (6)-(23) in NumPy, per joint, for checked arguments.
-
-        Parameters
-        ----------
-        t : float
-            s.
-        e, de : (n,)
-            q - q_d rad, dq - dq_d rad/s.
-        ddq_d : (n,)
-            rad/s^2.
-
-        Returns
-        -------
-        a : (n,)
-            The commanded nominal acceleration ddq_d - w (tau0 + reaching), rad/s^2.
-        eps, s, phi, r, star : (n,)
-            Transformed error, sliding variable, funnel (rad), r (1/rad^2 * delta), and the
-            unsaturated |eps|^(gamma-1) deps.
-        outside : (n,) bool
-            |e| >= delta phi (before clipping).
-        """
-        g = self.gains
-        delta = g["delta"]
-        phi, dphi, ddphi = self.funnel(t)
-        bound = delta * phi
-
-        outside = np.abs(e) >= bound
-        limit = (1.0 - g["funnel_margin"]) * bound
-        e = np.clip(e, -limit, limit)  # point 2: outside the funnel, evaluate at its clipped edge
-
-        gap = bound * bound - e * e  # delta^2 phi^2 - e^2 > 0
-        r = delta / gap
-        eps = np.arctanh(e / bound)
-        v = phi * de - dphi * e
-        deps = r * v
-        dr = 2.0 * delta * (e * de - delta * delta * phi * dphi) / (gap * gap)
-
-        abs_eps = np.abs(eps)
-        sign_eps = np.sign(eps)
-        gamma = np.where(abs_eps > 1.0, 1.0 + g["gamma_u"], 1.0 - g["gamma_l"])
-        s = deps + g["k"] * eps + g["lambda"] * abs_eps**gamma * sign_eps
-
-        # sat(|eps|^(gamma-1) deps, mu); at eps = 0 its limit is mu sign(deps) (point 1).
-        nonzero = abs_eps > 0.0
-        star = np.where(nonzero, np.where(nonzero, abs_eps, 1.0) ** (gamma - 1.0) * deps, g["mu"] * np.sign(deps))
-        sat = np.clip(star, -g["mu"], g["mu"])
-
-        tau0 = dr * v - r * ddphi * e + g["k"] * deps + g["lambda"] * gamma * sat
-        abs_s = np.abs(s)
-        sign_s = np.sign(s)
-        reaching = (
-            g["beta_1"] * s
-            + g["beta_2"] * abs_s ** g["nu_1"] * sign_s
-            + g["beta_3"] * abs_s ** g["nu_2"] * sign_s
-            + g["beta_4"] * sign_s
-        )
-        w = 1.0 / (phi * r)
-        return ddq_d - w * (tau0 + reaching), eps, s, phi, r, star, outside
-
     # -- bookkeeping -------------------------------------------------------------------------------
-    def _count_exits(self, t: float, outside: np.ndarray) -> None:
-        new = outside & ~self._outside
-        if new.any():
-            self._exits += new
-            if self._first_exit_time is None:
-                self._first_exit_time = float(t)
-        self._outside = outside.copy()
-
-    def reset(self) -> None:
-        """Zero the exit counters; forget the last signals."""
-        n = self.robot.n
-        self._exits = np.zeros(n, dtype=int)
-        self._inside = np.zeros(n, dtype=bool)
-        self._inside.setflags(write=False)
-        self._outside = self._inside
-        self._first_exit_time = None
-        if self.backend == "numba":
-            # The kernel writes its outputs in place, so these views always hold the last call's.
-            self._out[:] = np.nan
-            out = self._out
-            self._signals = {"eps": out[1], "s": out[2], "phi": out[3], "r": out[4]}
-            self._star = out[5]
-        else:
-            nan = np.full(n, np.nan)
-            self._signals = {"eps": nan, "s": nan, "phi": nan, "r": nan}
-            self._star = nan
-
-    def signals(self) -> dict[str, np.ndarray]:
-        """eps (transformed error), s (sliding variable), phi (funnel, rad), r of the last call.
-
-        The arrays may be overwritten by the next call: copy them to keep them."""
-        return self._signals
-
     def counters(self) -> dict:
         """Funnel exits in all and per joint, and the time of the first (s, or None)."""
+        n, state = self.robot.n, self.law_kernel.state
+        exits = state[n:2 * n].astype(int)
+        first = float(state[2 * n])
         return {
-            "funnel_exits": int(self._exits.sum()),
-            "funnel_exits_per_joint": self._exits.tolist(),
-            "first_exit_time": self._first_exit_time,
+            "funnel_exits": int(exits.sum()),
+            "funnel_exits_per_joint": exits.tolist(),
+            "first_exit_time": None if first != first else first,
         }
 
     @property
     def diagnostics(self) -> dict:
         """Last eps, s, phi, r; funnel exits per joint and in all; first exit time s; which joints
         are outside now; which joints' sat() term is saturated."""
+        n, state = self.robot.n, self.law_kernel.state
         return {
             **{name: value.copy() for name, value in self.signals().items()},
             **self.counters(),
-            "funnel_exits_per_joint": self._exits.copy(),
-            "outside_funnel": self._outside.copy(),
-            "saturated": np.abs(self._star) >= self.gains["mu"],
+            "funnel_exits_per_joint": state[n:2 * n].astype(int),
+            "outside_funnel": state[:n] > 0.5,
+            "saturated": np.abs(state[2 * n + 1:]) >= self.gains["mu"],
         }

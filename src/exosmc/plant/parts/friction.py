@@ -3,12 +3,33 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import ClassVar
 
 import numpy as np
 
+from exosmc.jit import compile_kernel
 from exosmc.plant.contract import paper_sized, register_part
 from exosmc.schema import check_length, validate_options, option
+
+
+def friction_torque(friction, dq, out):
+    """tau_f = viscous dq + coulomb tanh(dq / smoothing_velocity), (n,) N m, written into ``out``.
+
+    ``friction`` is the (3, n) table of :meth:`JointFriction.table`: rows viscous N m s/rad, coulomb
+    N m, smoothing_velocity rad/s; dq (n,) rad/s."""
+    for i in range(dq.shape[0]):
+        out[i] = friction[0, i] * dq[i] + friction[1, i] * math.tanh(dq[i] / friction[2, i])
+
+
+friction_torque = compile_kernel(friction_torque, inline="always")
+
+
+def no_friction(n: int) -> np.ndarray:
+    """The (3, n) table of a frictionless joint (zero torque at any speed)."""
+    table = np.zeros((3, n))
+    table[2] = 1.0
+    return table
 
 
 @register_part
@@ -40,6 +61,7 @@ class JointFriction:
         object.__setattr__(self, "viscous", np.array(self.viscous, dtype=float))
         object.__setattr__(self, "coulomb", np.array(self.coulomb, dtype=float))
         validate_options(self, "friction")
+        object.__setattr__(self, "_tables", {})  # n -> table, made once
 
     @classmethod
     def scenario_fields(cls, scenario: str, n: int) -> dict | None:
@@ -56,9 +78,23 @@ class JointFriction:
             check_length(f"friction.{key}", getattr(part, key), n)
         return part
 
+    def table(self, n: int) -> np.ndarray:
+        """The (3, n) table :func:`friction_torque` takes: viscous, coulomb, smoothing_velocity (read-only)."""
+        table = self._tables.get(n)
+        if table is None:
+            table = np.ascontiguousarray(np.array([np.broadcast_to(self.viscous, (n,)),
+                                                   np.broadcast_to(self.coulomb, (n,)),
+                                                   np.full(n, float(self.smoothing_velocity))]))
+            table.setflags(write=False)
+            self._tables[n] = table
+        return table
+
     def torque(self, dq: np.ndarray) -> np.ndarray:
         """Friction torque opposing the motion, (n,) N m (subtracted from the actuator torque)."""
-        return self.viscous * dq + self.coulomb * np.tanh(dq / self.smoothing_velocity)
+        dq = np.ascontiguousarray(dq, dtype=float)
+        out = np.empty(dq.shape[0])
+        friction_torque(self.table(dq.shape[0]), dq, out)
+        return out
 
     def joint_torque(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """-tau_f(dq), (n,) N m: what friction adds to the actuator torque."""

@@ -9,16 +9,95 @@ the same bits at any sampling time, and adaptive or fixed-step integrators see t
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
 from exosmc.checks import check_range, per_joint
+from exosmc.jit import compile_kernel
 from exosmc.plant.contract import paper_sized, register_part
 from exosmc.schema import option
 
 NOISE_COMPONENTS = 32
+#: Samples whose Runge-Kutta stage torques :func:`perturbation_block` forms from one exact anchor.
+BLOCK = 256
+
+
+def _steps(step_time, step_amplitude, t, i):
+    total = 0.0
+    for p in range(step_time.shape[0]):
+        if step_time[p] <= t:
+            total += step_amplitude[p, i]
+    return total
+
+
+_steps = compile_kernel(_steps, inline="always")
+
+
+def perturbation_at(amplitude, omega, phase, step_time, step_amplitude, scale, t, out):
+    """tau_p(t) = scale (sum_c A_c sin(omega_c t + p_c) + sum of the steps begun by t), (n,) N m.
+
+    amplitude, omega, phase : (K, n) N m, rad/s, rad; step_time (P,) s; step_amplitude (P, n) N m;
+    t s; written into ``out`` (n,)."""
+    for i in range(out.shape[0]):
+        total = 0.0
+        for c in range(amplitude.shape[0]):
+            total += amplitude[c, i] * math.sin(omega[c, i] * t + phase[c, i])
+        out[i] = scale * (total + _steps(step_time, step_amplitude, t, i))
+
+
+def perturbation_block(amplitude, omega, phase, step_time, step_amplitude, scale, times, first, count,
+                       h, substeps, out):
+    """tau_p at every Runge-Kutta stage of samples [first, first + count), (count * substeps, 3, n).
+
+    Row k * substeps + j (k counted from ``first``) holds tau_p at the start, middle and end of
+    substep j of that sample: t_k + j h, + h / 2, + h. Each sinusoid, as the pair (A sin, A cos)
+    of its angle, is evaluated exactly at t_first and carried along the half-step grid by a
+    rotation through omega h / 2: four products instead of a ``sin`` per component and stage, and
+    a substep's end is the next one's start. Over a block of :data:`BLOCK` samples the rotation's
+    rounding stays below 1e-13 of the amplitude (tested against :func:`perturbation_at`). The steps
+    are evaluated at each stage's own time.
+    """
+    components, n = amplitude.shape
+    size = components * n
+    y_sin = np.empty(size)  # A sin(theta), component-major: index c * n + i
+    y_cos = np.empty(size)
+    turn_sin = np.empty(size)
+    turn_cos = np.empty(size)
+    t0 = times[first]
+    for c in range(components):
+        for i in range(n):
+            angle = omega[c, i] * t0 + phase[c, i]
+            y_sin[c * n + i] = amplitude[c, i] * math.sin(angle)
+            y_cos[c * n + i] = amplitude[c, i] * math.cos(angle)
+            turn_sin[c * n + i] = math.sin(omega[c, i] * (0.5 * h))
+            turn_cos[c * n + i] = math.cos(omega[c, i] * (0.5 * h))
+    waves = np.empty(n)  # sum of the sinusoids at the current grid point
+    for k in range(count):
+        for j in range(substeps):
+            row = k * substeps + j
+            start = times[first + k] + j * h
+            for m in range(3):
+                t = start if m == 0 else (start + 0.5 * h if m == 1 else start + h)
+                if m > 0 or row == 0:  # else: the previous substep's end, already summed
+                    if m > 0:
+                        for x in range(size):  # on by half a step
+                            ys, yc = y_sin[x], y_cos[x]
+                            y_sin[x] = ys * turn_cos[x] + yc * turn_sin[x]
+                            y_cos[x] = yc * turn_cos[x] - ys * turn_sin[x]
+                    for i in range(n):
+                        waves[i] = 0.0
+                    for c in range(components):
+                        for i in range(n):
+                            waves[i] += y_sin[c * n + i]
+                for i in range(n):
+                    out[row, m, i] = scale * (waves[i] + _steps(step_time, step_amplitude, t, i))
+
+
+perturbation_at = compile_kernel(perturbation_at)
+perturbation_block = compile_kernel(perturbation_block)
 
 
 def _array(value, ndmin=1) -> np.ndarray:
@@ -125,22 +204,26 @@ class ExternalPerturbation:
             omega.append(2 * np.pi * f_noise)
             phases.append(p_noise)
         omega_table = np.concatenate([_rows(w, len(w), n, "sine_frequency", "sinusoid") for w in omega])
-        object.__setattr__(self, "_omega", omega_table)
-        object.__setattr__(self, "_amplitude", np.concatenate(amps))
-        object.__setattr__(self, "_phase", np.concatenate(phases))
+        for name, value in (("_omega", omega_table), ("_amplitude", np.concatenate(amps)),
+                            ("_phase", np.concatenate(phases)), ("_step_time", t_step), ("_step_amplitude", a_step)):
+            value = np.ascontiguousarray(value, dtype=float)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
 
-    def sample(self, times: np.ndarray, chunk: int = 2048) -> np.ndarray:
-        """tau_p at many times at once, (m, n) N m (vectorised; equal to calling it at each time
-        to rounding, about 1e-16 relative)."""
+    def tables(self) -> tuple:
+        """(amplitude (K, n), omega (K, n), phase (K, n), step_time (P,), step_amplitude (P, n),
+        scale): the arguments :func:`perturbation_at` and :func:`perturbation_block` take, every
+        sinusoid (the noise's too) one row."""
+        return (self._amplitude, self._omega, self._phase, self._step_time, self._step_amplitude, float(self.scale))
+
+    def sample(self, times: np.ndarray) -> np.ndarray:
+        """tau_p at each of ``times`` s, (m, n) N m (equal to calling it at each time)."""
         times = np.asarray(times, dtype=float).reshape(-1)
         out = np.empty((len(times), self.n))
-        for start in range(0, len(times), chunk):
-            t = times[start:start + chunk, None, None]
-            out[start:start + chunk] = (self._amplitude * np.sin(self._omega * t + self._phase)).sum(axis=1)
-        if len(self.step_time):
-            on = self.step_time[None, :] <= times[:, None]  # (m, steps)
-            out += on.astype(float) @ self.step_amplitude
-        return self.scale * out
+        tables = self.tables()
+        for row, t in zip(out, times.tolist()):
+            perturbation_at(*tables, t, row)
+        return out
 
     @classmethod
     def scenario_fields(cls, scenario: str, n: int) -> dict | None:
@@ -175,10 +258,9 @@ class ExternalPerturbation:
 
     def __call__(self, t: float) -> np.ndarray:
         """tau_p at time t (s), (n,) N m."""
-        tau = (self._amplitude * np.sin(self._omega * t + self._phase)).sum(axis=0)
-        if len(self.step_time):
-            tau = tau + self.step_amplitude[self.step_time <= t].sum(axis=0)
-        return self.scale * tau
+        out = np.empty(self.n)
+        perturbation_at(*self.tables(), float(t), out)
+        return out
 
     def scaled(self, factor: float) -> "ExternalPerturbation":
         """The same signal (same noise realisation), factor times as large."""

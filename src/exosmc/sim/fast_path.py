@@ -1,0 +1,84 @@
+"""When :func:`exosmc.simulate` can run the whole loop compiled, and the call that does it.
+
+The compiled loop (:func:`exosmc.sim.compiled.closed_loop`) takes a controller with a compiled
+law kernel, a plant whose parts all have kernels, the ideal sensor and actuator and no monitor
+besides divergence; :func:`blocker` names the first component that is not so, and the loop then
+runs on the reference path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exosmc.control.contract import NeedsAppliedTorque
+from exosmc.control.kernel import HasKernel
+from exosmc.jit import AVAILABLE, ready
+from exosmc.plant import kernels
+from exosmc.plant.parts.perturbation import BLOCK
+from exosmc.sim.compiled import GOING, closed_loop
+from exosmc.sim.stages import IdealActuator, IdealSensor
+
+#: Samples per call of the compiled loop: progress is reported and Ctrl-C is seen between calls.
+CHUNK = 4 * BLOCK
+
+
+def blocker(plant, controller, sensor, actuator, monitors) -> str | None:
+    """Why the run cannot take the compiled loop (one line naming the component), or None."""
+    if not AVAILABLE:
+        return "numba is not installed (pip install 'exosmc[fast]')"
+    if not isinstance(controller, HasKernel) or not controller.law_kernel.compiled:
+        return f"controller {getattr(controller, 'name', '?')!r} ({type(controller).__name__}) has no compiled law kernel"
+    plant_blocker = getattr(plant, "kernel_blocker", None)
+    if plant_blocker is None:
+        return f"the plant ({type(plant).__name__}) has no compiled kernel"
+    reason = plant_blocker()
+    if reason is not None:
+        return reason
+    if type(sensor) is not IdealSensor:
+        return f"sensor {type(sensor).__name__} has no compiled kernel"
+    if type(actuator) is not IdealActuator:
+        return f"actuator {type(actuator).__name__} has no compiled kernel"
+    if monitors:
+        return f"monitor {type(monitors[0]).__name__} has no compiled kernel"
+    return None
+
+
+def run(controller, plant, actuator, times, q_d, dq_d, ddq_d, q, dq, substeps: int, max_speed: float,
+        recorder, progress=None):
+    """The whole run in the compiled loop, recorded into ``recorder``.
+
+    Returns
+    -------
+    code, k : int
+        :data:`~exosmc.sim.compiled.GOING` and the number of samples when the run went to its end;
+        otherwise the stop code and sample (see :func:`~exosmc.sim.compiled.closed_loop`).
+    q, dq, command : (n,)
+        The last state and command (the offending ones when it stopped).
+    """
+    law, pk = controller.law_kernel, plant.kernel()
+    n, m = q.shape[0], times.shape[0]
+    steps = m - 1
+    h = float(times[1] - times[0]) / substeps if m > 1 else 0.0  # as the plant's steppers form it
+    limit = np.full(n, np.inf) if actuator.limit is None else actuator.limit
+    q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)
+    command = np.zeros(n)
+    signals = np.full((m, len(law.signal_names), n), np.nan)
+    stages = np.zeros((BLOCK * substeps, 3, n))
+    plant_work = np.zeros(kernels.workspace_size(n))
+    track = isinstance(controller, NeedsAppliedTorque)
+    contiguous = [np.ascontiguousarray(a, dtype=float) for a in (times, q_d, dq_d, ddq_d)]
+    k, code = 0, GOING
+    loop = ready(closed_loop)
+    while k <= steps:
+        last = min(k + CHUNK, steps + 1)
+        code, k = loop(law.function, law.model, law.gains, law.state, law.signals, law.applied, law.work,
+                              track, pk.model, pk.friction, *pk.perturbation, *contiguous, k, last, substeps, h,
+                              limit, actuator.saturated, max_speed, q, dq, recorder.q, recorder.dq, recorder.tau,
+                              signals, command, stages, plant_work)
+        if code != GOING:
+            break
+        if progress is not None:
+            progress(min(k, steps), steps)
+    if law.signal_names:
+        recorder.signals = {name: signals[:, r, :] for r, name in enumerate(law.signal_names)}
+    return code, k, q, dq, command

@@ -307,7 +307,7 @@ def test_generic_stepper_blocks_join_bit_for_bit(robot, task, substeps, monkeypa
 @needs_numba
 def test_progress_is_reported_from_the_compiled_loop(robot, task):
     seen = []
-    exosmc.simulate(exosmc.make_plant(robot, "nominal"), exosmc.ComputedTorquePD(robot), task, duration=3.0,
+    exosmc.simulate(exosmc.make_plant(robot, "nominal"), exosmc.ComputedTorquePD(robot), task, duration=10.0,
                     progress=lambda done, total: seen.append((done, total)))
-    assert seen[-1] == (3000, 3000) and len(seen) >= 2 and all(total == 3000 for _, total in seen)
+    assert seen[-1] == (10000, 10000) and len(seen) >= 2 and all(total == 10000 for _, total in seen)
     assert [d for d, _ in seen] == sorted(d for d, _ in seen)

@@ -18,8 +18,9 @@ from exosmc.plant.parts.perturbation import BLOCK
 from exosmc.sim.compiled import GOING, closed_loop
 from exosmc.sim.stages import IdealActuator, IdealSensor
 
-#: Samples per call of the compiled loop: progress is reported and Ctrl-C is seen between calls.
-CHUNK = 4 * BLOCK
+#: Samples per call of the compiled loop: progress is reported and Ctrl-C is seen between calls
+#: (each call costs about 0.3 ms of dispatch, for the law passed as a function).
+CHUNK = 16 * BLOCK
 
 
 def blocker(plant, controller, sensor, actuator, monitors) -> str | None:

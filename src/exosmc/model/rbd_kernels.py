@@ -156,6 +156,23 @@ def _joint_rotations(model, q, work):
             work[k + 3 * r + 2] = model[i, 3 * r + 2]
 
 
+def _force_to_parent(model, work, i, fx, fy, fz, tx, ty, tz):
+    """A force (f, t) at joint i's origin, joint-i axes, expressed at joint i-1's origin in its axes:
+    f' = R f, t' = R t + p x (R f), with R, p joint i's rotation (``work``) and placement offset."""
+    k = 9 * i
+    r00, r01, r02 = work[k], work[k + 1], work[k + 2]
+    r10, r11, r12 = work[k + 3], work[k + 4], work[k + 5]
+    r20, r21, r22 = work[k + 6], work[k + 7], work[k + 8]
+    px, py, pz = model[i, _POS], model[i, _POS + 1], model[i, _POS + 2]
+    ux = r00 * fx + r01 * fy + r02 * fz
+    uy = r10 * fx + r11 * fy + r12 * fz
+    uz = r20 * fx + r21 * fy + r22 * fz
+    sx = r00 * tx + r01 * ty + r02 * tz + (py * uz - pz * uy)
+    sy = r10 * tx + r11 * ty + r12 * tz + (pz * ux - px * uz)
+    sz = r20 * tx + r21 * ty + r22 * tz + (px * uy - py * ux)
+    return ux, uy, uz, sx, sy, sz
+
+
 def _rnea_passes(model, dq, ddq, with_ddq, tau_out, tau_base, work):
     """Newton-Euler passes over the rotations in ``work``, torques into tau_out[tau_base:][:n];
     ddq is read only if ``with_ddq``.
@@ -252,19 +269,7 @@ def _rnea_passes(model, dq, ddq, with_ddq, tau_out, tau_base, work):
         qdd = ddq[i] if with_ddq else 0.0
         tau_out[tau_base + i] = tz + model[i, _ARMATURE] * qdd
         if i > 0:
-            k = 9 * i
-            r00, r01, r02 = work[k], work[k + 1], work[k + 2]
-            r10, r11, r12 = work[k + 3], work[k + 4], work[k + 5]
-            r20, r21, r22 = work[k + 6], work[k + 7], work[k + 8]
-            px, py, pz = model[i, _POS], model[i, _POS + 1], model[i, _POS + 2]
-            ux = r00 * fx + r01 * fy + r02 * fz
-            uy = r10 * fx + r11 * fy + r12 * fz
-            uz = r20 * fx + r21 * fy + r22 * fz
-            sx = r00 * tx + r01 * ty + r02 * tz + (py * uz - pz * uy)
-            sy = r10 * tx + r11 * ty + r12 * tz + (pz * ux - px * uz)
-            sz = r20 * tx + r21 * ty + r22 * tz + (px * uy - py * ux)
-            fx, fy, fz = ux, uy, uz
-            tx, ty, tz = sx, sy, sz
+            fx, fy, fz, tx, ty, tz = _force_to_parent(model, work, i, fx, fy, fz, tx, ty, tz)
 
 
 def _crba_passes(model, work):
@@ -337,19 +342,7 @@ def _crba_passes(model, work):
         ty = i12
         tz = i22
         for j in range(i, 1, -1):
-            k = 9 * j
-            r00, r01, r02 = work[k], work[k + 1], work[k + 2]
-            r10, r11, r12 = work[k + 3], work[k + 4], work[k + 5]
-            r20, r21, r22 = work[k + 6], work[k + 7], work[k + 8]
-            px, py, pz = model[j, _POS], model[j, _POS + 1], model[j, _POS + 2]
-            ux = r00 * fx + r01 * fy + r02 * fz
-            uy = r10 * fx + r11 * fy + r12 * fz
-            uz = r20 * fx + r21 * fy + r22 * fz
-            sx = r00 * tx + r01 * ty + r02 * tz + (py * uz - pz * uy)
-            sy = r10 * tx + r11 * ty + r12 * tz + (pz * ux - px * uz)
-            sz = r20 * tx + r21 * ty + r22 * tz + (px * uy - py * ux)
-            fx, fy, fz = ux, uy, uz
-            tx, ty, tz = sx, sy, sz
+            fx, fy, fz, tx, ty, tz = _force_to_parent(model, work, j, fx, fy, fz, tx, ty, tz)
             work[d + (j - 1) * n + i] = tz
             work[d + i * n + j - 1] = tz
         if i > 0:
@@ -542,6 +535,7 @@ if AVAILABLE:
     # The helpers first, inlined into the public kernels at Numba's IR level: a compiled call
     # between them costs two atomic reference-count updates per array argument (NRT incref and
     # decref), more than a third of rnea's time; inlined, Numba prunes them.
+    _force_to_parent = compile_kernel(_force_to_parent, inline="always")
     _joint_rotations = compile_kernel(_joint_rotations, inline="always")
     _rnea_passes = compile_kernel(_rnea_passes, inline="always")
     _crba_passes = compile_kernel(_crba_passes, inline="always")

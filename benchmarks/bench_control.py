@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 import exosmc
+from exosmc.control import registry
 
 
 def median_us(fn, repeats: int = 7, number: int = 2000) -> float:
@@ -72,8 +73,8 @@ robot = exosmc.load_robot()
 task = exosmc.RectangleTask(robot)
 plant = exosmc.make_plant(robot, "paper")
 ready = time.perf_counter()
-for cls in (exosmc.PPFTSMC, exosmc.ConventionalSMC, exosmc.ComputedTorquePD):
-    exosmc.simulate(plant, cls(robot), task, duration=0.01)
+for name in exosmc.control.builtin_names():
+    exosmc.simulate(plant, exosmc.make_controller(name, robot), task, duration=0.01)
 print(ready - start, time.perf_counter() - ready)
 """
 
@@ -98,7 +99,7 @@ def main() -> int:
     q_d = q + 1e-3 * rng.normal(size=robot.n)
     dq_d, ddq_d = dq + 1e-3, np.zeros(robot.n)
     model, data = robot.model, robot.model.createData()
-    classes = (exosmc.PPFTSMC, exosmc.ConventionalSMC, exosmc.ComputedTorquePD)
+    classes = [registry.controller_class(name) for name in registry.builtin_names()]
 
     t_dyn = median_us(lambda: (pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, dq)))
     t_torque = {}
@@ -138,7 +139,7 @@ def main() -> int:
     for name, t in t_torque.items():
         print(f"{name + '.torque (one call, arguments checked)':<52} {t:9.2f} us {t / t_dyn:8.2f} {'<= 8':>8}")
     print(f"{'bare computed-torque loop, 8 s at 1 kHz, RK4':<52} {t_bare:10.3f} s {1.0:8.2f}")
-    targets = {"ppf-ftsmc": "<= 0.3"}
+    targets = {"ppf-ftsmc": "<= 0.3", "conventional-smc": "<= 0.3", "computed-torque": "<= 0.3"}
     for name, t in t_run.items():
         print(f"{'simulate ' + name + ', paper, compiled loop':<52} {t:10.3f} s {t / t_bare:8.2f} "
               f"{targets.get(name, ''):>8}")

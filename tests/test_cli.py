@@ -243,7 +243,9 @@ def test_simulate_run_json_and_config_toml(nominal_cli_runs, name):
     info = json.loads((directory / "run.json").read_text())
     assert info["controller"] == name
     assert (info["dt"], info["substeps"], info["duration"], info["torque_limit"]) == (0.001, 1, 1.0, None)
-    assert info["gains"] == {k: [float(v)] * 7 for k, v in DEFAULT_GAINS[name].items()}
+    # per joint in run.json; a default is one number for all joints or one per joint
+    assert info["gains"] == {k: np.broadcast_to(np.asarray(v, dtype=float), 7).tolist()
+                             for k, v in DEFAULT_GAINS[name].items()}
     assert info["plant"]["scenario"] == "nominal"
     config = tomllib.loads((directory / "config.toml").read_text())
     assert config["plant"]["scenario"] == "nominal" and config["sim"]["duration"] == 1.0

@@ -10,14 +10,16 @@ import numpy as np
 import pytest
 
 import exosmc
-from exosmc.control.kernel import CompiledLaw, compile_law
+from exosmc.control import builtin_names, controller_class
+from exosmc.control.kernel import CompiledLaw, HasKernel, compile_law
 from exosmc.jit import AVAILABLE
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_at, perturbation_block
 from exosmc.schema import OptionError
 from exosmc.sim import ReferenceLoopWarning, rk4_step
 
 needs_numba = pytest.mark.skipif(not AVAILABLE, reason="numba not installed")
-CONTROLLERS = (exosmc.PPFTSMC, exosmc.ConventionalSMC, exosmc.ComputedTorquePD)
+#: Every built-in controller: each must run on the compiled loop.
+CONTROLLERS = tuple(controller_class(name) for name in builtin_names())
 
 
 def _both(plant, controller, task, **options):
@@ -38,9 +40,16 @@ def _assert_same_run(fast, reference):
     assert (fast.status, fast.message, fast.stop_time) == (reference.status, reference.message, reference.stop_time)
 
 
+def test_every_builtin_controller_has_a_compiled_law(robot):
+    for cls in CONTROLLERS:
+        controller = cls(robot)
+        assert isinstance(controller, HasKernel), cls.name
+        assert controller.law_kernel.compiled == AVAILABLE, cls.name
+
+
 @needs_numba
 @pytest.mark.parametrize("scenario", ["nominal", "paper"])
-@pytest.mark.parametrize("cls", CONTROLLERS)
+@pytest.mark.parametrize("cls", CONTROLLERS, ids=lambda cls: cls.name)
 def test_compiled_loop_equals_reference_loop_bit_for_bit_over_whole_runs(robot, task, cls, scenario):
     """The issue asks 1e-12 rad; the two loops perform the same operations in the same order, so
     they agree exactly, over the whole 8-s task."""

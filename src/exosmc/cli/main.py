@@ -1,4 +1,4 @@
-"""``exosmc``: simulate, paper, sweep and export from the command line.
+"""``exosmc``: simulate, paper, sweep, compare and export from the command line.
 
 User errors (bad options, bad config or robot files, unwritable output) end with exit status 2 and
 one line naming the problem; a run that diverges ends with status 1 after saving what it has.
@@ -101,6 +101,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controllers", type=_name_list, default=None, metavar="LIST",
                    help="controllers, comma-separated (default: the paper's two): each " + refs)
 
+    p = sub.add_parser("compare", help="every registered controller on one plant: compare.csv/.md, figures, "
+                                       "summary.json, report.html")
+    common(p, Path("results/compare"))
+    p.add_argument("--controllers", type=_name_list, default=None, metavar="all|LIST",
+                   help="'all' (the default: every registered controller) or comma-separated, each 'all' or "
+                        + refs)
+
     p = sub.add_parser("export", help="write the robot as URDF or MJCF")
     p.add_argument("format", choices=("urdf", "mjcf"))
     p.add_argument("--robot", type=Path, help="robot TOML file (default: ETS-MARSE)")
@@ -179,6 +186,7 @@ def cmd_simulate(args) -> int:
 
 def cmd_paper(args) -> int:
     from exosmc.experiments import run_paper
+    from exosmc.experiments.compare import compare_hint
     from exosmc.experiments.paper import paper_controllers
     from exosmc.experiments.runs import check_initial_error
 
@@ -195,6 +203,7 @@ def cmd_paper(args) -> int:
     print("ratio conventional/proposed: " + "  ".join(f"{k} {v:.3g}" if v is not None else f"{k} -"
                                                       for k, v in ratio.items()))
     print(f"wrote {len(summary['files'])} files to {out} (open {out / 'report.html'})")
+    print(compare_hint(_repeated_options(args)))
     diverged = [name for name, entry in summary["controllers"].items() if entry["diverged"]]
     if diverged:
         print(f"exosmc: diverged: {', '.join(diverged)} (marked in every table)", file=sys.stderr)
@@ -236,6 +245,35 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def _repeated_options(args) -> str:
+    """The plant and run options of this command line, to repeat in the pointer to ``exosmc compare``."""
+    import shlex
+
+    given = [("--scenario", args.scenario), ("--config", args.config), ("--seed", args.seed),
+             ("--duration", args.duration)]
+    return "".join(f" {flag} {shlex.quote(str(value))}" for flag, value in given if value is not None)
+
+
+def cmd_compare(args) -> int:
+    from exosmc.experiments import run_compare
+    from exosmc.experiments.compare import compare_controllers, text_table
+
+    out = _writable(args.out)
+    controllers = compare_controllers(args.controllers)  # "all": the registered ones, before any reference
+    bar = ProgressBar(enabled=not args.no_progress)
+    _, setup = _setup(args, controllers, progress=bar)
+    summary = run_compare(setup, out, controllers=controllers, progress=bar)
+    bar.close()
+    print(text_table(summary["rows"]))
+    stopped = [f"{name} at t = {entry['stop_time']:.3f} s" for name, entry in summary["controllers"].items()
+               if entry["status"] != "ok"]
+    if stopped:
+        print(f"diverged: {', '.join(stopped)} (no MSE; marked in every table and figure)")
+    # a comparison looks for where controllers fail: a diverged run is a finding, not an error
+    print(f"wrote {len(summary['files'])} files to {out} (open {out / 'report.html'})")
+    return 0
+
+
 def cmd_export(args) -> int:
     from exosmc.files import write_text
     from exosmc.model import load_robot
@@ -252,7 +290,8 @@ def cmd_export(args) -> int:
     return 0
 
 
-COMMANDS = {"simulate": cmd_simulate, "paper": cmd_paper, "sweep": cmd_sweep, "export": cmd_export}
+COMMANDS = {"simulate": cmd_simulate, "paper": cmd_paper, "sweep": cmd_sweep, "compare": cmd_compare,
+            "export": cmd_export}
 
 
 class Terminated(BaseException):

@@ -3,7 +3,6 @@ a summary and a self-contained report."""
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -14,9 +13,9 @@ from exosmc.experiments.paper_reference import (AXES, PAPER_CONTROLLERS, PAPER_T
                                                 table2_csv, table2_markdown)
 from exosmc.experiments.paper_report import write_paper_report
 from exosmc.experiments.runs import run_controller
-from exosmc.files import COMPLETE, ResultDirectory, write_text
+from exosmc.files import ResultDirectory, write_text
 from exosmc.experiments.toml_writer import dumps
-from exosmc.experiments.versions import versions
+from exosmc.experiments.summary import run_facts, write_summary
 from exosmc.plots import fig2_workspace, fig3_joints, fig4_errors, fig5_torques
 
 __all__ = ["AXES", "PAPER_CONTROLLERS", "PAPER_TABLE_II", "measured_uncertainty", "paper_controllers", "run_paper"]
@@ -104,25 +103,7 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
         "paper_table_ii": paper_levels(),
         "ratio_conventional_over_proposed": ratios(metrics)["ours"],
         "stability_condition_26": stability,
-        "scenario": setup.plant.describe(),
-        "gains": {name: results[name].info.gains for name in results},
-        "sim": dict(setup.merged["sim"]),
-        "task": setup.merged["task"],
-        "seed": setup.seed,
-        "versions": versions(),
-        "wall_time_s": {"simulation": sim_wall},
+        **run_facts(setup, results, setup.merged, sim_wall),
     }
     write_paper_report(out / "report.html", setup, summary, metrics, out)
-    summary["wall_time_s"]["total"] = time.perf_counter() - started
-    summary["files"] = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()) + ["summary.json",
-                                                                                                  COMPLETE]
-    write_text(out / "summary.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
-    return summary
-
-
-def _json_default(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON: {type(value).__name__}")
+    return write_summary(out, summary, started)

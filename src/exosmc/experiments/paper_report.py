@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 
 from exosmc.control import registry
+from exosmc.experiments.compare import compare_hint
 from exosmc.experiments.paper_reference import (CLAIMS_HEADER, PAPER_CONTROLLERS, PAPER_SMC_JOINT_ERROR,
                                                 PAPER_TABLE_II, TABLE2_HEADER, claims_rows, table2_rows)
-from exosmc.plant import part_types
+from exosmc.plant import DEFAULT_SEED, part_types
 from exosmc.report import Figure, Heading, Paragraph, Table, format_number, write_report
 
 _FIGURES = (
@@ -30,6 +31,18 @@ def _scenario_rows(describe: dict) -> list[list[str]]:
         text = "; ".join(f"{k} = {v}" for k, v in value.items())
         rows.append([part, text])
     return rows
+
+
+def _repeated_options(setup) -> str:
+    """The options that put ``exosmc compare`` on this run's plant and task (a config file aside)."""
+    options = ""
+    if setup.config.plant.scenario != "paper":
+        options += f" --scenario {setup.config.plant.scenario}"
+    if setup.seed != DEFAULT_SEED:
+        options += f" --seed {setup.seed}"
+    if setup.sim.duration is not None:
+        options += f" --duration {setup.sim.duration:g}"
+    return options
 
 
 def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Path) -> Path:
@@ -96,6 +109,7 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
             + (f" Also run: {', '.join(registry.display_name(n) for n in others)} (figures and claims table)."
                if others else " Other controllers side by side: exosmc paper --controllers LIST.")
         ),
+        Paragraph(compare_hint(_repeated_options(setup)) + "."),
         Heading("Stability condition (26)"),
         Table(
             "beta_4,i >= N_bar,i |r_i phi_i| along the PPF-FTSMC run, with N_bar the largest |N| measured "

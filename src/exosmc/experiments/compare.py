@@ -1,0 +1,259 @@
+"""``exosmc compare``: every registered controller (or a chosen list) on the same plant, task and
+seed, side by side: one table (``compare.csv``, ``compare.md``), one figure per quantity, each
+run's files, a summary and a self-contained report.
+
+A comparison looks for where controllers fail: a run that diverges is a finding, kept as data
+(status "diverged", its stop time, no MSE), not an error.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from pathlib import Path
+
+import numpy as np
+
+from exosmc.control import registry
+from exosmc.experiments.compare_report import HEADER, TABLE_NOTES, findings, write_compare_report
+from exosmc.experiments.runs import check_initial_error, run_controller
+from exosmc.experiments.toml_writer import dumps
+from exosmc.experiments.summary import run_facts, write_summary
+from exosmc.files import ResultDirectory, write_text
+from exosmc.plots import plot_compare_bars, plot_compare_mse, plot_error_norms
+from exosmc.report import format_number
+
+__all__ = ["COLUMNS", "FIGURES", "compare_controllers", "compare_hint", "compare_row", "compare_table",
+           "run_compare"]
+
+#: Columns of compare.csv, in order (units in :data:`UNITS`).
+COLUMNS = ("controller", "status", "mse_x", "mse_y", "mse_z", "joint_rms_max", "joint_max", "torque_rms",
+           "torque_peak", "chattering", "time_in_band", "funnel_exits", "stop_time")
+#: Unit of each numeric column.
+UNITS = {"mse_x": "m^2", "mse_y": "m^2", "mse_z": "m^2", "joint_rms_max": "rad", "joint_max": "rad",
+         "torque_rms": "N m", "torque_peak": "N m", "chattering": "N m/s", "time_in_band": "s",
+         "funnel_exits": "", "stop_time": "s"}
+#: The figures, by file name: the quantity each shows (``"mse"``: the three MSE columns; ``"errors"``:
+#: the joint-error norm over time).
+FIGURES = {
+    "fig_mse.png": "mse",
+    "fig_joint_max.png": "joint_max",
+    "fig_torque_peak.png": "torque_peak",
+    "fig_chattering.png": "chattering",
+    "fig_time_in_band.png": "time_in_band",
+    "fig_errors.png": "errors",
+}
+#: Where ``exosmc compare`` writes by default.
+DEFAULT_OUT = "results/compare"
+
+
+def compare_hint(options: str = "") -> str:
+    """The line that points ``exosmc paper``'s readers to the comparison (``options``: command-line
+    options to repeat, e.g. ``" --scenario nominal"``)."""
+    return f"Every registered controller on this plant: exosmc compare{options} --out {DEFAULT_OUT}"
+
+
+def compare_controllers(controllers=None) -> list[str]:
+    """The references to compare: None (or ``"all"`` among them) means every registered controller
+    (:func:`exosmc.control.registry.names`), in registry order; the others (names or
+    ``file.py:Class``) follow in the order given, each once.
+
+    Raises
+    ------
+    ValueError
+        For an empty list.
+    """
+    if controllers is None:
+        return list(registry.names())
+    if isinstance(controllers, str):
+        controllers = [controllers]
+    controllers = list(controllers)
+    if not controllers:
+        raise ValueError("compare needs at least one controller")
+    refs = []
+    for ref in controllers:
+        refs += list(registry.names()) if ref == "all" else [ref]
+    return list(dict.fromkeys(refs))
+
+
+def _stopped(result_status: str) -> bool:
+    return result_status != "ok"
+
+
+def compare_row(metrics: dict) -> dict:
+    """One row of the table from a run's :func:`exosmc.metrics.compute_metrics`, keys :data:`COLUMNS`.
+
+    Empty cells are None: the MSE and the time in band of a run that did not go to its end (a
+    partial MSE would mislead; it never stayed in the band to the end of the run), the time in band
+    of a run that never entered and stayed in it, the funnel exits of a controller without a funnel,
+    and the stop time of a run that went to its end. The other numbers of a stopped run cover what
+    was run.
+    """
+    status = metrics.get("status", "ok")
+    stopped = _stopped(status)
+
+    def largest(key):
+        values = metrics.get(key)
+        return None if not values else float(np.max(values))
+
+    return {
+        "controller": metrics["controller"],
+        "status": status,
+        **{f"mse_{a}": None if stopped else float(metrics[f"mse_{a}"]) for a in "xyz"},
+        "joint_rms_max": largest("joint_rms"),
+        "joint_max": largest("joint_max"),
+        "torque_rms": largest("torque_rms"),
+        "torque_peak": largest("torque_peak"),
+        "chattering": None if metrics.get("chattering_total") is None else float(metrics["chattering_total"]),
+        "time_in_band": None if stopped or metrics.get("time_in_band_all") is None
+        else float(metrics["time_in_band_all"]),
+        "funnel_exits": int(metrics["funnel_exits"]) if metrics.get("has_funnel") else None,
+        "stop_time": float(metrics["stop_time"]) if stopped and metrics.get("stop_time") is not None else None,
+    }
+
+
+def _csv_cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool) or isinstance(value, str):
+        return str(value)
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    return repr(float(value))  # exact: reads back to the same float as metrics.json
+
+
+def compare_csv(rows: list[dict]) -> str:
+    """compare.csv: :data:`COLUMNS`, one row per controller; empty cells for None; floats exact."""
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for row in rows:
+        writer.writerow([_csv_cell(row[k]) for k in COLUMNS])
+    return text.getvalue()
+
+
+def _cell(row: dict, key: str) -> str:
+    value = row[key]
+    stopped = _stopped(row["status"])
+    if key == "controller":
+        return registry.display_name(value)
+    if value is None:
+        if key == "time_in_band" and not stopped:
+            return "never"
+        return "–"
+    return format_number(value)
+
+
+def compare_table(rows: list[dict]) -> list[list[str]]:
+    """The table as text cells (display names, numbers to 3 significant digits), in the order of
+    :data:`HEADER`: what compare.md, the report and standard output show."""
+    return [[_cell(row, key) for key in COLUMNS] for row in rows]
+
+
+def compare_markdown(rows: list[dict], band: float, found: list[str]) -> str:
+    """compare.md: the table, what the columns mean, and the findings."""
+    lines = ["# Every controller on one plant", "", "| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
+    lines += ["| " + " | ".join(cells) + " |" for cells in compare_table(rows)]
+    lines += ["", TABLE_NOTES.format(band=band), "", "## Findings", ""]
+    lines += [f"- {text}" for text in found]
+    return "\n".join(lines) + "\n"
+
+
+def text_table(rows: list[dict]) -> str:
+    """The table as aligned plain text (for standard output)."""
+    header = ["controller", "status", "mse_x", "mse_y", "mse_z", "joint_rms", "joint_max", "torque_rms",
+              "torque_peak", "chattering", "in_band", "exits", "stop"]
+    cells = [[row["controller"]] + c[1:] for row, c in zip(rows, compare_table(rows))]
+    widths = [max(len(str(r[j])) for r in [header, *cells]) for j in range(len(header))]
+    return "\n".join("  ".join(str(v).ljust(w) if j < 2 else str(v).rjust(w)
+                               for j, (v, w) in enumerate(zip(r, widths))).rstrip()
+                     for r in [header, *cells])
+
+
+def run_compare(setup, out, controllers=None, progress=None) -> dict:
+    """Run each controller on the setup's plant, task and seed and write every output into ``out``.
+
+    Parameters
+    ----------
+    setup : exosmc.experiments.config.Setup
+    out : path
+        Claimed as a :class:`exosmc.files.ResultDirectory` (kind "compare"): written whole, with
+        ``COMPLETE.json`` last, or kept in ``<out>.incomplete``.
+    controllers : sequence of str or None
+        Names or ``file.py:Class`` references; None (or ``"all"`` among them): every registered
+        controller (:func:`exosmc.control.registry.names`), in registry order.
+    progress : callable or None
+        ``progress(label, done, total)`` while simulating.
+
+    Returns
+    -------
+    dict
+        The summary (also ``summary.json``): ``rows`` (one per controller, keys :data:`COLUMNS`,
+        None for an empty cell), ``controllers`` (status, message, stop time of each run),
+        ``findings``, ``scenario``, ``gains``, ``sim``, ``task``, ``seed``, ``versions``,
+        ``wall_time_s`` and ``files``.
+
+    Raises
+    ------
+    exosmc.experiments.ConfigError
+        Before anything is written, for an initial error outside a controller's funnel or gains it
+        refuses; :class:`exosmc.control.ControllerError` for an unknown controller.
+
+    Notes
+    -----
+    Written: ``compare.csv``, ``compare.md``, ``runs/<name>/`` (:meth:`exosmc.sim.Result.save`),
+    ``config.toml`` (the merged configuration), ``summary.json``, the figures of :data:`FIGURES`
+    and ``report.html``.
+    """
+    refs = compare_controllers(controllers)
+    by_name = {}
+    for ref in refs:  # every controller is found and built, and its funnel checked, before any run
+        name = check_initial_error(setup, ref).name
+        by_name.setdefault(name, ref)
+    with ResultDirectory(out, kind="compare", seed=setup.seed) as staging:
+        return _write_compare(setup, staging, by_name, progress)
+
+
+def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
+    started = time.perf_counter()
+    results = {}
+    for name, ref in by_name.items():
+        callback = None if progress is None else (lambda done, total, name=name: progress(name, done, total))
+        results[name] = run_controller(setup, ref, progress=callback)
+        results[name].save(out / "runs" / name)
+    sim_wall = time.perf_counter() - started
+    metrics = {name: (r.metrics() if len(r.t) else {"controller": name, "status": r.status,
+                                                       "stop_time": r.stop_time})
+               for name, r in results.items()}
+    rows = [compare_row(metrics[name]) for name in results]
+    band = next((m["band"] for m in metrics.values() if "band" in m), 0.01)
+    duration = float(setup.sim.duration if setup.sim.duration is not None else setup.task.duration)
+
+    found = findings(rows, band=band)
+    write_text(out / "compare.csv", compare_csv(rows))
+    write_text(out / "compare.md", compare_markdown(rows, band, found))
+    merged = setup.config.merged(setup.robot.n, list(results), task=setup.task)
+    write_text(out / "config.toml", dumps(merged))
+
+    for filename, quantity in FIGURES.items():
+        if quantity == "mse":
+            plot_compare_mse(rows, out / filename)
+        elif quantity == "errors":
+            plot_error_norms(results, out / filename)
+        else:
+            plot_compare_bars(rows, quantity, out / filename, band=band, duration=duration)
+
+    summary = {
+        "columns": list(COLUMNS),
+        "rows": rows,
+        "controllers": {name: {"display_name": registry.display_name(name), "status": r.status,
+                               "message": r.message or None, "stop_time": r.stop_time,
+                               "reference": by_name[name]}
+                        for name, r in results.items()},
+        "findings": found,
+        "band": band,
+        **run_facts(setup, results, merged, sim_wall),
+    }
+    write_compare_report(out / "report.html", setup, summary, compare_table(rows), out)
+    return write_summary(out, summary, started)

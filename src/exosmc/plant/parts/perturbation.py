@@ -74,26 +74,32 @@ def perturbation_block(amplitude, omega, phase, step_time, step_amplitude, scale
             y_cos[c * n + i] = amplitude[c, i] * math.cos(angle)
             turn_sin[c * n + i] = math.sin(omega[c, i] * (0.5 * h))
             turn_cos[c * n + i] = math.cos(omega[c, i] * (0.5 * h))
-    waves = np.empty(n)  # sum of the sinusoids at the current grid point
+    # the sum of the sinusoids at every point of the half-step grid, g = 2 (k substeps + j) + m
+    points = 2 * count * substeps + 1
+    waves = np.zeros((points, n))
+    for g in range(points):
+        if g > 0:
+            for x in range(size):  # on by half a step
+                ys, yc = y_sin[x], y_cos[x]
+                y_sin[x] = ys * turn_cos[x] + yc * turn_sin[x]
+                y_cos[x] = yc * turn_cos[x] - ys * turn_sin[x]
+        for c in range(components):
+            for i in range(n):
+                waves[g, i] += y_sin[c * n + i]
+    stepped = step_time.shape[0] > 0
     for k in range(count):
         for j in range(substeps):
             row = k * substeps + j
             start = times[first + k] + j * h
             for m in range(3):
-                t = start if m == 0 else (start + 0.5 * h if m == 1 else start + h)
-                if m > 0 or row == 0:  # else: the previous substep's end, already summed
-                    if m > 0:
-                        for x in range(size):  # on by half a step
-                            ys, yc = y_sin[x], y_cos[x]
-                            y_sin[x] = ys * turn_cos[x] + yc * turn_sin[x]
-                            y_cos[x] = yc * turn_cos[x] - ys * turn_sin[x]
+                g = 2 * row + m
+                if not stepped:
                     for i in range(n):
-                        waves[i] = 0.0
-                    for c in range(components):
-                        for i in range(n):
-                            waves[i] += y_sin[c * n + i]
+                        out[row, m, i] = scale * (waves[g, i] + 0.0)
+                    continue
+                t = start if m == 0 else (start + 0.5 * h if m == 1 else start + h)
                 for i in range(n):
-                    out[row, m, i] = scale * (waves[i] + _steps(step_time, step_amplitude, t, i))
+                    out[row, m, i] = scale * (waves[g, i] + _steps(step_time, step_amplitude, t, i))
 
 
 perturbation_at = compile_kernel(perturbation_at)

@@ -16,6 +16,7 @@ from exosmc.model.robot import Robot
 from exosmc.plant.contract import ParameterPart, TimeTorquePart, TorquePart
 from exosmc.plant.kernels import PlantKernel, no_perturbation
 from exosmc.plant.parts.friction import JointFriction, no_friction
+from exosmc.plant.parts.hard_stops import JointHardStops, no_hard_stops
 from exosmc.plant.parts.perturbation import ExternalPerturbation
 from exosmc.plant.registry import part_types
 from exosmc.plant.stepper import KernelStepper, Stepper
@@ -43,6 +44,8 @@ class Plant:
     def from_parts(cls, nominal: Robot, parts: dict, scenario: str = "custom") -> "Plant":
         """The nominal robot with ``parts`` (name -> part, applied in the given order)."""
         params = nominal.params
+        # a part placed relative to the robot (the end stops at its limits) is bound to it first
+        parts = {name: part.bind(nominal) if hasattr(part, "bind") else part for name, part in parts.items()}
         for part in parts.values():
             if isinstance(part, ParameterPart):
                 params = part.apply(params)
@@ -106,7 +109,8 @@ class Plant:
         """Why this plant has no :class:`~exosmc.plant.kernels.PlantKernel` (a torque part without a
         compiled kernel), or None when it has one."""
         for name, part in self.parts.items():
-            if isinstance(part, TorquePart) and not isinstance(part, (JointFriction, ExternalPerturbation)):
+            if isinstance(part, TorquePart) and not isinstance(part, (JointFriction, JointHardStops,
+                                                                       ExternalPerturbation)):
                 return f"plant part {name!r} ({type(part).__name__}) has no compiled kernel"
         return None
 
@@ -117,9 +121,11 @@ class Plant:
             raise ValueError(blocker)
         n = self.n
         friction = next((p for p in self.parts.values() if isinstance(p, JointFriction)), None)
+        stops = next((p for p in self.parts.values() if isinstance(p, JointHardStops)), None)
         tau_p = next((p for p in self.parts.values() if isinstance(p, ExternalPerturbation)), None)
         return PlantKernel(model=self.robot.tables,
                            friction=no_friction(n) if friction is None else friction.table(n),
+                           stops=no_hard_stops(n) if stops is None else stops.table(n),
                            perturbation=no_perturbation(n) if tau_p is None else tau_p.tables())
 
     def stepper(self, times: np.ndarray, substeps: int):

@@ -59,10 +59,10 @@ class KernelStepper:
             self._block = block
         q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)  # stepped in place
         tau = np.ascontiguousarray(tau, dtype=float)
-        model, friction, stages, work, h = self._kernel.model, self._kernel.friction, self._stages, self._work, self._h
+        pk, stages, work, h = self._kernel, self._stages, self._work, self._h
         base = (k - block * self.BLOCK) * self._substeps
         for j in range(self._substeps):
-            kernels.rk4_plant_step(model, friction, q, dq, tau, stages[base + j], h, work)
+            kernels.rk4_plant_step(pk.model, pk.friction, pk.stops, q, dq, tau, stages[base + j], h, work)
         return q, dq
 
 

@@ -20,7 +20,7 @@ GOING, TORQUE_NOT_FINITE, STATE_DIVERGED = 0, 1, 2
 
 
 def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_applied,
-                model, friction, amplitude, omega, phase, step_time, step_amplitude, scale,
+                model, friction, stops, amplitude, omega, phase, step_time, step_amplitude, scale,
                 times, q_d, dq_d, ddq_d, first, last, substeps, h, limit, saturated, max_speed,
                 q, dq, q_rec, dq_rec, tau_rec, signals_rec, command, stages, plant_work):
     """Samples k = first .. last - 1 of a run; (code, k) with code :data:`GOING` when they all went.
@@ -59,7 +59,7 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
                                min(BLOCK, steps - start), h, substeps, stages)
         base = (k - block * BLOCK) * substeps
         for j in range(substeps):
-            rk4_plant_step(model, friction, q, dq, tau, stages[base + j], h, plant_work)
+            rk4_plant_step(model, friction, stops, q, dq, tau, stages[base + j], h, plant_work)
         if not state_within(q, dq, max_speed):
             return STATE_DIVERGED, k + 1
     return GOING, last
@@ -73,7 +73,7 @@ if AVAILABLE:
     _cube = float64[:, :, ::1]
     SIGNATURE = types.UniTuple(int64, 2)(
         types.FunctionType(LAW_SIGNATURE), _fixed2, _fixed2, _vector, _table, _vector, _vector, boolean,
-        _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed1, _fixed2, float64,
+        _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed1, _fixed2, float64,
         _fixed1, _fixed2, _fixed2, _fixed2, int64, int64, int64, float64, _fixed1, int64[::1], float64,
         _vector, _vector, _table, _table, _table, _cube, _vector, _cube, _vector)
     closed_loop = compile_kernel(closed_loop, SIGNATURE)

@@ -73,7 +73,8 @@ def run(controller, plant, actuator, times, q_d, dq_d, ddq_d, q, dq, substeps: i
     while k <= steps:
         last = min(k + CHUNK, steps + 1)
         code, k = loop(law.function, law.model, law.gains, law.state, law.signals, law.applied, law.work,
-                              track, pk.model, pk.friction, *pk.perturbation, *contiguous, k, last, substeps, h,
+                              track, pk.model, pk.friction, pk.stops, *pk.perturbation, *contiguous, k, last,
+                              substeps, h,
                               limit, actuator.saturated, max_speed, q, dq, recorder.q, recorder.dq, recorder.tau,
                               signals, command, stages, plant_work)
         if code != GOING:

@@ -27,7 +27,8 @@ from exosmc.experiments.runs import run_controller
 from exosmc.robots import DEFAULT_ROBOT_FILE
 
 HEADER = ",".join(["t"] + [f"{p}{i}" for p in ("q", "dq", "q_d", "tau") for i in range(1, 8)]
-                  + ["x", "y", "z", "x_d", "y_d", "z_d"])
+                  + ["x", "y", "z", "x_d", "y_d", "z_d"]
+                  + [f"{p}{i}" for p in ("q_meas", "dq_meas", "tau_cmd") for i in range(1, 8)])
 CONTROLLERS = builtin_names()
 DEFAULT_GAINS = {name: default_gains(controller_class(name)) for name in CONTROLLERS}
 GAIN_KEYS = list(DEFAULT_GAINS["ppf-ftsmc"])
@@ -210,12 +211,13 @@ def test_simulate_timeseries_has_the_documented_columns_and_one_row_per_sample(n
     path = nominal_cli_runs[name]["dir"] / "timeseries.csv"
     assert path.read_text().splitlines()[0] == HEADER
     header, table = read_csv(path)
-    assert table.shape == (1001, 1 + 4 * 7 + 6)
+    assert table.shape == (1001, 1 + 7 * 7 + 6)
     col = {h: table[:, i] for i, h in enumerate(header)}
     assert np.allclose(col["t"], np.arange(1001) * 1e-3, rtol=0, atol=1e-12)
     result = nominal_api_runs[name]
     # 10 significant digits in the CSV.
-    for prefix, array in (("q", result.q), ("dq", result.dq), ("q_d", result.q_d), ("tau", result.tau)):
+    for prefix, array in (("q", result.q), ("dq", result.dq), ("q_d", result.q_d), ("tau", result.tau),
+                          ("q_meas", result.q_meas), ("dq_meas", result.dq_meas), ("tau_cmd", result.tau_cmd)):
         for j in range(7):
             assert np.allclose(col[f"{prefix}{j + 1}"], array[:, j], rtol=1e-9, atol=1e-12), (prefix, j)
     assert np.allclose(np.column_stack([col["x"], col["y"], col["z"]]), result.x, rtol=1e-9, atol=1e-12)

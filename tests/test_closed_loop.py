@@ -236,6 +236,7 @@ def test_simulate_options_refused(robot, task, options, pattern):
 EXPECTED_HEADER = ",".join(
     ["t"] + [f"q{i}" for i in range(1, 8)] + [f"dq{i}" for i in range(1, 8)] + [f"q_d{i}" for i in range(1, 8)]
     + [f"tau{i}" for i in range(1, 8)] + ["x", "y", "z", "x_d", "y_d", "z_d"]
+    + [f"{p}{i}" for p in ("q_meas", "dq_meas", "tau_cmd") for i in range(1, 8)]
 )
 
 
@@ -247,7 +248,8 @@ def test_result_save_round_trips(tmp_path, robot, task):
     assert lines[0] == EXPECTED_HEADER
     assert len(lines) == 1 + len(result.t)
     table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
-    expected = np.column_stack([result.t, result.q, result.dq, result.q_d, result.tau, result.x, result.x_d])
+    expected = np.column_stack([result.t, result.q, result.dq, result.q_d, result.tau, result.x, result.x_d,
+                                result.q_meas, result.dq_meas, result.tau_cmd])
     np.testing.assert_allclose(table, expected, rtol=1e-9, atol=0)  # "%.10g": 5e-10 relative
     metrics = json.loads((out / "metrics.json").read_text())
     direct = result.metrics()

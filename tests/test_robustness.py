@@ -265,9 +265,11 @@ def test_runs_interrupted_at_random_moments_never_leave_a_result_that_passes_for
     rng = np.random.default_rng(8)
     outcomes = []
     for trial in range(4):
+        # the compiled loop makes a run a small part of the command: start-up, the task and the
+        # figures take most of its few seconds, and the signal lands somewhere in them
         child = subprocess.Popen([*EXOSMC, "paper", "--duration", "0.3", "--seed", str(10 + trial), "--no-progress",
                                   "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        time.sleep(float(rng.uniform(1.0, 4.0)))
+        time.sleep(float(rng.uniform(0.5, 3.0)))
         sig = (signal.SIGINT, signal.SIGTERM)[trial % 2]
         child.send_signal(sig)
         _, err = child.communicate(timeout=60)

@@ -21,6 +21,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from exosmc.checks import read_small_text
 from exosmc.control import registry
 from exosmc.control.gains import GainError
@@ -30,8 +32,13 @@ from exosmc.plant import DEFAULT_SEED, SCENARIOS, make_plant, part_types, scenar
 from exosmc.robots import DEFAULT_ROBOT_FILE
 from exosmc.schema import OptionError, Spec, check_table, from_table, option, plain, specs, to_table
 from exosmc.sim import SimOptions
+from exosmc.sim.sensors import EncoderSensor
 from exosmc.task import RectangleTask
 from exosmc.task.options import TaskOptions
+
+
+#: Second word of the seed of the sensors' Generator (the first is the plant's seed).
+SENSOR_STREAM = 1
 
 
 class ConfigError(OptionError):
@@ -112,6 +119,7 @@ class Config:
     task: TaskOptions = field(default_factory=TaskOptions)
     plant: PlantConfig = field(default_factory=PlantConfig)
     controller: dict = field(default_factory=dict)
+    sensors: EncoderSensor = field(default_factory=EncoderSensor)
 
     @classmethod
     def from_dict(cls, document: dict, base_dir: Path | None = None) -> "Config":
@@ -121,7 +129,7 @@ class Config:
         ``[controller.<name>]`` tables are accepted.
         """
         tables = {"robot": RobotConfig, "sim": SimOptions, "task": TaskOptions, "plant": PlantConfig,
-                  "controller": dict}
+                  "controller": dict, "sensors": EncoderSensor}
         try:
             check_table("", document, {}, extra=tuple(tables))
         except OptionError as error:
@@ -139,11 +147,12 @@ class Config:
             plant = PlantConfig(**{k: v for k, v in plant_table.items() if k in specs(PlantConfig)},
                                 parts=_check_parts(plant_table))
             controller = _check_controllers(document.get("controller", {}))
+            sensors = from_table(EncoderSensor, document.get("sensors", {}), "sensors")
         except ConfigError:
             raise
         except (OptionError, TypeError, ValueError) as error:
             raise ConfigError(str(error)) from None
-        return cls(robot=robot, sim=sim, task=task, plant=plant, controller=controller)
+        return cls(robot=robot, sim=sim, task=task, plant=plant, controller=controller, sensors=sensors)
 
     @classmethod
     def from_toml(cls, path: str | Path | None) -> "Config":
@@ -202,6 +211,7 @@ class Config:
                       **self.plant.merged_parts(n)},
             "controller": {name: {**registry.default_gains(registry.controller_class(name)),
                                   **self.controller_gains(name)} for name in names},
+            "sensors": to_table(self.sensors),
         })
 
     def to_toml(self, n: int = 7, controllers=()) -> str:
@@ -237,6 +247,15 @@ class Setup:
     def seed(self) -> int:
         """Seed of the plant's generator."""
         return self.config.plant.seed
+
+    def stages(self) -> dict:
+        """The keywords of :func:`exosmc.simulate` for this setup's sensors: none for exact ones;
+        else the sensor and a Generator of its own, seeded from the plant's seed (every run of the
+        setup, whichever controller, sees the same measurement noise)."""
+        sensor = self.config.sensors
+        if sensor.ideal:
+            return {}
+        return {"sensor": sensor, "rng": np.random.default_rng([self.seed, SENSOR_STREAM])}
 
     def plant_at(self, scale: float):
         """This setup's plant with every part ``scale`` times as large (the same seed)."""

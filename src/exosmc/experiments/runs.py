@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from exosmc.experiments.config import ConfigError
+import numpy as np
+
+from exosmc.experiments.config import SENSOR_STREAM, ConfigError
 from exosmc.sim import Result, simulate, simulate_batch
 from exosmc.sim.loop import funnel_violation
 
@@ -18,7 +20,7 @@ def run_controller(setup, ref: str, progress=None, **sim_overrides) -> Result:
     """
     options = dataclasses.replace(setup.sim, on_divergence="return", **sim_overrides)
     controller = check_initial_error(setup, ref, options.initial_error)
-    return simulate(setup.plant, controller, setup.task, options=options, progress=progress)
+    return simulate(setup.plant, controller, setup.task, options=options, progress=progress, **setup.stages())
 
 
 def run_batch(setup, ref: str, plants, progress=None, **sim_overrides) -> list[Result]:
@@ -26,7 +28,10 @@ def run_batch(setup, ref: str, plants, progress=None, **sim_overrides) -> list[R
     :func:`exosmc.simulate_batch`; diverged runs are kept as data, as in :func:`run_controller`."""
     options = dataclasses.replace(setup.sim, on_divergence="return", **sim_overrides)
     controller = check_initial_error(setup, ref, options.initial_error)
-    return simulate_batch(plants, controller, setup.task, options=options, progress=progress)
+    stages = setup.stages()
+    rng = stages.pop("rng", None)
+    rngs = None if rng is None else [np.random.default_rng([setup.seed, SENSOR_STREAM]) for _ in plants]
+    return simulate_batch(plants, controller, setup.task, options=options, progress=progress, rngs=rngs, **stages)
 
 
 def check_initial_error(setup, ref: str, initial_error=None):

@@ -13,6 +13,7 @@ from exosmc.jit import AVAILABLE, compile_kernel
 from exosmc.plant.kernels import rk4_plant_step
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_block
 from exosmc.sim.monitors import state_within, torque_finite
+from exosmc.sim.sensors import measure_kernel
 from exosmc.sim.stages import saturate_into
 
 #: Codes of the first entry :func:`closed_loop` returns.
@@ -21,12 +22,14 @@ GOING, TORQUE_NOT_FINITE, STATE_DIVERGED = 0, 1, 2
 
 def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_applied,
                 model, friction, stops, amplitude, omega, phase, step_time, step_amplitude, scale,
+                sensor, noise, sensor_state, dt,
                 times, q_d, dq_d, ddq_d, first, last, substeps, h, limit, saturated, max_speed,
-                q, dq, q_rec, dq_rec, tau_rec, signals_rec, command, stages, plant_work):
+                q, dq, q_m, dq_m, q_rec, dq_rec, q_m_rec, dq_m_rec, command_rec, tau_rec, signals_rec,
+                command, stages, plant_work):
     """Samples k = first .. last - 1 of a run; (code, k) with code :data:`GOING` when they all went.
 
-    Per sample k, as :func:`exosmc.simulate`: the law's command at t_k from the state (the ideal
-    sensor); the torque test (code :data:`TORQUE_NOT_FINITE` at k, nothing recorded at k);
+    Per sample k, as :func:`exosmc.simulate`: the sensor's measurement of the state
+    (:func:`~exosmc.sim.sensors.measure_kernel`), the law's command at t_k from it; the torque test (code :data:`TORQUE_NOT_FINITE` at k, nothing recorded at k);
     saturation; the record of sample k; unless k is the last sample, ``substeps`` RK4 steps of the
     plant and the state test at k + 1 (code :data:`STATE_DIVERGED`, the state at k + 1 left in q,
     dq). q, dq (n,) carry the state between calls; ``applied`` the last applied torque (updated only
@@ -36,7 +39,9 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
     n = q.shape[0]
     block = -1
     for k in range(first, last):
-        law(nominal, times[k], q, dq, q_d[k], dq_d[k], ddq_d[k], applied, gains, state, signals, command, law_work)
+        measure_kernel(sensor, noise, k, sensor_state, dt, q, dq, q_m, dq_m)
+        law(nominal, times[k], q_m, dq_m, q_d[k], dq_d[k], ddq_d[k], applied, gains, state, signals, command,
+            law_work)
         if not torque_finite(command):
             return TORQUE_NOT_FINITE, k
         tau = tau_rec[k]
@@ -44,6 +49,9 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
         for i in range(n):
             q_rec[k, i] = q[i]
             dq_rec[k, i] = dq[i]
+            q_m_rec[k, i] = q_m[i]
+            dq_m_rec[k, i] = dq_m[i]
+            command_rec[k, i] = command[i]
         for r in range(signals.shape[0]):
             for i in range(n):
                 signals_rec[k, r, i] = signals[r, i]
@@ -74,6 +82,8 @@ if AVAILABLE:
     SIGNATURE = types.UniTuple(int64, 2)(
         types.FunctionType(LAW_SIGNATURE), _fixed2, _fixed2, _vector, _table, _vector, _vector, boolean,
         _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed1, _fixed2, float64,
+        _fixed2, _fixed2, _vector, float64,
         _fixed1, _fixed2, _fixed2, _fixed2, int64, int64, int64, float64, _fixed1, int64[::1], float64,
-        _vector, _vector, _table, _table, _table, _cube, _vector, _cube, _vector)
+        _vector, _vector, _vector, _vector, _table, _table, _table, _table, _table, _table, _cube,
+        _vector, _cube, _vector)
     closed_loop = compile_kernel(closed_loop, SIGNATURE)

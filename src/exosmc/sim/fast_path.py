@@ -16,6 +16,7 @@ from exosmc.jit import AVAILABLE, ready
 from exosmc.plant import kernels
 from exosmc.plant.parts.perturbation import BLOCK
 from exosmc.sim.compiled import GOING, closed_loop
+from exosmc.sim.sensors import EncoderSensor, ideal_table
 from exosmc.sim.stages import IdealActuator, IdealSensor
 
 #: Samples per call of the compiled loop: progress is reported and Ctrl-C is seen between calls
@@ -35,7 +36,7 @@ def blocker(plant, controller, sensor, actuator, monitors) -> str | None:
     reason = plant_blocker()
     if reason is not None:
         return reason
-    if type(sensor) is not IdealSensor:
+    if type(sensor) not in (IdealSensor, EncoderSensor):
         return f"sensor {type(sensor).__name__} has no compiled kernel"
     if type(actuator) is not IdealActuator:
         return f"actuator {type(actuator).__name__} has no compiled kernel"
@@ -44,7 +45,7 @@ def blocker(plant, controller, sensor, actuator, monitors) -> str | None:
     return None
 
 
-def run(controller, plant, actuator, times, q_d, dq_d, ddq_d, q, dq, substeps: int, max_speed: float,
+def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, substeps: int, max_speed: float,
         recorder, progress=None):
     """The whole run in the compiled loop, recorded into ``recorder``.
 
@@ -63,6 +64,12 @@ def run(controller, plant, actuator, times, q_d, dq_d, ddq_d, q, dq, substeps: i
     limit = np.full(n, np.inf) if actuator.limit is None else actuator.limit
     q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)
     command = np.zeros(n)
+    q_m, dq_m = np.zeros(n), np.zeros(n)
+    if isinstance(sensor, EncoderSensor):
+        sensor_table, noise, sensor_state = sensor.kernel_arrays()
+    else:  # the ideal sensor: the true state
+        sensor_table, noise, sensor_state = ideal_table(n), np.zeros((1, n)), np.zeros(2 * n + 1)
+    dt = float(times[1] - times[0]) if m > 1 else 1.0
     signals = np.full((m, len(law.signal_names), n), np.nan)
     stages = np.zeros((BLOCK * substeps, 3, n))
     plant_work = np.zeros(kernels.workspace_size(n))
@@ -73,10 +80,11 @@ def run(controller, plant, actuator, times, q_d, dq_d, ddq_d, q, dq, substeps: i
     while k <= steps:
         last = min(k + CHUNK, steps + 1)
         code, k = loop(law.function, law.model, law.gains, law.state, law.signals, law.applied, law.work,
-                              track, pk.model, pk.friction, pk.stops, *pk.perturbation, *contiguous, k, last,
-                              substeps, h,
-                              limit, actuator.saturated, max_speed, q, dq, recorder.q, recorder.dq, recorder.tau,
-                              signals, command, stages, plant_work)
+                              track, pk.model, pk.friction, pk.stops, *pk.perturbation, sensor_table, noise,
+                              sensor_state, dt, *contiguous, k, last, substeps, h, limit, actuator.saturated,
+                              max_speed, q, dq, q_m, dq_m, recorder.q, recorder.dq, recorder.q_meas,
+                              recorder.dq_meas, recorder.tau_cmd, recorder.tau, signals, command, stages,
+                              plant_work)
         if code != GOING:
             break
         if progress is not None:

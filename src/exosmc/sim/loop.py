@@ -126,6 +126,9 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     actuator.reset(n, rng)
     for monitor in watch:
         monitor.reset()
+    prepare = getattr(sensor, "prepare", None)
+    if callable(prepare):  # a sensor that draws its noise for the run
+        prepare(len(t), dt)
     recorder = Recorder(t, q_d, dq_d, ddq_d)
     why_not = fast_path.blocker(plant, controller, sensor, actuator, monitors) if options.loop != "reference" else None
     if options.loop == "compiled" and why_not is not None:
@@ -156,8 +159,8 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         return partial
 
     if use_compiled:
-        code, k, q, dq, command = fast_path.run(controller, plant, actuator, t, q_d, dq_d, ddq_d, q, dq, substeps,
-                                                options.max_speed, recorder, progress)
+        code, k, q, dq, command = fast_path.run(controller, plant, sensor, actuator, t, q_d, dq_d, ddq_d, q, dq,
+                                                substeps, options.max_speed, recorder, progress)
         if code == compiled.TORQUE_NOT_FINITE:
             return stopped(k, watch[0].check_torque(float(t[k]), command))
         if code == compiled.STATE_DIVERGED:
@@ -184,7 +187,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
             if stop is not None:
                 return stopped(k, stop)
         tau = apply(times[k], command)
-        record(k, q, dq, tau, None if signals is None else signals())
+        record(k, q, dq, tau, None if signals is None else signals(), q_m, dq_m, command)
         if applied is not None:
             applied = tau
         if k == steps:

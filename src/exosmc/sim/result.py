@@ -19,6 +19,8 @@ OK = "ok"
 DIVERGED = "diverged"
 
 _ARRAYS = ("t", "q", "dq", "q_d", "dq_d", "ddq_d", "tau", "x", "x_d")
+#: Arrays of what the controller saw and commanded (absent from results saved before them).
+_STAGE_ARRAYS = ("q_meas", "dq_meas", "tau_cmd")
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,8 @@ class Result:
     q_d, dq_d, ddq_d : (m, n) rad, rad/s, rad/s^2, the reference
     tau : (m, n) N m, the torque applied over [t_k, t_k + dt) (after the actuator)
     x, x_d : (m, 3) m, end-effector actual and desired positions, base frame
+    q_meas, dq_meas : (m, n) rad, rad/s, what the controller measured (the sensor's output)
+    tau_cmd : (m, n) N m, what the controller commanded (before the actuator)
     signals : dict of str to (m, n)
         Per-sample internal signals of the controller (PPF-FTSMC: ``eps``, ``s``, ``phi``, ``r``;
         conventional SMC: ``sigma``).
@@ -112,6 +116,9 @@ class Result:
     signals: dict = field(default_factory=dict)
     counters: dict = field(default_factory=dict)
     funnel_bound: np.ndarray | None = None
+    q_meas: np.ndarray | None = None
+    dq_meas: np.ndarray | None = None
+    tau_cmd: np.ndarray | None = None
     info: RunInfo = field(default_factory=lambda: RunInfo("?"))
     status: str = OK
     message: str = ""
@@ -155,15 +162,20 @@ class Result:
 
     # -- export ----------------------------------------------------------------------------------
     def columns(self) -> tuple[list[str], np.ndarray]:
-        """Header and (m, 1 + 4n + 6) table: t, q1..qn, dq1..dqn, q_d1..q_dn, tau1..taun,
-        x, y, z, x_d, y_d, z_d."""
+        """Header and (m, 1 + 7n + 6) table: t, q1..qn, dq1..dqn, q_d1..q_dn, tau1..taun (applied
+        to the plant), x, y, z, x_d, y_d, z_d, then q_meas1..n, dq_meas1..n (what the controller
+        saw) and tau_cmd1..n (what it commanded), when the result has them."""
         n = self.q.shape[1]
         header = ["t"]
         for prefix in ("q", "dq", "q_d", "tau"):
             header += [f"{prefix}{i}" for i in range(1, n + 1)]
         header += ["x", "y", "z", "x_d", "y_d", "z_d"]
-        table = np.column_stack([self.t, self.q, self.dq, self.q_d, self.tau, self.x, self.x_d])
-        return header, table
+        parts = [self.t, self.q, self.dq, self.q_d, self.tau, self.x, self.x_d]
+        for name in _STAGE_ARRAYS:
+            if getattr(self, name) is not None:
+                header += [f"{name}{i}" for i in range(1, n + 1)]
+                parts.append(getattr(self, name))
+        return header, np.column_stack(parts)
 
     def run_record(self) -> dict:
         """``run.json``: status, message, stop time, counters and the run information."""
@@ -189,6 +201,7 @@ class Result:
         np.savetxt(text, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
         write_text(directory / "timeseries.csv", text.getvalue())
         arrays = {name: getattr(self, name) for name in _ARRAYS}
+        arrays |= {name: getattr(self, name) for name in _STAGE_ARRAYS if getattr(self, name) is not None}
         arrays |= {f"signal_{name}": value for name, value in self.signals.items()}
         if self.funnel_bound is not None:
             arrays["funnel_bound"] = self.funnel_bound
@@ -217,6 +230,7 @@ class Result:
         with np.load(directory / "arrays.npz") as data:
             arrays = {name: data[name] for name in data.files}
         signals = {name[len("signal_"):]: arrays.pop(name) for name in list(arrays) if name.startswith("signal_")}
-        return cls(**{name: arrays[name] for name in _ARRAYS}, signals=signals, counters=record["counters"],
+        return cls(**{name: arrays[name] for name in _ARRAYS}, **{name: arrays.get(name) for name in _STAGE_ARRAYS},
+                   signals=signals, counters=record["counters"],
                    funnel_bound=arrays.get("funnel_bound"), info=RunInfo.from_dict(record),
                    status=record["status"], message=record["message"], stop_time=record["stop_time"])

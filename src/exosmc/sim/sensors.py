@@ -1,0 +1,148 @@
+"""Joint sensors of the real device: encoder quantisation, measurement noise, and the velocity the
+controller gets (the true one, or a filtered backward difference of the measured position).
+
+One kernel, :func:`measure_kernel`, is the sensor of both loops: :class:`EncoderSensor.measure`
+(the reference loop) and the compiled loop call it with the same table, noise and state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from exosmc.jit import compile_kernel
+from exosmc.schema import option, validate_options
+
+VELOCITIES = ("true", "difference")
+#: Rows of the sensor table.
+TABLE_ROWS = ("step", "noise_std", "difference", "cutoff")
+
+
+def measure_kernel(table, noise, k, state, dt, q, dq, q_out, dq_out):
+    """The measured (q, dq) at sample k, written into ``q_out``, ``dq_out`` (n,).
+
+    table : (4, n): encoder step rad (0: exact), noise standard deviation rad, 1.0 for the
+    velocity by difference (0.0: the true velocity), the difference's low-pass cut-off Hz (0: none).
+    noise : (m, n) standard normal draws (row k is this sample's; a single row of zeros when the
+    noise is off). state : (2n + 1,) the last measured position, the filtered velocity, and 1.0 once
+    a sample has been measured. dt : the sampling period, s.
+
+    q_m = step round((q + std w_k) / step); the velocity by difference is (q_m,k - q_m,k-1) / dt
+    through y_k = y_k-1 + a (x_k - y_k-1), a = 1 - exp(-2 pi f_c dt), and 0 at the first sample.
+    """
+    n = q.shape[0]
+    started = state[2 * n] > 0.0
+    row = k if noise.shape[0] > 1 else 0
+    for i in range(n):
+        value = q[i]
+        std = table[1, i]
+        if std > 0.0:
+            value = value + std * noise[row, i]
+        step = table[0, i]
+        if step > 0.0:
+            value = step * math.floor(value / step + 0.5)
+        q_out[i] = value
+        if table[2, i] > 0.0:
+            raw = (value - state[i]) / dt if started else 0.0
+            cutoff = table[3, i]
+            if cutoff > 0.0 and started:
+                a = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
+                raw = state[n + i] + a * (raw - state[n + i])
+            state[n + i] = raw
+            dq_out[i] = raw
+        else:
+            dq_out[i] = dq[i]
+        state[i] = value
+    state[2 * n] = 1.0
+
+
+measure_kernel = compile_kernel(measure_kernel)
+
+
+def ideal_table(n: int) -> np.ndarray:
+    """The sensor table of a sensor that measures the true state."""
+    return np.zeros((len(TABLE_ROWS), n))
+
+
+@dataclass
+class EncoderSensor:
+    """Incremental encoders behind the gears, optionally noisy, and the controller's velocity.
+
+    Parameters
+    ----------
+    encoder_counts : int
+        Counts per joint revolution after the gear, 0: exact positions; in [0, 2^32].
+    noise_std : float
+        Gaussian measurement noise, rad, in [0, 0.1] (drawn from the run's Generator).
+    velocity : {"true", "difference"}
+        The true joint velocity, or the backward difference of the measured position.
+    velocity_cutoff : float
+        Hz, first-order low-pass of the difference, in [0, 1e4]; 0: none.
+    """
+
+    kind: ClassVar[str] = "encoder"
+
+    encoder_counts: int = option(0, "int", low=0, high=2**32, doc="counts per joint revolution (0: exact)")
+    noise_std: float = option(0.0, "number", low=0.0, high=0.1, unit="rad", doc="Gaussian measurement noise")
+    velocity: str = option("true", "string", choices=VELOCITIES,
+                           doc='"true", or "difference" of the measured position')
+    velocity_cutoff: float = option(0.0, "number", low=0.0, high=1e4, unit="Hz",
+                                    doc="low-pass of the velocity by difference (0: none)")
+    _n: int = field(default=0, init=False, repr=False)
+
+    def __post_init__(self):
+        validate_options(self, "sensors")
+        self._rng, self._k, self._noise, self._dt = None, 0, np.zeros((1, 0)), 1.0
+        self._state = np.zeros(1)
+        self._table = ideal_table(0)
+
+    @property
+    def ideal(self) -> bool:
+        """Whether it measures the true state (no quantisation, no noise, the true velocity)."""
+        return self.encoder_counts == 0 and self.noise_std == 0.0 and self.velocity == "true"
+
+    @property
+    def step(self) -> float:
+        """The encoder step, rad (0: exact)."""
+        return 2.0 * math.pi / self.encoder_counts if self.encoder_counts else 0.0
+
+    def table(self, n: int) -> np.ndarray:
+        """The (4, n) table :func:`measure_kernel` takes."""
+        out = ideal_table(n)
+        out[0], out[1] = self.step, self.noise_std
+        out[2], out[3] = (1.0 if self.velocity == "difference" else 0.0), self.velocity_cutoff
+        return out
+
+    def reset(self, n: int, rng: np.random.Generator | None = None) -> None:
+        """Forget the past samples; the noise will be drawn from ``rng`` (needed when noise_std > 0)."""
+        if self.noise_std > 0.0 and rng is None:
+            raise ValueError("sensors.noise_std > 0 needs a numpy.random.Generator (simulate(..., rng=))")
+        self._n, self._rng, self._k = n, rng, 0
+        self._state = np.zeros(2 * n + 1)
+        self._table = self.table(n)
+        self._noise = np.zeros((1, n))
+
+    def prepare(self, samples: int, dt: float) -> None:
+        """Draw the noise of a run of ``samples`` samples at ``dt`` s (after :meth:`reset`)."""
+        self._dt = float(dt)
+        if self.noise_std > 0.0:
+            self._noise = self._rng.standard_normal((samples, self._n))
+
+    def kernel_arrays(self) -> tuple:
+        """(table, noise, state): what the compiled loop hands to :func:`measure_kernel`."""
+        return self._table, self._noise, self._state
+
+    def measure(self, t: float, q: np.ndarray, dq: np.ndarray):
+        """(q_measured rad, dq_measured rad/s), each (n,), at the next sample."""
+        q_out, dq_out = np.empty(self._n), np.empty(self._n)
+        measure_kernel(self._table, self._noise, self._k, self._state, self._dt, q, dq, q_out, dq_out)
+        self._k += 1
+        return q_out, dq_out
+
+    def describe(self) -> dict:
+        """Plain data for reports."""
+        return {"kind": self.kind, "encoder_counts": self.encoder_counts, "step_rad": self.step,
+                "noise_std": self.noise_std, "velocity": self.velocity, "velocity_cutoff": self.velocity_cutoff}

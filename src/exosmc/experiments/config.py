@@ -32,6 +32,7 @@ from exosmc.plant import DEFAULT_SEED, SCENARIOS, make_plant, part_types, scenar
 from exosmc.robots import DEFAULT_ROBOT_FILE
 from exosmc.schema import OptionError, Spec, check_table, from_table, option, plain, specs, to_table
 from exosmc.sim import SimOptions
+from exosmc.sim.actuators import DeviceActuator
 from exosmc.sim.sensors import EncoderSensor
 from exosmc.task import RectangleTask
 from exosmc.task.options import TaskOptions
@@ -120,6 +121,7 @@ class Config:
     plant: PlantConfig = field(default_factory=PlantConfig)
     controller: dict = field(default_factory=dict)
     sensors: EncoderSensor = field(default_factory=EncoderSensor)
+    actuators: DeviceActuator = field(default_factory=DeviceActuator)
 
     @classmethod
     def from_dict(cls, document: dict, base_dir: Path | None = None) -> "Config":
@@ -129,7 +131,7 @@ class Config:
         ``[controller.<name>]`` tables are accepted.
         """
         tables = {"robot": RobotConfig, "sim": SimOptions, "task": TaskOptions, "plant": PlantConfig,
-                  "controller": dict, "sensors": EncoderSensor}
+                  "controller": dict, "sensors": EncoderSensor, "actuators": DeviceActuator}
         try:
             check_table("", document, {}, extra=tuple(tables))
         except OptionError as error:
@@ -148,11 +150,13 @@ class Config:
                                 parts=_check_parts(plant_table))
             controller = _check_controllers(document.get("controller", {}))
             sensors = from_table(EncoderSensor, document.get("sensors", {}), "sensors")
+            actuators = from_table(DeviceActuator, document.get("actuators", {}), "actuators")
         except ConfigError:
             raise
         except (OptionError, TypeError, ValueError) as error:
             raise ConfigError(str(error)) from None
-        return cls(robot=robot, sim=sim, task=task, plant=plant, controller=controller, sensors=sensors)
+        return cls(robot=robot, sim=sim, task=task, plant=plant, controller=controller, sensors=sensors,
+                   actuators=actuators)
 
     @classmethod
     def from_toml(cls, path: str | Path | None) -> "Config":
@@ -212,6 +216,7 @@ class Config:
             "controller": {name: {**registry.default_gains(registry.controller_class(name)),
                                   **self.controller_gains(name)} for name in names},
             "sensors": to_table(self.sensors),
+            "actuators": to_table(self.actuators),
         })
 
     def to_toml(self, n: int = 7, controllers=()) -> str:
@@ -249,13 +254,17 @@ class Setup:
         return self.config.plant.seed
 
     def stages(self) -> dict:
-        """The keywords of :func:`exosmc.simulate` for this setup's sensors: none for exact ones;
-        else the sensor and a Generator of its own, seeded from the plant's seed (every run of the
-        setup, whichever controller, sees the same measurement noise)."""
-        sensor = self.config.sensors
-        if sensor.ideal:
-            return {}
-        return {"sensor": sensor, "rng": np.random.default_rng([self.seed, SENSOR_STREAM])}
+        """The keywords of :func:`exosmc.simulate` for this setup's sensors and actuators: none for
+        ideal ones; else the stages and a Generator of their own, seeded from the plant's seed (every
+        run of the setup, whichever controller, sees the same noise and jitter)."""
+        out = {}
+        if not self.config.sensors.ideal:
+            out["sensor"] = self.config.sensors
+        if not self.config.actuators.ideal:
+            out["actuator"] = self.config.actuators
+        if out:
+            out["rng"] = np.random.default_rng([self.seed, SENSOR_STREAM])
+        return out
 
     def plant_at(self, scale: float):
         """This setup's plant with every part ``scale`` times as large (the same seed)."""

@@ -55,9 +55,10 @@ plant_acceleration = compile_kernel(plant_acceleration, inline="always")
 
 
 def rk4_plant_step(model, friction, stops, q, dq, tau, tau_p, h, work):
-    """One Runge-Kutta step of the plant under the held torque tau (n,) N m, in place on q, dq.
+    """One Runge-Kutta step of the plant, in place on q, dq.
 
-    tau_p : (3, n) N m, the time-only torques at the step's start, middle and end (a row block of
+    tau : (3, n) N m, the actuator torque at the step's start, middle and end (one row thrice when
+    it is held); tau_p : (3, n) N m, the time-only torques at the same times (a row block of
     :func:`~exosmc.plant.parts.perturbation.perturbation_block`); friction, stops: the tables of
     :func:`plant_acceleration`; h s; work: :func:`workspace_size`.
     """
@@ -68,17 +69,17 @@ def rk4_plant_step(model, friction, stops, q, dq, tau, tau_p, h, work):
     rest = work[9 * n:]
     half = 0.5 * h
     for i in range(n):
-        u[i] = tau[i] + tau_p[0, i]
+        u[i] = tau[0, i] + tau_p[0, i]
     plant_acceleration(model, friction, stops, q, dq, u, a1, rest)
     rk4_stage(q, dq, dq, a1, half, x, v2)
     for i in range(n):
-        u[i] = tau[i] + tau_p[1, i]
+        u[i] = tau[1, i] + tau_p[1, i]
     plant_acceleration(model, friction, stops, x, v2, u, a2, rest)
     rk4_stage(q, dq, v2, a2, half, x, v3)
     plant_acceleration(model, friction, stops, x, v3, u, a3, rest)
     rk4_stage(q, dq, v3, a3, h, x, v4)
     for i in range(n):
-        u[i] = tau[i] + tau_p[2, i]
+        u[i] = tau[2, i] + tau_p[2, i]
     plant_acceleration(model, friction, stops, x, v4, u, a4, rest)
     rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h, q, dq)
 

@@ -46,10 +46,12 @@ class KernelStepper:
         self._stages = np.zeros((self.BLOCK * substeps, 3, n))
         self._work = np.zeros(kernels.workspace_size(n))
         self._block = -1
+        self._held = np.zeros((1, 3, n))
 
-    def advance(self, k: int, q: np.ndarray, dq: np.ndarray, tau: np.ndarray):
-        """(q, dq) at sample k + 1 (new arrays) from (q, dq) at sample k under the held torque tau
-        (n,) N m."""
+    def advance(self, k: int, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, stage_tau=None):
+        """(q, dq) at sample k + 1 (new arrays) from (q, dq) at sample k under the torque tau (n,)
+        N m held, or ``stage_tau`` (substeps, 3, n) N m at every stage (an actuator whose torque
+        moves within the sample)."""
         block = k // self.BLOCK
         if block != self._block:
             first = block * self.BLOCK
@@ -58,11 +60,16 @@ class KernelStepper:
                                             self._substeps, self._stages)
             self._block = block
         q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)  # stepped in place
-        tau = np.ascontiguousarray(tau, dtype=float)
+        if stage_tau is None:
+            self._held[0] = tau
+            stage_tau, one = self._held, True
+        else:
+            one = False
         pk, stages, work, h = self._kernel, self._stages, self._work, self._h
         base = (k - block * self.BLOCK) * self._substeps
         for j in range(self._substeps):
-            kernels.rk4_plant_step(pk.model, pk.friction, pk.stops, q, dq, tau, stages[base + j], h, work)
+            kernels.rk4_plant_step(pk.model, pk.friction, pk.stops, q, dq, stage_tau[0 if one else j],
+                                   stages[base + j], h, work)
         return q, dq
 
 
@@ -104,8 +111,9 @@ class Stepper:
         self._stage = [[rows[i] for i in part] for part in np.split(where.reshape(-1), 3)]
         self._block = block
 
-    def advance(self, k: int, q: np.ndarray, dq: np.ndarray, tau: np.ndarray):
-        """(q, dq) at sample k + 1 from (q, dq) at sample k under the held torque tau (n,) N m."""
+    def advance(self, k: int, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, stage_tau=None):
+        """(q, dq) at sample k + 1 from (q, dq) at sample k under the held torque tau (n,) N m
+        (a Python plant takes an actuator's sample average, not its stage torques)."""
         h, forced = self._h, self._forced
         if self._sample is None:
             for _ in range(self._substeps):
@@ -132,7 +140,7 @@ class PlainStepper:
         self._substeps = substeps
         self._h = float(self._times[1] - self._times[0]) / substeps if len(self._times) > 1 else 0.0
 
-    def advance(self, k: int, q: np.ndarray, dq: np.ndarray, tau: np.ndarray):
+    def advance(self, k: int, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, stage_tau=None):
         """(q, dq) at sample k + 1, as :meth:`Stepper.advance`."""
         t0 = self._times[k]
         for j in range(self._substeps):

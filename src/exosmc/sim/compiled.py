@@ -14,7 +14,7 @@ from exosmc.plant.kernels import rk4_plant_step
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_block
 from exosmc.sim.monitors import state_within, torque_finite
 from exosmc.sim.sensors import measure_kernel
-from exosmc.sim.stages import saturate_into
+from exosmc.sim.actuators import actuate_kernel
 
 #: Codes of the first entry :func:`closed_loop` returns.
 GOING, TORQUE_NOT_FINITE, STATE_DIVERGED = 0, 1, 2
@@ -22,7 +22,7 @@ GOING, TORQUE_NOT_FINITE, STATE_DIVERGED = 0, 1, 2
 
 def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_applied,
                 model, friction, stops, amplitude, omega, phase, step_time, step_amplitude, scale,
-                sensor, noise, sensor_state, dt,
+                sensor, noise, sensor_state, dt, actuator, jitter, actuator_state, stage_tau,
                 times, q_d, dq_d, ddq_d, first, last, substeps, h, limit, saturated, max_speed,
                 q, dq, q_m, dq_m, q_rec, dq_rec, q_m_rec, dq_m_rec, command_rec, tau_rec, signals_rec,
                 command, stages, plant_work):
@@ -45,7 +45,7 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
         if not torque_finite(command):
             return TORQUE_NOT_FINITE, k
         tau = tau_rec[k]
-        saturate_into(command, limit, saturated, tau)
+        actuate_kernel(actuator, jitter, k, actuator_state, command, limit, saturated, dt, substeps, stage_tau, tau)
         for i in range(n):
             q_rec[k, i] = q[i]
             dq_rec[k, i] = dq[i]
@@ -67,7 +67,7 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
                                min(BLOCK, steps - start), h, substeps, stages)
         base = (k - block * BLOCK) * substeps
         for j in range(substeps):
-            rk4_plant_step(model, friction, stops, q, dq, tau, stages[base + j], h, plant_work)
+            rk4_plant_step(model, friction, stops, q, dq, stage_tau[j], stages[base + j], h, plant_work)
         if not state_within(q, dq, max_speed):
             return STATE_DIVERGED, k + 1
     return GOING, last
@@ -82,7 +82,7 @@ if AVAILABLE:
     SIGNATURE = types.UniTuple(int64, 2)(
         types.FunctionType(LAW_SIGNATURE), _fixed2, _fixed2, _vector, _table, _vector, _vector, boolean,
         _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed1, _fixed2, float64,
-        _fixed2, _fixed2, _vector, float64,
+        _fixed2, _fixed2, _vector, float64, _fixed2, _fixed1, _table, _cube,
         _fixed1, _fixed2, _fixed2, _fixed2, int64, int64, int64, float64, _fixed1, int64[::1], float64,
         _vector, _vector, _vector, _vector, _table, _table, _table, _table, _table, _table, _cube,
         _vector, _cube, _vector)

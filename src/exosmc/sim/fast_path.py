@@ -16,6 +16,7 @@ from exosmc.jit import AVAILABLE, ready
 from exosmc.plant import kernels
 from exosmc.plant.parts.perturbation import BLOCK
 from exosmc.sim.compiled import GOING, closed_loop
+from exosmc.sim.actuators import DeviceActuator, ideal_arrays
 from exosmc.sim.sensors import EncoderSensor, ideal_table
 from exosmc.sim.stages import IdealActuator, IdealSensor
 
@@ -38,7 +39,7 @@ def blocker(plant, controller, sensor, actuator, monitors) -> str | None:
         return reason
     if type(sensor) not in (IdealSensor, EncoderSensor):
         return f"sensor {type(sensor).__name__} has no compiled kernel"
-    if type(actuator) is not IdealActuator:
+    if type(actuator) not in (IdealActuator, DeviceActuator):
         return f"actuator {type(actuator).__name__} has no compiled kernel"
     if monitors:
         return f"monitor {type(monitors[0]).__name__} has no compiled kernel"
@@ -61,7 +62,12 @@ def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, sub
     n, m = q.shape[0], times.shape[0]
     steps = m - 1
     h = float(times[1] - times[0]) / substeps if m > 1 else 0.0  # as the plant's steppers form it
-    limit = np.full(n, np.inf) if actuator.limit is None else actuator.limit
+    if isinstance(actuator, DeviceActuator):
+        actuator_table, jitter, actuator_state, limit = actuator.kernel_arrays()
+    else:  # the ideal actuator: the saturated command at once
+        actuator_table, jitter, actuator_state = ideal_arrays(n)
+        limit = np.full(n, np.inf) if actuator.limit is None else actuator.limit
+    stage_tau = np.zeros((substeps, 3, n))
     q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)
     command = np.zeros(n)
     q_m, dq_m = np.zeros(n), np.zeros(n)
@@ -81,7 +87,7 @@ def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, sub
         last = min(k + CHUNK, steps + 1)
         code, k = loop(law.function, law.model, law.gains, law.state, law.signals, law.applied, law.work,
                               track, pk.model, pk.friction, pk.stops, *pk.perturbation, sensor_table, noise,
-                              sensor_state, dt, *contiguous, k, last, substeps, h, limit, actuator.saturated,
+                              sensor_state, dt, actuator_table, jitter, actuator_state, stage_tau, *contiguous, k, last, substeps, h, limit, actuator.saturated,
                               max_speed, q, dq, q_m, dq_m, recorder.q, recorder.dq, recorder.q_meas,
                               recorder.dq_meas, recorder.tau_cmd, recorder.tau, signals, command, stages,
                               plant_work)

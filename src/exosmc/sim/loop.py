@@ -15,6 +15,7 @@ from exosmc.control.contract import HasCounters, HasFunnel, HasSignals, NeedsApp
 from exosmc.plant.stepper import PlainStepper
 from exosmc.schema import OptionError, plain
 from exosmc.sim import compiled, fast_path
+from exosmc.sim.actuators import DeviceActuator
 from exosmc.sim.monitors import DivergenceMonitor, Stop
 from exosmc.sim.options import SimOptions
 from exosmc.sim.recorder import Recorder
@@ -119,7 +120,10 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
 
     limit = options.torque_limits(plant.robot.effort_limits)
     sensor = IdealSensor() if sensor is None else sensor
-    actuator = IdealActuator(limit) if actuator is None else actuator
+    if actuator is None:
+        actuator = IdealActuator(limit)
+    elif isinstance(actuator, DeviceActuator) and actuator.limit is None and limit is not None:
+        actuator = actuator.with_limit(limit)  # the drives saturate at sim.torque_limit
     watch = (DivergenceMonitor(options.max_speed, controller.name), *monitors)
     controller.reset()
     sensor.reset(n, rng)
@@ -129,6 +133,10 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     prepare = getattr(sensor, "prepare", None)
     if callable(prepare):  # a sensor that draws its noise for the run
         prepare(len(t), dt)
+    prepare = getattr(actuator, "prepare", None)
+    if callable(prepare):  # an actuator that draws its jitter, and holds a torque per stage
+        prepare(len(t), dt, substeps)
+    stage_torques = getattr(actuator, "stage_torques", None)
     recorder = Recorder(t, q_d, dq_d, ddq_d)
     why_not = fast_path.blocker(plant, controller, sensor, actuator, monitors) if options.loop != "reference" else None
     if options.loop == "compiled" and why_not is not None:
@@ -192,7 +200,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
             applied = tau
         if k == steps:
             break
-        q, dq = advance(k, q, dq, tau)
+        q, dq = advance(k, q, dq, tau) if stage_torques is None else advance(k, q, dq, tau, stage_torques())
         for monitor in watch:
             stop = monitor.check_state(times[k + 1], q, dq)
             if stop is not None:

@@ -7,8 +7,9 @@ Run: ``python benchmarks/bench_control.py [--batch 64]``. Prints, side by side i
 2. one 8-s run at 1 kHz on the ``paper`` plant with ``exosmc.simulate`` (the compiled loop, and
    the reference loop for comparison) against a bare computed-torque loop written here on
    Pinocchio with the same RK4: target 0.3 for the PPF-FTSMC (goal 0.2);
-3. ``exosmc.simulate_batch`` of 64 ``paper`` plants (64 seeds), time per run against the same bare
-   loop: target 0.15 (goal 0.1);
+3. ``exosmc.simulate_batch`` of 64 ``paper`` plants (64 seeds), wall time per run against the
+   same bare loop, on one thread per core (the default) and on one thread (the core time of a run):
+   target 0.15 (goal 0.1);
 4. the first call's compilation: a fresh process with an empty compilation cache, against the
    same with the cache filled.
 
@@ -130,6 +131,9 @@ def main() -> int:
     plants = [exosmc.make_plant(robot, "paper", rng=seed) for seed in range(args.batch)]
     t_batch = {cls.name: timed(lambda: exosmc.simulate_batch(plants, cls(robot), task, dt=dt), repeats=1)
                / len(plants) for cls in classes}
+    t_serial = {cls.name: timed(lambda: exosmc.simulate_batch(plants, cls(robot), task, dt=dt, workers=1), repeats=1)
+                / len(plants) for cls in classes}
+    cores = min(os.cpu_count() or 1, len(plants))
     with tempfile.TemporaryDirectory() as cache:
         cold = first_call(cache)
         warm = first_call(cache)
@@ -145,8 +149,10 @@ def main() -> int:
               f"{targets.get(name, ''):>8}")
     print(f"{'simulate ppf-ftsmc, paper, reference loop':<52} {t_reference:10.3f} s {t_reference / t_bare:8.2f}")
     for name, t in t_batch.items():
-        print(f"{f'simulate_batch {name}, {len(plants)} paper plants, per run':<52} {t:10.3f} s "
+        print(f"{f'simulate_batch {name}, {len(plants)} plants, {cores} threads, per run':<52} {t:10.3f} s "
               f"{t / t_bare:8.2f} {'<= 0.15':>8}")
+    for name, t in t_serial.items():
+        print(f"{f'  the same on one thread (core time per run)':<52} {t:10.3f} s {t / t_bare:8.2f}   {name}")
     print(f"first call, empty compilation cache: import + robot + task {cold[0]:.1f} s, "
           f"first run of each controller {cold[1]:.1f} s")
     print(f"first call, filled cache:            import + robot + task {warm[0]:.1f} s, "

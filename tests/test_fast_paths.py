@@ -145,6 +145,18 @@ def test_batch_equals_runs_one_by_one(robot, task):
     assert not np.array_equal(batch[0].q, batch[1].q)  # the plants do differ
 
 
+@needs_numba
+def test_a_batch_on_two_threads_equals_the_batch_on_one(robot, task):
+    plants = [exosmc.make_plant(robot, "paper", rng=seed) for seed in range(5)]
+    controller = exosmc.PPFTSMC(robot)
+    one = exosmc.simulate_batch(plants, controller, task, duration=1.0, workers=1)
+    two = exosmc.simulate_batch(plants, controller, task, duration=1.0, workers=2)
+    for a, b in zip(one, two):
+        _assert_same_run(a, b)
+    with pytest.raises(ValueError, match=r"workers = 0 is out of range; allowed: \[1, 64\]"):
+        exosmc.simulate_batch(plants, controller, task, workers=0)
+
+
 def test_batch_refuses_what_it_cannot_share(robot, task):
     plants = [exosmc.make_plant(robot, "nominal")] * 2
     with pytest.raises(TypeError, match="rngs="):

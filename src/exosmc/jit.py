@@ -7,6 +7,7 @@ import hashlib
 import math
 import os
 import shutil
+import threading
 import time
 from pathlib import Path
 
@@ -77,13 +78,19 @@ def compile_kernel(function, signature=None, **options):
     return kernel
 
 
+_READY = threading.Lock()
+
+
 def ready(kernel):
-    """``kernel`` compiled for the signature given to :func:`compile_kernel` (once; from the cache
-    when it is there), with no other compilation allowed; unchanged without one or without numba."""
+    """``kernel`` compiled for the signature given to :func:`compile_kernel` (once, whichever thread
+    asks first; from the cache when it is there), with no other compilation allowed; unchanged
+    without one or without numba."""
     signature = getattr(kernel, "_exosmc_signature", None)
     if signature is not None and not kernel.signatures:
-        kernel.compile(signature)
-        kernel.disable_compile()
+        with _READY:
+            if not kernel.signatures:
+                kernel.compile(signature)
+                kernel.disable_compile()
     return kernel
 
 

@@ -25,6 +25,7 @@ made (from the on-disk cache after the first time); without numba the same funct
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -141,6 +142,16 @@ class CompiledLaw:
         tau = np.empty(self.robot.n)
         k.function(k.model, t, q, dq, q_d, dq_d, ddq_d, k.applied, k.gains, k.state, k.signals, tau, k.work)
         return tau
+
+    def clone(self):
+        """A controller of the same law and gains with arrays of its own (for a run on another
+        thread: the model and gain tables are shared, read-only)."""
+        twin = copy.copy(self)
+        k = self.law_kernel
+        twin.law_kernel = LawKernel(function=k.function, model=k.model, gains=k.gains, state=k.state.copy(),
+                                    signals=k.signals.copy(), applied=k.applied.copy(), work=np.zeros_like(k.work),
+                                    signal_names=k.signal_names)
+        return twin
 
     def reset(self) -> None:
         """Back to the state before a run; the signals are NaN until the first call."""

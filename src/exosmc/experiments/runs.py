@@ -23,15 +23,17 @@ def run_controller(setup, ref: str, progress=None, **sim_overrides) -> Result:
     return simulate(setup.plant, controller, setup.task, options=options, progress=progress, **setup.stages())
 
 
-def run_batch(setup, ref: str, plants, progress=None, **sim_overrides) -> list[Result]:
+def run_batch(setup, ref: str, plants, progress=None, workers: int | None = None, **sim_overrides) -> list[Result]:
     """Controller ``ref`` of the setup on each of ``plants`` along the setup's task, in one
-    :func:`exosmc.simulate_batch`; diverged runs are kept as data, as in :func:`run_controller`."""
+    :func:`exosmc.simulate_batch` (``workers`` threads); diverged runs are kept as data, as in
+    :func:`run_controller`."""
     options = dataclasses.replace(setup.sim, on_divergence="return", **sim_overrides)
     controller = check_initial_error(setup, ref, options.initial_error)
     stages = setup.stages()
     rng = stages.pop("rng", None)
     rngs = None if rng is None else [np.random.default_rng([setup.seed, SENSOR_STREAM]) for _ in plants]
-    return simulate_batch(plants, controller, setup.task, options=options, progress=progress, rngs=rngs, **stages)
+    return simulate_batch(plants, controller, setup.task, options=options, progress=progress, rngs=rngs,
+                          workers=workers, **stages)
 
 
 def check_initial_error(setup, ref: str, initial_error=None):

@@ -76,7 +76,8 @@ def run_scales(job: dict) -> list[dict]:
         registry.controller_class(ref)
     setup = _setup(job["config"], 1.0, job["controllers"])
     plants = [setup.plant if scale == 1.0 else setup.plant_at(scale) for scale in job["scales"]]
-    results = run_batch(setup, job["controller"], plants, **_overrides(job))
+    # one thread: the sweep's processes already use the cores
+    results = run_batch(setup, job["controller"], plants, workers=1, **_overrides(job))
     wall = (time.perf_counter() - started) / len(plants)
     return [_row(job, scale, job["dt"], result, wall) for scale, result in zip(job["scales"], results)]
 

@@ -2,28 +2,40 @@
 
 from __future__ import annotations
 
+import copy
+import os
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from typing import Callable, Sequence
 
+from exosmc.sim import fast_path
 from exosmc.sim.loop import resolve_options, sample_times, simulate
 from exosmc.sim.result import Result
+from exosmc.sim.stages import IdealActuator, IdealSensor
 
 
 def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None = None,
-                   progress: Callable[[int, int], None] | None = None, **options) -> list[Result]:
+                   progress: Callable[[int, int], None] | None = None, workers: int | None = None,
+                   **options) -> list[Result]:
     """``[simulate(p, controller, task, **options) for p in plants]``, the task's reference
-    computed once; each run on the compiled loop when its components allow.
+    computed once; each run on the compiled loop when its components allow, ``workers`` of them at
+    once (threads: the compiled loop releases the GIL).
 
     Parameters
     ----------
     plants : sequence of Plant
         True plants (they may differ in every part and seed; all with the controller's n joints).
     controller : Controller
-        Reset before each run; after the call it holds the last run's state.
+        Reset before each run. With one worker it holds the last run's state after the call; with
+        more, each run has a clone of it (:meth:`~exosmc.control.kernel.CompiledLaw.clone`) and
+        the sensor and actuator are copied per run.
     task : RectangleTask
     rngs : sequence of numpy.random.Generator or None
         One per plant, for the stages (``simulate``'s ``rng``).
     progress : callable or None
         progress(done, total) after each run.
+    workers : int or None
+        Runs at once, in [1, 64]; None: one per core. More than one needs every run on the
+        compiled loop and a controller with ``clone()``; otherwise the runs go one by one.
     **options
         Any keyword of :func:`exosmc.simulate` (``dt``, ``options=``, ``sensor``, ...) but ``rng``
         and ``progress``.
@@ -48,11 +60,39 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
     if any(p.n != n for p in plants):
         raise ValueError("simulate_batch: every plant must have the same number of joints")
     reference = task.reference(sample_times(opts, task, n))  # shared by the runs, which only read it
+    workers = min(os.cpu_count() or 1, len(plants)) if workers is None else workers
+    if not 1 <= workers <= 64:
+        raise ValueError(f"simulate_batch: workers = {workers!r} is out of range; allowed: [1, 64]")
+    if workers > 1 and _parallel(plants, controller, stages, opts):
+        return _in_threads(plants, rngs, controller, task, opts, reference, stages, workers, progress)
     results = []
     for i, (plant, rng) in enumerate(zip(plants, rngs)):
         results.append(simulate(plant, controller, task, options=opts, rng=rng, reference=reference, **stages))
         if progress is not None:
             progress(i + 1, len(plants))
+    return results
+
+
+def _parallel(plants, controller, stages, opts) -> bool:
+    """Whether every run takes the compiled loop and each can have its own controller."""
+    if opts.loop == "reference" or not callable(getattr(controller, "clone", None)):
+        return False
+    sensor, actuator = stages.get("sensor") or IdealSensor(), stages.get("actuator") or IdealActuator()
+    return all(fast_path.blocker(p, controller, sensor, actuator, stages.get("monitors", ())) is None for p in plants)
+
+
+def _in_threads(plants, rngs, controller, task, opts, reference, stages, workers, progress) -> list[Result]:
+    def one(plant, rng):
+        own = {k: v if k == "monitors" else copy.deepcopy(v) for k, v in stages.items()}
+        return simulate(plant, controller.clone(), task, options=opts, rng=rng, reference=reference, **own)
+
+    results: list = [None] * len(plants)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(one, plant, rng): i for i, (plant, rng) in enumerate(zip(plants, rngs))}
+        for done, future in enumerate(as_completed(futures), start=1):
+            results[futures[future]] = future.result()
+            if progress is not None:
+                progress(done, len(plants))
     return results
 
 

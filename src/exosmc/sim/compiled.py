@@ -86,4 +86,5 @@ if AVAILABLE:
         _fixed1, _fixed2, _fixed2, _fixed2, int64, int64, int64, float64, _fixed1, int64[::1], float64,
         _vector, _vector, _vector, _vector, _table, _table, _table, _table, _table, _table, _cube,
         _vector, _cube, _vector)
-    closed_loop = compile_kernel(closed_loop, SIGNATURE)
+    # nogil: simulate_batch runs several of these at once, one per thread
+    closed_loop = compile_kernel(closed_loop, SIGNATURE, nogil=True)

@@ -11,7 +11,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from exosmc.jit import compile_kernel
+from exosmc.sim.actuators import actuate_kernel, ideal_arrays
 
 
 @runtime_checkable
@@ -54,31 +54,6 @@ class IdealSensor:
         return {"kind": "ideal"}
 
 
-def saturate_into(tau, limit, counts, out):
-    """``out`` = tau (n,) N m clipped to +-limit (n,) N m (inf: no limit); ``counts`` (n,) int64 is
-    incremented where it clipped. The kernel both loops call."""
-    for i in range(tau.shape[0]):
-        value = tau[i]
-        if value > limit[i]:
-            value = limit[i]
-            counts[i] += 1
-        elif value < -limit[i]:
-            value = -limit[i]
-            counts[i] += 1
-        out[i] = value
-
-
-saturate_into = compile_kernel(saturate_into, inline="always")
-
-
-def saturate(tau: np.ndarray, limit: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """tau clipped to +-limit (N m), a new array; ``counts`` (n,) int64 is incremented where it
-    clipped, in place."""
-    out = np.empty(tau.shape[0])
-    saturate_into(np.ascontiguousarray(tau, dtype=float), np.ascontiguousarray(limit, dtype=float), counts, out)
-    return out
-
-
 class IdealActuator:
     """The commanded torque is applied at once and exactly, optionally clipped to a limit.
 
@@ -100,10 +75,18 @@ class IdealActuator:
     def reset(self, n: int, rng=None) -> None:
         """Zero the saturation counts."""
         self.saturated = np.zeros(n, dtype=np.int64)
+        self._arrays, self._stages = ideal_arrays(n), np.zeros((1, 3, n))
 
     def apply(self, t: float, tau: np.ndarray) -> np.ndarray:
-        """The command, clipped to the limit if there is one."""
-        return tau if self.limit is None else saturate(tau, self.limit, self.saturated)
+        """The command, clipped to the limit if there is one (the device actuator's kernel with
+        nothing but the saturation, as the compiled loop runs it)."""
+        if self.limit is None:
+            return tau
+        table, jitter, state = self._arrays
+        out = np.empty(tau.shape[0])
+        actuate_kernel(table, jitter, 0, state, np.ascontiguousarray(tau, dtype=float), self.limit, self.saturated,
+                       1.0, 1, self._stages, out)
+        return out
 
     def counters(self) -> dict:
         """``saturated_samples``: per joint, the samples whose command was clipped."""

@@ -1,6 +1,6 @@
 """The closed loop as one compiled kernel: the reference loop of :func:`exosmc.simulate`, sample by
-sample in the same order, over the same kernels (the controller's law, the plant step, tau_p
-blocks, saturation, the divergence tests), without Python between the samples.
+sample in the same order, over the same kernels (the sensor, the controller's law, the actuator,
+the plant step, tau_p blocks, the divergence tests), without Python between the samples.
 
 The law is passed as a first-class function of :data:`exosmc.control.kernel.LAW_SIGNATURE`, so
 this kernel is compiled (and cached) once, whatever the controller.
@@ -12,9 +12,9 @@ from exosmc.control.kernel import LAW_SIGNATURE
 from exosmc.jit import AVAILABLE, compile_kernel
 from exosmc.plant.kernels import rk4_plant_step
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_block
+from exosmc.sim.actuators import actuate_kernel
 from exosmc.sim.monitors import state_within, torque_finite
 from exosmc.sim.sensors import measure_kernel
-from exosmc.sim.actuators import actuate_kernel
 
 #: Codes of the first entry :func:`closed_loop` returns.
 GOING, TORQUE_NOT_FINITE, STATE_DIVERGED = 0, 1, 2
@@ -29,9 +29,11 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
     """Samples k = first .. last - 1 of a run; (code, k) with code :data:`GOING` when they all went.
 
     Per sample k, as :func:`exosmc.simulate`: the sensor's measurement of the state
-    (:func:`~exosmc.sim.sensors.measure_kernel`), the law's command at t_k from it; the torque test (code :data:`TORQUE_NOT_FINITE` at k, nothing recorded at k);
-    saturation; the record of sample k; unless k is the last sample, ``substeps`` RK4 steps of the
-    plant and the state test at k + 1 (code :data:`STATE_DIVERGED`, the state at k + 1 left in q,
+    (:func:`~exosmc.sim.sensors.measure_kernel`); the law's command at t_k from it; the torque
+    test (code :data:`TORQUE_NOT_FINITE` at k, nothing recorded at k); the actuator
+    (:func:`~exosmc.sim.actuators.actuate_kernel`: the torque at every stage of the sample); the
+    record of sample k; unless k is the last sample, ``substeps`` RK4 steps of the plant and the
+    state test at k + 1 (code :data:`STATE_DIVERGED`, the state at k + 1 left in q,
     dq). q, dq (n,) carry the state between calls; ``applied`` the last applied torque (updated only
     when ``track_applied``: the laws that ask for it).
     """

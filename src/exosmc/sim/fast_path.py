@@ -1,8 +1,8 @@
 """When :func:`exosmc.simulate` can run the whole loop compiled, and the call that does it.
 
 The compiled loop (:func:`exosmc.sim.compiled.closed_loop`) takes a controller with a compiled
-law kernel, a plant whose parts all have kernels, the ideal sensor and actuator and no monitor
-besides divergence; :func:`blocker` names the first component that is not so, and the loop then
+law kernel, a plant whose parts all have kernels, the ideal or encoder sensor, the ideal or device
+actuator and no monitor besides divergence; :func:`blocker` names the first component that is not so, and the loop then
 runs on the reference path.
 """
 

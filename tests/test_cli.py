@@ -200,7 +200,8 @@ def test_simulate_writes_the_five_files_and_marks_them_complete(nominal_cli_runs
     run = nominal_cli_runs[name]
     assert run["code"] == 0, run["stderr"]
     assert sorted(p.name for p in run["dir"].iterdir()) == ["COMPLETE.json", "arrays.npz", "config.toml",
-                                                            "metrics.json", "run.json", "timeseries.csv"]
+                                                            "events.csv", "metrics.json", "run.json",
+                                                            "timeseries.csv"]
     assert is_complete(run["dir"])
     # Not a terminal: the progress bar says once that the run is done.
     assert re.fullmatch(rf"{re.escape(name)}: done in \d+\.\d s\n", run["stderr"])

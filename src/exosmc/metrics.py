@@ -88,5 +88,6 @@ def compute_metrics(result, transient: float = DEFAULT_TRANSIENT, band: float = 
         "time_in_band_all": None if np.isnan(settle).any() else float(settle.max()),
         "saturated_samples": int(np.sum(counters.get("saturated_samples", 0))),
         "status": result.status,
+        "events": list(getattr(result, "events", [])),
         "stop_time": result.stop_time,
     }

@@ -33,6 +33,7 @@ from exosmc.robots import DEFAULT_ROBOT_FILE
 from exosmc.schema import OptionError, Spec, check_table, from_table, option, plain, specs, to_table
 from exosmc.sim import SimOptions
 from exosmc.sim.actuators import DeviceActuator
+from exosmc.sim.safety import SafetyMonitor
 from exosmc.sim.sensors import EncoderSensor
 from exosmc.task import RectangleTask
 from exosmc.task.options import TaskOptions
@@ -122,6 +123,7 @@ class Config:
     controller: dict = field(default_factory=dict)
     sensors: EncoderSensor = field(default_factory=EncoderSensor)
     actuators: DeviceActuator = field(default_factory=DeviceActuator)
+    safety: SafetyMonitor = field(default_factory=SafetyMonitor)
 
     @classmethod
     def from_dict(cls, document: dict, base_dir: Path | None = None) -> "Config":
@@ -131,7 +133,8 @@ class Config:
         ``[controller.<name>]`` tables are accepted.
         """
         tables = {"robot": RobotConfig, "sim": SimOptions, "task": TaskOptions, "plant": PlantConfig,
-                  "controller": dict, "sensors": EncoderSensor, "actuators": DeviceActuator}
+                  "controller": dict, "sensors": EncoderSensor, "actuators": DeviceActuator,
+                  "safety": SafetyMonitor}
         try:
             check_table("", document, {}, extra=tuple(tables))
         except OptionError as error:
@@ -151,12 +154,13 @@ class Config:
             controller = _check_controllers(document.get("controller", {}))
             sensors = from_table(EncoderSensor, document.get("sensors", {}), "sensors")
             actuators = from_table(DeviceActuator, document.get("actuators", {}), "actuators")
+            safety = from_table(SafetyMonitor, document.get("safety", {}), "safety")
         except ConfigError:
             raise
         except (OptionError, TypeError, ValueError) as error:
             raise ConfigError(str(error)) from None
         return cls(robot=robot, sim=sim, task=task, plant=plant, controller=controller, sensors=sensors,
-                   actuators=actuators)
+                   actuators=actuators, safety=safety)
 
     @classmethod
     def from_toml(cls, path: str | Path | None) -> "Config":
@@ -217,6 +221,7 @@ class Config:
                                   **self.controller_gains(name)} for name in names},
             "sensors": to_table(self.sensors),
             "actuators": to_table(self.actuators),
+            "safety": {k: v for k, v in to_table(self.safety).items() if v is not None},
         })
 
     def to_toml(self, n: int = 7, controllers=()) -> str:
@@ -254,15 +259,18 @@ class Setup:
         return self.config.plant.seed
 
     def stages(self) -> dict:
-        """The keywords of :func:`exosmc.simulate` for this setup's sensors and actuators: none for
-        ideal ones; else the stages and a Generator of their own, seeded from the plant's seed (every
-        run of the setup, whichever controller, sees the same noise and jitter)."""
+        """The keywords of :func:`exosmc.simulate` for this setup's sensors, actuators and safety
+        monitor: none for ideal ones and a monitor with every condition off; the stages come with a
+        Generator of their own, seeded from the plant's seed (every run of the setup, whichever
+        controller, sees the same noise and jitter)."""
         out = {}
         if not self.config.sensors.ideal:
             out["sensor"] = self.config.sensors
         if not self.config.actuators.ideal:
             out["actuator"] = self.config.actuators
-        if out:
+        if self.config.safety.active:
+            out["safety"] = self.config.safety
+        if "sensor" in out or "actuator" in out:
             out["rng"] = np.random.default_rng([self.seed, SENSOR_STREAM])
         return out
 

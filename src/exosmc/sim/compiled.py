@@ -14,6 +14,7 @@ from exosmc.plant.kernels import rk4_plant_step
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_block
 from exosmc.sim.actuators import actuate_kernel
 from exosmc.sim.monitors import state_within, torque_finite
+from exosmc.sim.safety import safety_step
 from exosmc.sim.sensors import measure_kernel
 
 #: Codes of the first entry :func:`closed_loop` returns.
@@ -23,6 +24,7 @@ GOING, TORQUE_NOT_FINITE, STATE_DIVERGED = 0, 1, 2
 def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_applied,
                 model, friction, stops, amplitude, omega, phase, step_time, step_amplitude, scale,
                 sensor, noise, sensor_state, dt, actuator, jitter, actuator_state, stage_tau,
+                safety_on, safety, safety_flags, bound, safety_state,
                 times, q_d, dq_d, ddq_d, first, last, substeps, h, limit, saturated, max_speed,
                 q, dq, q_m, dq_m, q_rec, dq_rec, q_m_rec, dq_m_rec, command_rec, tau_rec, signals_rec,
                 command, stages, plant_work):
@@ -42,8 +44,12 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
     block = -1
     for k in range(first, last):
         measure_kernel(sensor, noise, k, sensor_state, dt, q, dq, q_m, dq_m)
-        law(nominal, times[k], q_m, dq_m, q_d[k], dq_d[k], ddq_d[k], applied, gains, state, signals, command,
-            law_work)
+        if not (safety_on and safety_state[n + 1] > 0.0):  # after a protective stop the law is off
+            law(nominal, times[k], q_m, dq_m, q_d[k], dq_d[k], ddq_d[k], applied, gains, state, signals, command,
+                law_work)
+        if safety_on:
+            safety_step(safety, safety_flags, bound[k if bound.shape[0] > 1 else 0], safety_state, nominal, times[k],
+                        q_m, dq_m, q_d[k], command, law_work)
         if not torque_finite(command):
             return TORQUE_NOT_FINITE, k
         tau = tau_rec[k]
@@ -85,6 +91,7 @@ if AVAILABLE:
         types.FunctionType(LAW_SIGNATURE), _fixed2, _fixed2, _vector, _table, _vector, _vector, boolean,
         _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed1, _fixed2, float64,
         _fixed2, _fixed2, _vector, float64, _fixed2, _fixed1, _table, _cube,
+        boolean, _fixed2, _fixed1, _fixed2, _vector,
         _fixed1, _fixed2, _fixed2, _fixed2, int64, int64, int64, float64, _fixed1, int64[::1], float64,
         _vector, _vector, _vector, _vector, _table, _table, _table, _table, _table, _table, _cube,
         _vector, _cube, _vector)

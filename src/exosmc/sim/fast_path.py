@@ -47,7 +47,7 @@ def blocker(plant, controller, sensor, actuator, monitors) -> str | None:
 
 
 def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, substeps: int, max_speed: float,
-        recorder, progress=None):
+        recorder, progress=None, safety=None):
     """The whole run in the compiled loop, recorded into ``recorder``.
 
     Returns
@@ -68,6 +68,10 @@ def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, sub
         actuator_table, jitter, actuator_state = ideal_arrays(n)
         limit = np.full(n, np.inf) if actuator.limit is None else actuator.limit
     stage_tau = np.zeros((substeps, 3, n))
+    if safety is not None:
+        safety_table, safety_flags, bound, safety_state, _ = safety.kernel_arrays()
+    else:
+        safety_table, safety_flags, bound, safety_state = np.zeros((6, n)), np.zeros(2), np.zeros((1, n)), np.zeros(n + 6)
     q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)
     command = np.zeros(n)
     q_m, dq_m = np.zeros(n), np.zeros(n)
@@ -87,7 +91,8 @@ def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, sub
         last = min(k + CHUNK, steps + 1)
         code, k = loop(law.function, law.model, law.gains, law.state, law.signals, law.applied, law.work,
                               track, pk.model, pk.friction, pk.stops, *pk.perturbation, sensor_table, noise,
-                              sensor_state, dt, actuator_table, jitter, actuator_state, stage_tau, *contiguous, k, last, substeps, h, limit, actuator.saturated,
+                              sensor_state, dt, actuator_table, jitter, actuator_state, stage_tau,
+                              safety is not None, safety_table, safety_flags, bound, safety_state, *contiguous, k, last, substeps, h, limit, actuator.saturated,
                               max_speed, q, dq, q_m, dq_m, recorder.q, recorder.dq, recorder.q_meas,
                               recorder.dq_meas, recorder.tau_cmd, recorder.tau, signals, command, stages,
                               plant_work)

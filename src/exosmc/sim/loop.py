@@ -20,6 +20,7 @@ from exosmc.sim.monitors import DivergenceMonitor, Stop
 from exosmc.sim.options import SimOptions
 from exosmc.sim.recorder import Recorder
 from exosmc.sim.result import DIVERGED, OK, Result, RunInfo
+from exosmc.sim.safety import PROTECTIVE_STOP
 from exosmc.sim.stages import IdealActuator, IdealSensor
 
 
@@ -57,7 +58,7 @@ class ProvidesStepper(Protocol):
 def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torque_limit=None, *,
              initial_error=None, duration: float | None = None, max_speed: float = 100.0,
              on_divergence: str = "raise", loop: str = "auto", options: SimOptions | None = None, sensor=None,
-             actuator=None, monitors=(), rng: np.random.Generator | None = None,
+             actuator=None, monitors=(), safety=None, rng: np.random.Generator | None = None,
              progress: Callable[[int, int], None] | None = None, reference=None) -> Result:
     """Run ``controller`` on ``plant`` along ``task`` and record everything.
 
@@ -80,6 +81,9 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         command clipped to ``torque_limit``).
     monitors : sequence of Monitor
         Checks after each sample, besides the divergence monitor.
+    safety : exosmc.sim.safety.SafetyMonitor or None
+        Checks the measurements and the command every sample; its protective stop replaces the
+        controller from the first violation on (status ``"protective-stop"``, one event).
     rng : numpy.random.Generator or None
         Given to the stages' ``reset`` (sensor noise and the like).
     progress : callable or None
@@ -137,6 +141,9 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     if callable(prepare):  # an actuator that draws its jitter, and holds a torque per stage
         prepare(len(t), dt, substeps)
     stage_torques = getattr(actuator, "stage_torques", None)
+    if safety is not None:
+        funnel_all = controller.funnel_bound(t) if isinstance(controller, HasFunnel) else None
+        safety.reset(getattr(controller, "robot", None) or plant.robot, funnel_all, len(t))
     recorder = Recorder(t, q_d, dq_d, ddq_d)
     why_not = fast_path.blocker(plant, controller, sensor, actuator, monitors) if options.loop != "reference" else None
     if options.loop == "compiled" and why_not is not None:
@@ -152,13 +159,18 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
                    sensor=_describe(sensor), actuator=_describe(actuator))
 
     def finish(upto: int, stop: Stop | None) -> Result:
+        event = None if safety is None else safety.event()
+        if stop is None and event is not None:
+            stop = Stop(PROTECTIVE_STOP, f"protective stop at t = {event['t']:.4f} s: joint {event['joint']} "
+                        f"{event['kind']} ({event['detail']:.4g})", event["t"], (event["joint"],))
         counters = dict(controller.counters()) if isinstance(controller, HasCounters) else {}
         counters |= actuator.counters()
         funnel = controller.funnel_bound(t) if isinstance(controller, HasFunnel) else None
         return recorder.result(upto, robot=plant.robot, task=task, info=info, counters=counters,
                                funnel_bound=funnel, status=OK if stop is None else stop.status,
                                message="" if stop is None else stop.message,
-                               stop_time=None if stop is None else stop.time)
+                               stop_time=None if stop is None else stop.time,
+                               events=[] if event is None else [event])
 
     def stopped(upto: int, stop: Stop) -> Result:
         partial = finish(upto, stop)
@@ -168,7 +180,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
 
     if use_compiled:
         code, k, q, dq, command = fast_path.run(controller, plant, sensor, actuator, t, q_d, dq_d, ddq_d, q, dq,
-                                                substeps, options.max_speed, recorder, progress)
+                                                substeps, options.max_speed, recorder, progress, safety)
         if code == compiled.TORQUE_NOT_FINITE:
             return stopped(k, watch[0].check_torque(float(t[k]), command))
         if code == compiled.STATE_DIVERGED:
@@ -187,9 +199,14 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         q_m, dq_m = measure(times[k], q, dq)
         if applied is not None:
             controller.applied_torque(applied)
-        command = controller.torque(times[k], q_m, dq_m, ref_q[k], ref_dq[k], ref_ddq[k])
-        if type(command) is not np.ndarray or command.shape != shape or command.dtype is not F64:
-            command = _as_torque(controller, command, n, times[k])
+        if safety is not None and safety.stopped:  # after a protective stop the controller is off
+            command = np.zeros(n)
+        else:
+            command = controller.torque(times[k], q_m, dq_m, ref_q[k], ref_dq[k], ref_ddq[k])
+            if type(command) is not np.ndarray or command.shape != shape or command.dtype is not F64:
+                command = _as_torque(controller, command, n, times[k])
+        if safety is not None:
+            command = safety.step(times[k], q_m, dq_m, ref_q[k], command)
         for monitor in watch:
             stop = monitor.check_torque(times[k], command)
             if stop is not None:

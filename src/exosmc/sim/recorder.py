@@ -36,7 +36,7 @@ class Recorder:
                 self.signals[name][k] = value
 
     def result(self, upto: int, *, robot, task, info, counters: dict, funnel_bound, status: str,
-               message: str = "", stop_time: float | None = None) -> Result:
+               message: str = "", stop_time: float | None = None, events=()) -> Result:
         """The first ``upto`` samples as a :class:`Result`; x from the forward kinematics of ``robot``."""
         t, q = self.t[:upto], self.q[:upto]
         x = robot.end_effector_path(q)
@@ -46,4 +46,4 @@ class Recorder:
                       x_d=np.asarray(task.position(t)).reshape(-1, 3),
                       signals={k: v[:upto] for k, v in (self.signals or {}).items()}, counters=counters,
                       funnel_bound=None if funnel_bound is None else funnel_bound[:upto], info=info,
-                      status=status, message=message, stop_time=stop_time)
+                      status=status, message=message, stop_time=stop_time, events=list(events))

@@ -102,6 +102,8 @@ class Result:
         Why it stopped early ("" when ok).
     stop_time : float or None
         s, when a stopped run was stopped (None when ok).
+    events : list of dict
+        What the safety monitor recorded: t s, joint (1-based), kind, detail (the value).
     """
 
     t: np.ndarray
@@ -119,6 +121,7 @@ class Result:
     q_meas: np.ndarray | None = None
     dq_meas: np.ndarray | None = None
     tau_cmd: np.ndarray | None = None
+    events: list = field(default_factory=list)
     info: RunInfo = field(default_factory=lambda: RunInfo("?"))
     status: str = OK
     message: str = ""
@@ -180,7 +183,7 @@ class Result:
     def run_record(self) -> dict:
         """``run.json``: status, message, stop time, counters and the run information."""
         return {"status": self.status, "message": self.message, "stop_time": self.stop_time,
-                "counters": self.counters, **self.info.to_dict()}
+                "counters": self.counters, "events": self.events, **self.info.to_dict()}
 
     def save(self, directory) -> Path:
         """Write ``timeseries.csv`` (for reading), ``arrays.npz`` (every array, exact),
@@ -200,6 +203,8 @@ class Result:
         text = io.StringIO()
         np.savetxt(text, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
         write_text(directory / "timeseries.csv", text.getvalue())
+        rows = "".join(f"{e['t']:.10g},{e['joint']},{e['kind']},{e['detail']:.10g}\n" for e in self.events)
+        write_text(directory / "events.csv", "t,joint,kind,detail\n" + rows)
         arrays = {name: getattr(self, name) for name in _ARRAYS}
         arrays |= {name: getattr(self, name) for name in _STAGE_ARRAYS if getattr(self, name) is not None}
         arrays |= {f"signal_{name}": value for name, value in self.signals.items()}
@@ -233,4 +238,5 @@ class Result:
         return cls(**{name: arrays[name] for name in _ARRAYS}, **{name: arrays.get(name) for name in _STAGE_ARRAYS},
                    signals=signals, counters=record["counters"],
                    funnel_bound=arrays.get("funnel_bound"), info=RunInfo.from_dict(record),
-                   status=record["status"], message=record["message"], stop_time=record["stop_time"])
+                   status=record["status"], message=record["message"], stop_time=record["stop_time"],
+                   events=record.get("events", []))

@@ -1,0 +1,208 @@
+"""A safety monitor after the spirit of IEC 80601-2-78: limits from a risk analysis, checked on the
+measurements every sample, and a protective stop at the first violation.
+
+Conditions, each off unless given: the measured position leaves the software limits
+``position_margin`` inside the mechanical ones; |measured velocity| > ``max_speed``; |commanded
+torque| > ``max_torque``; |measured tracking error| > ``max_error``; the measured error leaves the
+controller's funnel (``funnel_exit``, for a controller with one); a measured position jumps by more
+than ``max_jump`` in one sample (an implausible measurement).
+
+At the first violation the monitor records one event (time, joint, condition, value) and from that
+sample on replaces the controller: ``on_stop = "hold"`` commands gravity compensation on the
+nominal model and damping, rnea(q_m, 0, 0) - ``hold_damping`` dq_m (the arm decelerates and is
+held), ``"torque-off"`` commands zero. The run goes on to its end with the status
+:data:`PROTECTIVE_STOP`. One kernel, :func:`safety_step`, is the monitor of both loops.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from exosmc.jit import compile_kernel
+from exosmc.model import rbd_kernels
+from exosmc.schema import option, validate_options
+
+#: Status of a run that the monitor stopped.
+PROTECTIVE_STOP = "protective-stop"
+#: The conditions, in the order they are checked (the event's code is the index + 1).
+CONDITIONS = ("position", "speed", "torque", "error", "funnel", "jump")
+ON_STOP = ("hold", "torque-off")
+
+
+def _violation(table, q_m, dq_m, q_d, command, bound, previous, started, state):
+    n = q_m.shape[0]
+    for code in range(6):
+        for i in range(n):
+            if code == 0:
+                value = q_m[i]
+                bad = value < table[0, i] or value > table[1, i]
+            elif code == 1:
+                value = dq_m[i]
+                bad = abs(value) > table[2, i]
+            elif code == 2:
+                value = command[i]
+                bad = abs(value) > table[3, i]
+            elif code == 3:
+                value = q_m[i] - q_d[i]
+                bad = abs(value) > table[4, i]
+            elif code == 4:
+                value = q_m[i] - q_d[i]
+                bad = abs(value) >= bound[i]
+            else:
+                value = q_m[i] - previous[i]
+                bad = started and abs(value) > table[5, i]
+            if bad:
+                state[n + 4], state[n + 3], state[n + 5] = code + 1.0, float(i), value
+                return True
+    return False
+
+
+_violation = compile_kernel(_violation, inline="always")
+
+
+def safety_step(table, flags, bound, state, model, t, q_m, dq_m, q_d, command, work):
+    """The monitor at one sample, after the controller: check, and once stopped replace ``command``
+    (n,) N m in place by the protective-stop torque. Returns whether the run is stopped.
+
+    table : (6, n) lower and upper software limits rad, max speed rad/s, max torque N m, max error
+    rad, max jump rad (inf: off). flags : (2,) the stop (0: hold, 1: torque-off), the hold's damping
+    N m s/rad. bound : (n,) this sample's funnel bound rad (inf: none). state : (n + 6,) the last
+    measured position, 1.0 once started, 1.0 once stopped, then the event's time s, joint (0-based),
+    condition code and value. model : the nominal robot, packed (for the hold's gravity torque).
+    """
+    n = q_m.shape[0]
+    if state[n + 1] == 0.0:
+        if _violation(table, q_m, dq_m, q_d, command, bound, state, state[n] > 0.0, state):
+            state[n + 1], state[n + 2] = 1.0, t
+    for i in range(n):
+        state[i] = q_m[i]
+    state[n] = 1.0
+    if state[n + 1] == 0.0:
+        return False
+    if flags[0] == 0.0:  # hold: gravity compensation and damping
+        zero = work[:n]
+        for i in range(n):
+            zero[i] = 0.0
+        rbd_kernels.rnea(model, q_m, zero, zero, command, work[n:])
+        for i in range(n):
+            command[i] = command[i] - flags[1] * dq_m[i]
+    else:
+        for i in range(n):
+            command[i] = 0.0
+    return True
+
+
+safety_step = compile_kernel(safety_step)
+
+
+def _limit(value) -> float:
+    return math.inf if value is None else float(value)
+
+
+@dataclass
+class SafetyMonitor:
+    """The monitor's limits (each None: that condition off) and its stop.
+
+    Parameters
+    ----------
+    position_margin : float or None
+        rad inside Table I's limits, in [0, 1].
+    max_speed : float or None
+        rad/s, > 0.
+    max_torque : float or None
+        N m, > 0.
+    max_error : float or None
+        rad, > 0.
+    funnel_exit : bool
+        Stop when the measured error leaves a funnel controller's funnel.
+    max_jump : float or None
+        rad in one sample, > 0.
+    on_stop : {"hold", "torque-off"}
+    hold_damping : float
+        N m s/rad, in [0, 100].
+    """
+
+    position_margin: float | None = option(None, "number", low=0.0, high=1.0, unit="rad",
+                                           doc="software limits inside Table I's (None: off)")
+    max_speed: float | None = option(None, "number", low=0.0, high=100.0, low_open=True, unit="rad/s",
+                                     doc="largest measured joint speed (None: off)")
+    max_torque: float | None = option(None, "number", low=0.0, high=1e4, low_open=True, unit="N m",
+                                      doc="largest commanded torque (None: off)")
+    max_error: float | None = option(None, "number", low=0.0, high=3.2, low_open=True, unit="rad",
+                                     doc="largest measured tracking error (None: off)")
+    funnel_exit: bool = option(False, "bool", doc="stop when the measured error leaves the funnel")
+    max_jump: float | None = option(None, "number", low=0.0, high=3.2, low_open=True, unit="rad",
+                                    doc="largest measured position change in one sample (None: off)")
+    on_stop: str = option("hold", "string", choices=ON_STOP, doc="hold with gravity compensation, or torque off")
+    hold_damping: float = option(2.0, "number", low=0.0, high=100.0, unit="N m s/rad", doc="damping of the hold")
+
+    def __post_init__(self):
+        validate_options(self, "safety")
+        self._state = np.zeros(1)
+
+    @property
+    def active(self) -> bool:
+        """Whether any condition is on."""
+        return self.funnel_exit or any(v is not None for v in (self.position_margin, self.max_speed,
+                                                                 self.max_torque, self.max_error, self.max_jump))
+
+    def reset(self, robot, funnel: np.ndarray | None, samples: int) -> None:
+        """Arm the monitor for a run of ``samples`` samples on ``robot`` (the nominal model: its
+        limits and, for the hold, its gravity), with the controller's funnel bound (samples, n) rad
+        or None."""
+        n = robot.n
+        lower, upper = robot.joint_limits
+        margin = self.position_margin
+        table = np.full((6, n), np.inf)
+        if margin is not None:
+            table[0], table[1] = lower + margin, upper - margin
+        else:
+            table[0] = -np.inf
+        table[2], table[3], table[4], table[5] = (_limit(self.max_speed), _limit(self.max_torque),
+                                                  _limit(self.max_error), _limit(self.max_jump))
+        self._table, self._model = table, robot.tables
+        self._flags = np.array([ON_STOP.index(self.on_stop), self.hold_damping], dtype=float)
+        self._bound = (np.ascontiguousarray(funnel, dtype=float) if (self.funnel_exit and funnel is not None)
+                       else np.full((1, n), np.inf))
+        self._state = np.zeros(n + 6)
+        self._work = np.zeros(n + rbd_kernels.workspace_size(n))
+        self._k = 0
+
+    def kernel_arrays(self) -> tuple:
+        """(table, flags, funnel bound (m or 1, n), state, model): what the compiled loop takes."""
+        return self._table, self._flags, self._bound, self._state, self._model
+
+    def step(self, t: float, q_m, dq_m, q_d, command: np.ndarray) -> np.ndarray:
+        """The command after the monitor at the next sample (a new array when it stopped)."""
+        n = q_m.shape[0]
+        bound = self._bound[self._k if self._bound.shape[0] > 1 else 0]
+        self._k += 1
+        out = np.array(command, dtype=float)
+        safety_step(self._table, self._flags, bound, self._state, self._model, float(t),
+                    np.ascontiguousarray(q_m, dtype=float), np.ascontiguousarray(dq_m, dtype=float),
+                    np.ascontiguousarray(q_d, dtype=float), out, self._work)
+        return out if self._state[n + 1] > 0.0 else command
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the protective stop is on."""
+        n = len(self._state) - 6
+        return n >= 0 and self._state[n + 1] > 0.0
+
+    def event(self) -> dict | None:
+        """The protective stop as plain data (time s, 1-based joint, condition, value), or None."""
+        state = self._state
+        n = len(state) - 6
+        if n < 0 or state[n + 1] == 0.0:
+            return None
+        return {"t": float(state[n + 2]), "joint": int(state[n + 3]) + 1,
+                "kind": CONDITIONS[int(state[n + 4]) - 1], "detail": float(state[n + 5])}
+
+    def describe(self) -> dict:
+        """Plain data for reports."""
+        return {"position_margin": self.position_margin, "max_speed": self.max_speed, "max_torque": self.max_torque,
+                "max_error": self.max_error, "funnel_exit": self.funnel_exit, "max_jump": self.max_jump,
+                "on_stop": self.on_stop, "hold_damping": self.hold_damping}

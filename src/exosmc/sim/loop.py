@@ -141,9 +141,10 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     if callable(prepare):  # an actuator that draws its jitter, and holds a torque per stage
         prepare(len(t), dt, substeps)
     stage_torques = getattr(actuator, "stage_torques", None)
+    # the funnel at every sample, once: the safety monitor checks against it, the Result records it
+    funnel = controller.funnel_bound(t) if isinstance(controller, HasFunnel) else None
     if safety is not None:
-        funnel_all = controller.funnel_bound(t) if isinstance(controller, HasFunnel) else None
-        safety.reset(getattr(controller, "robot", None) or plant.robot, funnel_all, len(t))
+        safety.reset(getattr(controller, "robot", None) or plant.robot, funnel, len(t))
     recorder = Recorder(t, q_d, dq_d, ddq_d)
     why_not = fast_path.blocker(plant, controller, sensor, actuator, monitors) if options.loop != "reference" else None
     if options.loop == "compiled" and why_not is not None:
@@ -165,7 +166,6 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
                         f"{event['kind']} ({event['detail']:.4g})", event["t"], (event["joint"],))
         counters = dict(controller.counters()) if isinstance(controller, HasCounters) else {}
         counters |= actuator.counters()
-        funnel = controller.funnel_bound(t) if isinstance(controller, HasFunnel) else None
         return recorder.result(upto, robot=plant.robot, task=task, info=info, counters=counters,
                                funnel_bound=funnel, status=OK if stop is None else stop.status,
                                message="" if stop is None else stop.message,

@@ -8,7 +8,7 @@ One kernel, :func:`measure_kernel`, is the sensor of both loops: :class:`Encoder
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -91,11 +91,10 @@ class EncoderSensor:
                            doc='"true", or "difference" of the measured position')
     velocity_cutoff: float = option(0.0, "number", low=0.0, high=1e4, unit="Hz",
                                     doc="low-pass of the velocity by difference (0: none)")
-    _n: int = field(default=0, init=False, repr=False)
 
     def __post_init__(self):
         validate_options(self, "sensors")
-        self._rng, self._k, self._noise, self._dt = None, 0, np.zeros((1, 0)), 1.0
+        self._n, self._rng, self._k, self._noise, self._dt = 0, None, 0, np.zeros((1, 0)), 1.0
         self._state = np.zeros(1)
         self._table = ideal_table(0)
 

@@ -265,11 +265,14 @@ def test_runs_interrupted_at_random_moments_never_leave_a_result_that_passes_for
     rng = np.random.default_rng(8)
     outcomes = []
     for trial in range(4):
-        # the compiled loop makes a run a small part of the command: start-up, the task and the
-        # figures take most of its few seconds, and the signal lands somewhere in them
+        # the compiled loop makes a run a small part of the command: the task, the runs and the
+        # figures take a second or two after the output is claimed, and the signal lands in them
         child = subprocess.Popen([*EXOSMC, "paper", "--duration", "0.3", "--seed", str(10 + trial), "--no-progress",
                                   "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        time.sleep(float(rng.uniform(0.5, 3.0)))
+        deadline = time.time() + 60
+        while child.poll() is None and not list(tmp_path.glob(".paper.partial-*")) and time.time() < deadline:
+            time.sleep(0.05)  # started, its handlers installed, the output claimed
+        time.sleep(float(rng.uniform(0.0, 2.0)))
         sig = (signal.SIGINT, signal.SIGTERM)[trial % 2]
         child.send_signal(sig)
         _, err = child.communicate(timeout=60)
@@ -303,9 +306,9 @@ def _processes_mentioning(text: str) -> list[int]:
 @pytest.mark.slow
 def test_sigterm_on_a_sweep_keeps_the_finished_points_and_stops_the_workers(tmp_path):
     out = tmp_path / "sweep-under-test"
-    # the compiled loop runs the scale sweep in well under a second: the dt sweep at 50 us (about
-    # a second a point, 24 points) is what is still running when the signal comes
-    child = subprocess.Popen([*EXOSMC, "sweep", "--duration", "4", "--dts", ",".join(["0.05"] * 12), "--workers", "2",
+    # the compiled loop runs the scale sweep in a few seconds: the dt sweep at 50 us (about a
+    # second a point, 48 points) is what is still running when the signal comes
+    child = subprocess.Popen([*EXOSMC, "sweep", "--duration", "4", "--dts", ",".join(["0.05"] * 24), "--workers", "2",
                               "--no-progress", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                              text=True)
     kept = out.with_name(out.name + ".incomplete")
@@ -314,7 +317,7 @@ def test_sigterm_on_a_sweep_keeps_the_finished_points_and_stops_the_workers(tmp_
     while not staging and time.time() < deadline:
         time.sleep(0.2)
         staging = list(tmp_path.glob(f".{out.name}.partial-*"))
-    time.sleep(4.0)  # some points finish, most do not
+    time.sleep(8.0)  # the scale batches finish (a few seconds), most of the dt points do not
     child.send_signal(signal.SIGTERM)
     _, err = child.communicate(timeout=60)
     assert child.returncode == 143, err

@@ -71,6 +71,8 @@ def test_the_target_is_saturated_and_each_clipped_sample_counted():
 
 
 def test_jitter_lands_each_update_late_by_whole_substeps_from_the_seeded_generator():
+    """Lateness u * jitter, u uniform from the run's Generator, to the nearest substep: never more
+    than ``jitter`` late (spread / h = 2.4 substeps: at most 2)."""
     substeps, dt, spread = 4, 1e-3, 6e-4
     commands = np.arange(40, dtype=float)[:, None]  # a new target every sample
     actuator = DeviceActuator(jitter=spread)
@@ -78,7 +80,8 @@ def test_jitter_lands_each_update_late_by_whole_substeps_from_the_seeded_generat
     draws = np.random.default_rng(4).random(40)
     h = dt / substeps
     for k in range(1, 40):
-        late = min(substeps, math.ceil(draws[k] * spread / h))
+        late = min(substeps, math.floor(draws[k] * spread / h + 0.5))
+        assert late * h <= spread
         expected = [k - 1.0] * late + [float(k)] * (substeps - late)
         np.testing.assert_array_equal(stages[k, :, 0, 0], expected)
         assert applied[k, 0] == pytest.approx(np.mean(expected), rel=1e-12)

@@ -27,7 +27,7 @@ from exosmc.files import COMPLETE, is_complete
 from exosmc.report import format_number
 
 COLUMNS = ["controller", "status", "mse_x", "mse_y", "mse_z", "joint_rms_max", "joint_max", "torque_rms",
-           "torque_peak", "chattering", "time_in_band", "funnel_exits", "stop_time"]
+           "torque_peak", "chattering", "time_in_band", "funnel_exits", "stop_time", "stop_reason"]
 FIGURES = ("fig_mse.png", "fig_joint_max.png", "fig_torque_peak.png", "fig_chattering.png", "fig_time_in_band.png",
            "fig_errors.png")
 FILES = ("compare.csv", "compare.md", "config.toml", "summary.json", "report.html", COMPLETE, *FIGURES)

@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -306,20 +307,23 @@ def _processes_mentioning(text: str) -> list[int]:
 @pytest.mark.slow
 def test_sigterm_on_a_sweep_keeps_the_finished_points_and_stops_the_workers(tmp_path):
     out = tmp_path / "sweep-under-test"
-    # the compiled loop runs the scale sweep in a few seconds: the dt sweep at 50 us (about a
-    # second a point, 48 points) is what is still running when the signal comes
+    # the dt sweep at 50 us (about a second a point, 48 points) is what is still running when the
+    # signal comes: it is sent once the progress lines say the scale sweep is done (however long
+    # the kernels took to compile)
     child = subprocess.Popen([*EXOSMC, "sweep", "--duration", "4", "--dts", ",".join(["0.05"] * 24), "--workers", "2",
-                              "--no-progress", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             text=True)
+                              "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     kept = out.with_name(out.name + ".incomplete")
-    staging = list(tmp_path.glob(f".{out.name}.partial-*"))
-    deadline = time.time() + 60
-    while not staging and time.time() < deadline:
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(child.stderr), daemon=True)
+    reader.start()
+    deadline = time.time() + 180
+    while not any(line.startswith("sweep scale: done") for line in list(lines)) and time.time() < deadline:
+        assert child.poll() is None, "".join(lines)
         time.sleep(0.2)
-        staging = list(tmp_path.glob(f".{out.name}.partial-*"))
-    time.sleep(8.0)  # the scale batches finish (a few seconds), most of the dt points do not
     child.send_signal(signal.SIGTERM)
-    _, err = child.communicate(timeout=60)
+    child.wait(timeout=60)
+    reader.join(timeout=10)
+    err = "".join(lines)
     assert child.returncode == 143, err
     assert "Traceback" not in err
     assert not out.exists() and kept.is_dir() and not (kept / COMPLETE).exists()

@@ -158,7 +158,8 @@ def _metrics_line(m: dict) -> str:
 
     where = stopped(m)
     if where:
-        return f"DIVERGED: {where} (partial run, no MSE)"
+        said = "STOPPED" if m.get("status") == "protective-stop" else "DIVERGED"
+        return f"{said}: {where} (no MSE)"
     return f"mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
 
 
@@ -204,6 +205,9 @@ def cmd_paper(args) -> int:
                                                       for k, v in ratio.items()))
     print(f"wrote {len(summary['files'])} files to {out} (open {out / 'report.html'})")
     print(compare_hint(_repeated_options(args)))
+    for name, entry in summary["controllers"].items():
+        if entry.get("protective_stop"):
+            print(f"{name}: {entry['protective_stop']} (the safety monitor held the arm from then on)")
     diverged = [name for name, entry in summary["controllers"].items() if entry["diverged"]]
     if diverged:
         print(f"exosmc: diverged: {', '.join(diverged)} (marked in every table)", file=sys.stderr)
@@ -265,10 +269,11 @@ def cmd_compare(args) -> int:
     summary = run_compare(setup, out, controllers=controllers, progress=bar)
     bar.close()
     print(text_table(summary["rows"]))
-    stopped = [f"{name} at t = {entry['stop_time']:.3f} s" for name, entry in summary["controllers"].items()
-               if entry["status"] != "ok"]
-    if stopped:
-        print(f"diverged: {', '.join(stopped)} (no MSE; marked in every table and figure)")
+    for status, said in (("diverged", "diverged"), ("protective-stop", "stopped by the safety monitor")):
+        stopped = [f"{name} at t = {entry['stop_time']:.3f} s" for name, entry in summary["controllers"].items()
+                   if entry["status"] == status]
+        if stopped:
+            print(f"{said}: {', '.join(stopped)} (no MSE; marked in every table and figure)")
     # a comparison looks for where controllers fail: a diverged run is a finding, not an error
     print(f"wrote {len(summary['files'])} files to {out} (open {out / 'report.html'})")
     return 0
@@ -302,6 +307,20 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+def _resignal(hook):
+    """A ``sys.unraisablehook`` that does not lose an interrupt: raised inside a finaliser or a
+    weakref callback (where Python prints and drops exceptions), Ctrl-C or SIGTERM is signalled
+    again, to land in ordinary code; anything else goes to ``hook``."""
+    def handle(unraisable):
+        if isinstance(unraisable.exc_value, Terminated):
+            signal.raise_signal(signal.SIGTERM)
+        elif isinstance(unraisable.exc_value, KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+        else:
+            hook(unraisable)
+    return handle
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """A warning on the command line: one line, no source location (it is about the run, not the code)."""
     print(f"exosmc: warning: {message}", file=sys.stderr if file is None else file)
@@ -319,9 +338,10 @@ def main(argv=None) -> int:
     from exosmc.model import RobotFileError
     from exosmc.schema import OptionError
 
-    previous = None
+    previous, unraisable = None, sys.unraisablehook
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        sys.unraisablehook = _resignal(unraisable)
     try:
         args = build_parser().parse_args(argv)
         with warnings.catch_warnings():
@@ -355,6 +375,7 @@ def main(argv=None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+            sys.unraisablehook = unraisable
 
 
 if __name__ == "__main__":

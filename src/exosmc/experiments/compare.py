@@ -2,8 +2,9 @@
 seed, side by side: one table (``compare.csv``, ``compare.md``), one figure per quantity, each
 run's files, a summary and a self-contained report.
 
-A comparison looks for where controllers fail: a run that diverges is a finding, kept as data
-(status "diverged", its stop time, no MSE), not an error.
+A comparison looks for where controllers fail: a run that diverges, or that the safety monitor
+stops, is a finding, kept as data (status "diverged" or "protective-stop", its stop time and
+reason, no MSE), not an error.
 """
 
 from __future__ import annotations
@@ -23,13 +24,15 @@ from exosmc.experiments.summary import run_facts, write_summary
 from exosmc.files import ResultDirectory, write_text
 from exosmc.plots import plot_compare_bars, plot_compare_mse, plot_error_norms
 from exosmc.report import format_number
+from exosmc.sim.faults import EVENT_PREFIX
+from exosmc.sim.safety import PROTECTIVE_STOP
 
 __all__ = ["COLUMNS", "FIGURES", "compare_controllers", "compare_hint", "compare_row", "compare_table",
-           "run_compare"]
+           "run_compare", "stop_reason"]
 
 #: Columns of compare.csv, in order (units in :data:`UNITS`).
 COLUMNS = ("controller", "status", "mse_x", "mse_y", "mse_z", "joint_rms_max", "joint_max", "torque_rms",
-           "torque_peak", "chattering", "time_in_band", "funnel_exits", "stop_time")
+           "torque_peak", "chattering", "time_in_band", "funnel_exits", "stop_time", "stop_reason")
 #: Unit of each numeric column.
 UNITS = {"mse_x": "m^2", "mse_y": "m^2", "mse_z": "m^2", "joint_rms_max": "rad", "joint_max": "rad",
          "torque_rms": "N m", "torque_peak": "N m", "chattering": "N m/s", "time_in_band": "s",
@@ -81,6 +84,14 @@ def _stopped(result_status: str) -> bool:
     return result_status != "ok"
 
 
+def stop_reason(metrics: dict) -> str | None:
+    """``"joint 2 error"``: the condition of a run's protective stop (None for a run without one)."""
+    stops = [e for e in metrics.get("events", []) if not str(e.get("kind", "")).startswith(EVENT_PREFIX)]
+    if metrics.get("status") != PROTECTIVE_STOP or not stops:
+        return None
+    return f"joint {stops[-1]['joint']} {stops[-1]['kind']}"
+
+
 def compare_row(metrics: dict) -> dict:
     """One row of the table from a run's :func:`exosmc.metrics.compute_metrics`, keys :data:`COLUMNS`.
 
@@ -88,7 +99,8 @@ def compare_row(metrics: dict) -> dict:
     partial MSE would mislead; it never stayed in the band to the end of the run), the time in band
     of a run that never entered and stayed in it, the funnel exits of a controller without a funnel,
     and the stop time of a run that went to its end. The other numbers of a stopped run cover what
-    was run.
+    was run. A protective stop (the safety monitor's) counts as stopped: from it on, the hold, not
+    the controller, drives the arm; ``stop_reason`` names its joint and condition.
     """
     status = metrics.get("status", "ok")
     stopped = _stopped(status)
@@ -110,6 +122,7 @@ def compare_row(metrics: dict) -> dict:
         else float(metrics["time_in_band_all"]),
         "funnel_exits": int(metrics["funnel_exits"]) if metrics.get("has_funnel") else None,
         "stop_time": float(metrics["stop_time"]) if stopped and metrics.get("stop_time") is not None else None,
+        "stop_reason": stop_reason(metrics),
     }
 
 
@@ -138,6 +151,8 @@ def _cell(row: dict, key: str) -> str:
     stopped = _stopped(row["status"])
     if key == "controller":
         return registry.display_name(value)
+    if isinstance(value, str):
+        return value
     if value is None:
         if key == "time_in_band" and not stopped:
             return "never"
@@ -163,7 +178,7 @@ def compare_markdown(rows: list[dict], band: float, found: list[str]) -> str:
 def text_table(rows: list[dict]) -> str:
     """The table as aligned plain text (for standard output)."""
     header = ["controller", "status", "mse_x", "mse_y", "mse_z", "joint_rms", "joint_max", "torque_rms",
-              "torque_peak", "chattering", "in_band", "exits", "stop"]
+              "torque_peak", "chattering", "in_band", "exits", "stop", "reason"]
     cells = [[row["controller"]] + c[1:] for row, c in zip(rows, compare_table(rows))]
     widths = [max(len(str(r[j])) for r in [header, *cells]) for j in range(len(header))]
     return "\n".join("  ".join(str(v).ljust(w) if j < 2 else str(v).rjust(w)

@@ -10,6 +10,7 @@ import numpy as np
 
 from exosmc.control import registry
 from exosmc.plant import part_types
+from exosmc.experiments.stages_report import device_sections
 from exosmc.report import BulletList, Figure, Heading, Paragraph, Table, format_number, write_report
 
 AXES = ("x", "y", "z")
@@ -17,14 +18,16 @@ AXES = ("x", "y", "z")
 #: Header of compare.md and of the report's table (the order of ``exosmc.experiments.compare.COLUMNS``).
 HEADER = ("controller", "status", "MSE X (m^2)", "MSE Y (m^2)", "MSE Z (m^2)", "joint RMS error, worst joint (rad)",
           "joint max error (rad)", "torque RMS, worst joint (N m)", "torque peak (N m)", "chattering (N m/s)",
-          "time in band (s)", "funnel exits", "stop time (s)")
+          "time in band (s)", "funnel exits", "stop time (s)", "stop reason")
 #: What the columns mean ({band}: the error band, rad).
 TABLE_NOTES = ("Every controller on the same plant, task and seed. MSE: workspace mean square error of x - x_d "
                "per axis. Worst joint: the largest of the joints' values. Chattering: total variation "
                "of the torques per second, summed over the joints. Time in band: the time from which every "
                "|e_i| <= {band:g} rad until the end of the run (never: it did not). Funnel exits: – for a "
-               "controller without a funnel. A run that diverged has no MSE and no time in band (a partial "
-               "run's would mislead); its other numbers cover the part that was run, up to its stop time.")
+               "controller without a funnel. A run that diverged, or that the safety monitor stopped (status "
+               "protective-stop, the reason its first violated condition), has no MSE and no time in band (a "
+               "partial run's would mislead, and after a protective stop the hold drives the arm, not the "
+               "controller); its other numbers cover the whole recording.")
 
 #: Caption of each figure, by file name (the same files as ``exosmc.experiments.compare.FIGURES``).
 FIGURE_CAPTIONS = {
@@ -122,10 +125,18 @@ def _band_finding(rows, band: float) -> str | None:
 def _diverged_finding(rows) -> str:
     stopped = [r for r in rows if r["status"] != "ok"]
     if not stopped:
-        return f"Every run went to its end: none of the {len(rows)} controllers diverged."
-    parts = [f"{_name(r['controller'])}, {r['status']} at t = {format_number(r['stop_time'])} s" for r in stopped]
-    return ("Did not go to the end: " + "; ".join(parts) + f". {'Its' if len(stopped) == 1 else 'Their'} MSE cells are empty (a partial run's MSE "
-            "would mislead); the other numbers cover the part that was run.")
+        return f"Every run went to its end: none of the {len(rows)} controllers diverged or was stopped."
+    held = [r for r in stopped if r.get("stop_reason")]
+    lost = [r for r in stopped if not r.get("stop_reason")]
+    text = []
+    if held:
+        text.append("Stopped by the safety monitor (a protective stop, then the hold): " + "; ".join(
+            f"{_name(r['controller'])} at t = {format_number(r['stop_time'])} s ({r['stop_reason']})" for r in held) + ".")
+    if lost:
+        text.append("Did not go to the end: " + "; ".join(
+            f"{_name(r['controller'])}, {r['status']} at t = {format_number(r['stop_time'])} s" for r in lost) + ".")
+    return " ".join(text) + (f" {'Its' if len(stopped) == 1 else 'Their'} MSE cells are empty (a partial run's MSE "
+                             "would mislead).")
 
 
 def _funnel_finding(rows) -> str:
@@ -230,6 +241,7 @@ def write_compare_report(path: Path, setup, summary: dict, table: list[list[str]
         Table("The run (a run that diverges is kept as data, with its stop time).", ["setting", "value"],
               [[f"sim.{k}", format_number(v)] for k, v in sim.items() if k != "on_divergence"]
               + [[f"task.{k}", format_number(v)] for k, v in summary["task"].items()]),
+        *device_sections(summary),
         Heading("Gains of every controller"),
         *_gain_tables(summary),
         Heading("Files"),

@@ -6,6 +6,9 @@
     [plant]                       PlantConfig: scenario, seed, scale
     [plant.<part>]                enabled, and the part's own fields (exosmc.plant.part_types())
     [controller.<name>]           the controller's declared gains (exosmc.control.registry)
+    [sensors] [actuators]         exosmc.sim.EncoderSensor, exosmc.sim.DeviceActuator
+    [safety]                      exosmc.sim.safety.SafetyMonitor
+    [[faults]]                    exosmc.sim.Fault, one table per fault
 
 Every table's keys, kinds and ranges come from the dataclasses, the plant parts and the
 controllers' declared gains: the defaults live there, once. Unknown keys, wrong kinds and
@@ -33,6 +36,8 @@ from exosmc.robots import DEFAULT_ROBOT_FILE
 from exosmc.schema import OptionError, Spec, check_table, from_table, option, plain, specs, to_table
 from exosmc.sim import SimOptions
 from exosmc.sim.actuators import DeviceActuator
+from exosmc.sim.device import STAGE_TABLES, scenario_stages
+from exosmc.sim.faults import Fault, check_faults
 from exosmc.sim.safety import SafetyMonitor
 from exosmc.sim.sensors import EncoderSensor
 from exosmc.task import RectangleTask
@@ -95,6 +100,34 @@ def _check_parts(plant: dict) -> dict:
     return parts
 
 
+#: The class of each stage table.
+STAGE_CLASSES = {"sim": SimOptions, "sensors": EncoderSensor, "actuators": DeviceActuator, "safety": SafetyMonitor}
+
+
+def _stages(scenario: str, given: dict) -> dict:
+    """The sim options and stages of ``scenario``, each table given laid over the scenario's."""
+    defaults = scenario_stages(scenario)
+    out = {}
+    for name in STAGE_TABLES:
+        table = given.get(name, {})
+        check_table(name, table, specs(STAGE_CLASSES[name]))
+        out[name] = from_table(STAGE_CLASSES[name], {**defaults[name], **table}, name)
+    return out
+
+
+def _read_faults(rows) -> tuple:
+    """The ``[[faults]]`` tables as Faults (ConfigError naming ``faults[i].key``)."""
+    if not isinstance(rows, list) or not all(isinstance(row, dict) for row in rows):
+        raise ConfigError("faults: expected [[faults]] tables")
+    faults = []
+    for i, row in enumerate(rows):
+        try:
+            faults.append(from_table(Fault, row, "faults"))
+        except OptionError as error:
+            raise ConfigError(str(error).replace("faults.", f"faults[{i}].", 1)) from None
+    return tuple(faults)
+
+
 def _check_controllers(tables) -> dict:
     if not isinstance(tables, dict):
         raise ConfigError("controller: expected tables [controller.<name>]")
@@ -124,6 +157,10 @@ class Config:
     sensors: EncoderSensor = field(default_factory=EncoderSensor)
     actuators: DeviceActuator = field(default_factory=DeviceActuator)
     safety: SafetyMonitor = field(default_factory=SafetyMonitor)
+    faults: tuple = ()
+    #: The [sim], [sensors], [actuators] and [safety] tables as given in the document (None: built
+    #: field by field); the scenario's stage defaults (exosmc.sim.device) lie under them.
+    tables: dict | None = field(default=None, compare=False, repr=False)
 
     @classmethod
     def from_dict(cls, document: dict, base_dir: Path | None = None) -> "Config":
@@ -134,7 +171,7 @@ class Config:
         """
         tables = {"robot": RobotConfig, "sim": SimOptions, "task": TaskOptions, "plant": PlantConfig,
                   "controller": dict, "sensors": EncoderSensor, "actuators": DeviceActuator,
-                  "safety": SafetyMonitor}
+                  "safety": SafetyMonitor, "faults": list}
         try:
             check_table("", document, {}, extra=tuple(tables))
         except OptionError as error:
@@ -145,22 +182,20 @@ class Config:
             if robot.file is not None and base_dir is not None and not Path(robot.file).is_absolute():
                 # a robot file named in a config is found beside the config, wherever it is run from
                 robot = RobotConfig(str((Path(base_dir) / robot.file).resolve()))
-            sim = from_table(SimOptions, document.get("sim", {}), "sim")
             task = from_table(TaskOptions, document.get("task", {}), "task")
             plant_table = document.get("plant", {})
             check_table("plant", plant_table, specs(PlantConfig), extra=tuple(part_types()))
             plant = PlantConfig(**{k: v for k, v in plant_table.items() if k in specs(PlantConfig)},
                                 parts=_check_parts(plant_table))
             controller = _check_controllers(document.get("controller", {}))
-            sensors = from_table(EncoderSensor, document.get("sensors", {}), "sensors")
-            actuators = from_table(DeviceActuator, document.get("actuators", {}), "actuators")
-            safety = from_table(SafetyMonitor, document.get("safety", {}), "safety")
+            given = {name: document.get(name, {}) for name in STAGE_TABLES}
+            stages = _stages(plant.scenario, given)
+            faults = _read_faults(document.get("faults", []))
         except ConfigError:
             raise
         except (OptionError, TypeError, ValueError) as error:
             raise ConfigError(str(error)) from None
-        return cls(robot=robot, sim=sim, task=task, plant=plant, controller=controller, sensors=sensors,
-                   actuators=actuators, safety=safety)
+        return cls(robot=robot, task=task, plant=plant, controller=controller, faults=faults, tables=given, **stages)
 
     @classmethod
     def from_toml(cls, path: str | Path | None) -> "Config":
@@ -192,14 +227,26 @@ class Config:
         plant = dataclasses.replace(self.plant, **{k: v for k, v in
                                                    (("scenario", scenario), ("seed", seed), ("scale", scale))
                                                    if v is not None})
-        sim = self.sim
+        stages = {}
+        if plant.scenario != self.plant.scenario:  # the new scenario's stages, under the tables given
+            stages = _stages(plant.scenario, self.given_tables())
+        sim = stages.get("sim", self.sim)
         try:
             if dt is not None or duration is not None:
                 sim = dataclasses.replace(sim, **{k: v for k, v in (("dt", dt), ("duration", duration))
                                                   if v is not None})
         except OptionError as error:
             raise ConfigError(str(error)) from None
-        return dataclasses.replace(self, plant=plant, sim=sim)
+        return dataclasses.replace(self, plant=plant, **{**stages, "sim": sim})
+
+    def given_tables(self) -> dict:
+        """The [sim], [sensors], [actuators] and [safety] tables given (for a config built field
+        by field: the options that differ from the defaults)."""
+        if self.tables is not None:
+            return self.tables
+        objects = {"sim": self.sim, "sensors": self.sensors, "actuators": self.actuators, "safety": self.safety}
+        return {name: {k: v for k, v in to_table(obj).items() if plain(v) != plain(getattr(type(obj)(), k))}
+                for name, obj in objects.items()}
 
     def controller_gains(self, name: str) -> dict:
         """The gains given for controller ``name`` ({} for its defaults)."""
@@ -222,6 +269,7 @@ class Config:
             "sensors": to_table(self.sensors),
             "actuators": to_table(self.actuators),
             "safety": {k: v for k, v in to_table(self.safety).items() if v is not None},
+            "faults": [{k: v for k, v in to_table(f).items() if v is not None} for f in self.faults],
         })
 
     def to_toml(self, n: int = 7, controllers=()) -> str:
@@ -260,7 +308,7 @@ class Setup:
 
     def stages(self) -> dict:
         """The keywords of :func:`exosmc.simulate` for this setup's sensors, actuators and safety
-        monitor: none for ideal ones and a monitor with every condition off; the stages come with a
+        monitor and faults: none for ideal ones, a monitor with every condition off and no faults; the stages come with a
         Generator of their own, seeded from the plant's seed (every run of the setup, whichever
         controller, sees the same noise and jitter)."""
         out = {}
@@ -270,6 +318,8 @@ class Setup:
             out["actuator"] = self.config.actuators
         if self.config.safety.active:
             out["safety"] = self.config.safety
+        if self.config.faults:
+            out["faults"] = self.config.faults
         if "sensor" in out or "actuator" in out:
             out["rng"] = np.random.default_rng([self.seed, SENSOR_STREAM])
         return out
@@ -309,6 +359,7 @@ def build(config: Config, controllers=(), progress=None) -> Setup:
         raise ConfigError(f"robot.file: {error}") from None
     try:
         config.sim.check_joints(robot.n)
+        check_faults(config.faults, robot.n)
     except OptionError as error:
         raise ConfigError(str(error)) from None
     plant = build_plant(config, robot)

@@ -17,6 +17,8 @@ from exosmc.files import ResultDirectory, write_text
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.summary import run_facts, write_summary
 from exosmc.plots import fig2_workspace, fig3_joints, fig4_errors, fig5_torques
+from exosmc.sim.result import DIVERGED
+from exosmc.sim.safety import PROTECTIVE_STOP
 
 __all__ = ["AXES", "PAPER_CONTROLLERS", "PAPER_TABLE_II", "measured_uncertainty", "paper_controllers", "run_paper"]
 
@@ -98,7 +100,8 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
     write_text(out / "config.toml", dumps(setup.merged))
     summary = {
         "controllers": {name: {"metrics": metrics[name], "status": r.status,
-                               "diverged": r.message if r.status != "ok" else None}
+                               "diverged": r.message if r.status == DIVERGED else None,
+                               "protective_stop": r.message if r.status == PROTECTIVE_STOP else None}
                         for name, r in results.items()},
         "paper_table_ii": paper_levels(),
         "ratio_conventional_over_proposed": ratios(metrics)["ours"],

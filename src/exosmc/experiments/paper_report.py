@@ -11,6 +11,7 @@ from exosmc.experiments.compare import compare_hint
 from exosmc.experiments.paper_reference import (CLAIMS_HEADER, PAPER_CONTROLLERS, PAPER_SMC_JOINT_ERROR,
                                                 PAPER_TABLE_II, TABLE2_HEADER, claims_rows, table2_rows)
 from exosmc.plant import DEFAULT_SEED, part_types
+from exosmc.experiments.stages_report import device_sections
 from exosmc.report import Figure, Heading, Paragraph, Table, format_number, write_report
 
 _FIGURES = (
@@ -54,6 +55,8 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
     sim = summary["sim"]
     smc_j12 = max(smc["joint_max"][0], smc["joint_max"][1])
     diverged = [registry.display_name(n) for n, entry in summary["controllers"].items() if entry["diverged"]]
+    held = [f"{registry.display_name(n)} ({entry['protective_stop']})" for n, entry in summary["controllers"].items()
+            if entry.get("protective_stop")]
     others = [n for n in metrics if n not in PAPER_CONTROLLERS]
 
     sections = [
@@ -106,6 +109,7 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
             "1/(delta phi), so an uncertainty N enters the sliding dynamics as N/phi and is met by the "
             "k deps and beta_2 |s|^nu_1 terms with gains effectively multiplied by 1/phi. "
             + (f"Diverged runs: {', '.join(diverged)}." if diverged else "No run diverged.")
+            + (f" Stopped by the safety monitor: {'; '.join(held)}." if held else "")
             + (f" Also run: {', '.join(registry.display_name(n) for n in others)} (figures and claims table)."
                if others else " Other controllers side by side: exosmc paper --controllers LIST.")
         ),
@@ -138,6 +142,7 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
             "These sizes were chosen to be plausible for the real device, not tuned per axis to hit the "
             "paper's numbers."
         ),
+        *device_sections(summary),
         Heading("What is estimated"),
         Paragraph(
             "No public source gives ETS-MARSE's link lengths or inertial parameters, and the paper gives no "

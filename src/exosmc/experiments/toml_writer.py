@@ -39,19 +39,29 @@ def _value(v) -> str:
     raise TypeError(f"cannot write {type(v).__name__} as TOML")
 
 
+def _array_of_tables(v) -> bool:
+    return isinstance(v, (list, tuple)) and len(v) > 0 and all(isinstance(x, dict) for x in v)
+
+
 def dumps(data: dict) -> str:
     """TOML text for ``data``; None values are left out (TOML has no null)."""
     lines: list[str] = []
 
     def table(prefix: str, d: dict):
-        scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and v is not None}
+        arrays = {k: v for k, v in d.items() if _array_of_tables(v)}
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and v is not None and k not in arrays}
         tables = {k: v for k, v in d.items() if isinstance(v, dict)}
-        if prefix and (scalars or not tables):
+        if prefix and (scalars or not (tables or arrays)):
             lines.append(f"\n[{prefix}]")
         for k, v in scalars.items():
             lines.append(f"{_key(k)} = {_value(v)}")
         for k, v in tables.items():
             table(f"{prefix}.{_key(k)}" if prefix else _key(k), v)
+        for k, rows in arrays.items():
+            name = f"{prefix}.{_key(k)}" if prefix else _key(k)
+            for row in rows:  # [[name]]: one table per element, scalars only
+                lines.append(f"\n[[{name}]]")
+                lines.extend(f"{_key(key)} = {_value(v)}" for key, v in row.items() if v is not None)
 
     table("", data)
     return "\n".join(lines).lstrip("\n") + "\n"

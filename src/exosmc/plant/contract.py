@@ -25,7 +25,10 @@ from exosmc.checks import register_class
 from exosmc.model.parameters import RobotParameters
 
 #: Named scenarios (see :mod:`exosmc.plant.scenarios`).
-SCENARIOS = ("nominal", "paper")
+SCENARIOS = ("nominal", "paper", "device")
+#: The scenarios whose plant is the paper's ("device" adds the end stops and, outside the plant,
+#: the device's sensors, drives and safety monitor).
+PAPER_PLANT = ("paper", "device")
 #: Seed of the plant's generator when none is given.
 DEFAULT_SEED = 2023
 #: In the "paper" scenario every part tapers by joint, shoulder to wrist.

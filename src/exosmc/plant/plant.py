@@ -7,6 +7,7 @@ never see this object: they are built from the nominal :class:`exosmc.model.Robo
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -104,6 +105,20 @@ class Plant:
         for joint_torque in self._state_torques:
             tau_total = tau_total + joint_torque(0.0, q, dq)
         return self.robot.forward_dynamics_unchecked(q, dq, tau_total)
+
+    def with_load(self, times: np.ndarray, amplitudes: np.ndarray) -> "Plant":
+        """This plant with steps of load added to tau_p: at each of ``times`` (P,) s, the joint
+        torque steps by that row of ``amplitudes`` (P, n) N m (the sudden loads of
+        :mod:`exosmc.sim.faults`; the plant's scale does not shrink them)."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if times.size == 0:
+            return self
+        tau_p = self.parts.get("perturbation")
+        if tau_p is None or not tau_p.scale > 0.0:
+            tau_p = ExternalPerturbation(n=self.n, step_time=times, step_amplitude=amplitudes)
+        else:
+            tau_p = tau_p.with_steps(times, amplitudes)
+        return dataclasses.replace(self, parts={**self.parts, "perturbation": tau_p})
 
     def kernel_blocker(self) -> str | None:
         """Why this plant has no :class:`~exosmc.plant.kernels.PlantKernel` (a torque part without a

@@ -18,6 +18,9 @@ Each part states its own share in its ``scenario_fields``:
   (0.2 .. 0.02 N m RMS) drawn from the seeded generator.
 
 Shoulder to wrist, every part tapers by joint as 1, 1, 0.6, 0.6, 0.25, 0.1, 0.1.
+
+``"device"``: the paper's plant with end stops at Table I's limits (:mod:`exosmc.plant.parts.hard_stops`);
+its encoders, drives and safety monitor are sim stages (:mod:`exosmc.sim.device`).
 """
 
 from __future__ import annotations
@@ -71,7 +74,7 @@ def make_plant(robot: Robot, scenario: str = "paper", *, rng: np.random.Generato
     ----------
     robot : Robot
         The nominal model (unchanged; the plant gets its own, perturbed copy).
-    scenario : {"paper", "nominal"}
+    scenario : {"paper", "nominal", "device"}
         Starting point for every part; see the module docstring.
     rng : numpy.random.Generator or int or None
         Draws the random parts (perturbation noise); an int is a seed; None uses ``DEFAULT_SEED``.

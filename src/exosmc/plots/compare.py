@@ -109,7 +109,7 @@ def _controller_axis(ax, names) -> None:
 def _note(fig, rows, log: bool) -> None:
     notes = []
     if any(_stopped(r) for r in rows):
-        notes.append("x: the run diverged (no bar: its numbers are partial)")
+        notes.append("x: the run diverged or was stopped by the safety monitor (no bar)")
     if log:
         notes.append("logarithmic axis")
     if notes:

@@ -53,7 +53,7 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
         raise ValueError(f"simulate_batch: {len(rngs)} generators for {len(plants)} plants")
     if not plants:
         return []
-    stage_keys = ("sensor", "actuator", "monitors", "safety")
+    stage_keys = ("sensor", "actuator", "monitors", "safety", "faults")
     stages = {k: options.pop(k) for k in stage_keys if k in options}
     opts = resolve_options(options.pop("options", None), **options)
     n = plants[0].n

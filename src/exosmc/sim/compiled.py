@@ -23,7 +23,8 @@ GOING, TORQUE_NOT_FINITE, STATE_DIVERGED = 0, 1, 2
 
 def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_applied,
                 model, friction, stops, amplitude, omega, phase, step_time, step_amplitude, scale,
-                sensor, noise, sensor_state, dt, actuator, jitter, actuator_state, stage_tau,
+                sensor, noise, sensor_faults, sensor_state, dt, actuator, jitter, actuator_faults, actuator_state,
+                stage_tau,
                 safety_on, safety, safety_flags, bound, safety_state,
                 times, q_d, dq_d, ddq_d, first, last, substeps, h, limit, saturated, max_speed,
                 q, dq, q_m, dq_m, q_rec, dq_rec, q_m_rec, dq_m_rec, command_rec, tau_rec, signals_rec,
@@ -43,7 +44,7 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
     n = q.shape[0]
     block = -1
     for k in range(first, last):
-        measure_kernel(sensor, noise, k, sensor_state, dt, q, dq, q_m, dq_m)
+        measure_kernel(sensor, noise, sensor_faults, k, times[k], sensor_state, dt, q, dq, q_m, dq_m)
         if not (safety_on and safety_state[n + 1] > 0.0):  # after a protective stop the law is off
             law(nominal, times[k], q_m, dq_m, q_d[k], dq_d[k], ddq_d[k], applied, gains, state, signals, command,
                 law_work)
@@ -53,7 +54,8 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
         if not torque_finite(command):
             return TORQUE_NOT_FINITE, k
         tau = tau_rec[k]
-        actuate_kernel(actuator, jitter, k, actuator_state, command, limit, saturated, dt, substeps, stage_tau, tau)
+        actuate_kernel(actuator, jitter, actuator_faults, k, times[k], actuator_state, command, limit, saturated, dt,
+                       substeps, stage_tau, tau)
         for i in range(n):
             q_rec[k, i] = q[i]
             dq_rec[k, i] = dq[i]
@@ -90,7 +92,7 @@ if AVAILABLE:
     SIGNATURE = types.UniTuple(int64, 2)(
         types.FunctionType(LAW_SIGNATURE), _fixed2, _fixed2, _vector, _table, _vector, _vector, boolean,
         _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed1, _fixed2, float64,
-        _fixed2, _fixed2, _vector, float64, _fixed2, _fixed1, _table, _cube,
+        _fixed2, _fixed2, _fixed2, _vector, float64, _fixed2, _fixed1, _fixed2, _table, _cube,
         boolean, _fixed2, _fixed1, _fixed2, _vector,
         _fixed1, _fixed2, _fixed2, _fixed2, int64, int64, int64, float64, _fixed1, int64[::1], float64,
         _vector, _vector, _vector, _vector, _table, _table, _table, _table, _table, _table, _cube,

@@ -17,6 +17,7 @@ from exosmc.plant import kernels
 from exosmc.plant.parts.perturbation import BLOCK
 from exosmc.sim.compiled import GOING, closed_loop
 from exosmc.sim.actuators import DeviceActuator, ideal_arrays
+from exosmc.sim.faults import no_faults
 from exosmc.sim.sensors import EncoderSensor, ideal_table
 from exosmc.sim.stages import IdealActuator, IdealSensor
 
@@ -63,22 +64,24 @@ def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, sub
     steps = m - 1
     h = float(times[1] - times[0]) / substeps if m > 1 else 0.0  # as the plant's steppers form it
     if isinstance(actuator, DeviceActuator):
-        actuator_table, jitter, actuator_state, limit = actuator.kernel_arrays()
+        actuator_table, jitter, actuator_faults, actuator_state, limit = actuator.kernel_arrays()
     else:  # the ideal actuator: the saturated command at once
-        actuator_table, jitter, actuator_state = ideal_arrays(n)
+        actuator_table, jitter, actuator_faults, actuator_state = ideal_arrays(n)
         limit = np.full(n, np.inf) if actuator.limit is None else actuator.limit
     stage_tau = np.zeros((substeps, 3, n))
     if safety is not None:
         safety_table, safety_flags, bound, safety_state, _ = safety.kernel_arrays()
     else:
-        safety_table, safety_flags, bound, safety_state = np.zeros((6, n)), np.zeros(2), np.zeros((1, n)), np.zeros(n + 6)
+        safety_table, safety_flags, bound, safety_state = (np.zeros((6, n)), np.zeros(1 + n), np.zeros((1, n)),
+                                                           np.zeros(n + 6))
     q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)
     command = np.zeros(n)
     q_m, dq_m = np.zeros(n), np.zeros(n)
     if isinstance(sensor, EncoderSensor):
-        sensor_table, noise, sensor_state = sensor.kernel_arrays()
+        sensor_table, noise, sensor_faults, sensor_state = sensor.kernel_arrays()
     else:  # the ideal sensor: the true state
-        sensor_table, noise, sensor_state = ideal_table(n), np.zeros((1, n)), np.zeros(2 * n + 1)
+        sensor_table, noise, sensor_faults, sensor_state = (ideal_table(n), np.zeros((1, n)), no_faults(),
+                                                            np.zeros(2 * n + 1))
     dt = float(times[1] - times[0]) if m > 1 else 1.0
     signals = np.full((m, len(law.signal_names), n), np.nan)
     stages = np.zeros((BLOCK * substeps, 3, n))
@@ -89,13 +92,14 @@ def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, sub
     loop = ready(closed_loop)
     while k <= steps:
         last = min(k + CHUNK, steps + 1)
-        code, k = loop(law.function, law.model, law.gains, law.state, law.signals, law.applied, law.work,
-                              track, pk.model, pk.friction, pk.stops, *pk.perturbation, sensor_table, noise,
-                              sensor_state, dt, actuator_table, jitter, actuator_state, stage_tau,
-                              safety is not None, safety_table, safety_flags, bound, safety_state, *contiguous, k, last, substeps, h, limit, actuator.saturated,
-                              max_speed, q, dq, q_m, dq_m, recorder.q, recorder.dq, recorder.q_meas,
-                              recorder.dq_meas, recorder.tau_cmd, recorder.tau, signals, command, stages,
-                              plant_work)
+        code, k = loop(law.function, law.model, law.gains, law.state, law.signals, law.applied, law.work, track,
+                       pk.model, pk.friction, pk.stops, *pk.perturbation,
+                       sensor_table, noise, sensor_faults, sensor_state, dt,
+                       actuator_table, jitter, actuator_faults, actuator_state, stage_tau,
+                       safety is not None, safety_table, safety_flags, bound, safety_state,
+                       *contiguous, k, last, substeps, h, limit, actuator.saturated, max_speed,
+                       q, dq, q_m, dq_m, recorder.q, recorder.dq, recorder.q_meas, recorder.dq_meas,
+                       recorder.tau_cmd, recorder.tau, signals, command, stages, plant_work)
         if code != GOING:
             break
         if progress is not None:

@@ -13,14 +13,16 @@ import numpy as np
 
 from exosmc.control.contract import HasCounters, HasFunnel, HasSignals, NeedsAppliedTorque
 from exosmc.plant.stepper import PlainStepper
-from exosmc.schema import OptionError, plain
+from exosmc.schema import OptionError, plain, to_table
 from exosmc.sim import compiled, fast_path
 from exosmc.sim.actuators import DeviceActuator
+from exosmc.sim.faults import DRIVE_KINDS, ENCODER_KINDS, check_faults, fault_events, fault_table, load_steps
 from exosmc.sim.monitors import DivergenceMonitor, Stop
 from exosmc.sim.options import SimOptions
 from exosmc.sim.recorder import Recorder
 from exosmc.sim.result import DIVERGED, OK, Result, RunInfo
 from exosmc.sim.safety import PROTECTIVE_STOP
+from exosmc.sim.sensors import EncoderSensor
 from exosmc.sim.stages import IdealActuator, IdealSensor
 
 
@@ -58,7 +60,7 @@ class ProvidesStepper(Protocol):
 def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torque_limit=None, *,
              initial_error=None, duration: float | None = None, max_speed: float = 100.0,
              on_divergence: str = "raise", loop: str = "auto", options: SimOptions | None = None, sensor=None,
-             actuator=None, monitors=(), safety=None, rng: np.random.Generator | None = None,
+             actuator=None, monitors=(), safety=None, faults=(), rng: np.random.Generator | None = None,
              progress: Callable[[int, int], None] | None = None, reference=None) -> Result:
     """Run ``controller`` on ``plant`` along ``task`` and record everything.
 
@@ -84,6 +86,10 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     safety : exosmc.sim.safety.SafetyMonitor or None
         Checks the measurements and the command every sample; its protective stop replaces the
         controller from the first violation on (status ``"protective-stop"``, one event).
+    faults : sequence of exosmc.sim.Fault
+        Injected into the sensor (encoder faults), the actuator (drive faults) and the plant's tau_p
+        (sudden loads); an ideal sensor or actuator is replaced by an :class:`EncoderSensor` or a
+        :class:`DeviceActuator` with nothing but the fault. Each is an event at its start.
     rng : numpy.random.Generator or None
         Given to the stages' ``reset`` (sensor noise and the like).
     progress : callable or None
@@ -123,15 +129,20 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     dq = dq_d[0].copy()
 
     limit = options.torque_limits(plant.robot.effort_limits)
+    faults = check_faults(faults, n)
+    plant = _with_loads(plant, faults)
+    encoder_faults, drive_faults = fault_table(faults, ENCODER_KINDS), fault_table(faults, DRIVE_KINDS)
     sensor = IdealSensor() if sensor is None else sensor
+    if len(encoder_faults) and type(sensor) is IdealSensor:
+        sensor = EncoderSensor()  # exact, with the fault
     if actuator is None:
-        actuator = IdealActuator(limit)
+        actuator = DeviceActuator().with_limit(limit) if len(drive_faults) else IdealActuator(limit)
     elif isinstance(actuator, DeviceActuator) and actuator.limit is None and limit is not None:
         actuator = actuator.with_limit(limit)  # the drives saturate at sim.torque_limit
     watch = (DivergenceMonitor(options.max_speed, controller.name), *monitors)
     controller.reset()
-    sensor.reset(n, rng)
-    actuator.reset(n, rng)
+    _reset_stage(sensor, EncoderSensor, "encoder", n, rng, encoder_faults)
+    _reset_stage(actuator, DeviceActuator, "drive", n, rng, drive_faults)
     for monitor in watch:
         monitor.reset()
     prepare = getattr(sensor, "prepare", None)
@@ -157,7 +168,8 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
                    gains={k: np.asarray(v).tolist() for k, v in getattr(controller, "gains", {}).items()},
                    plant=_describe(plant), dt=dt, substeps=substeps,
                    duration=float(duration), torque_limit=None if limit is None else limit.tolist(),
-                   sensor=_describe(sensor), actuator=_describe(actuator))
+                   sensor=_describe(sensor), actuator=_describe(actuator),
+                   safety=None if safety is None else safety.describe(), faults=[to_table(f) for f in faults])
 
     def finish(upto: int, stop: Stop | None) -> Result:
         event = None if safety is None else safety.event()
@@ -166,11 +178,12 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
                         f"{event['kind']} ({event['detail']:.4g})", event["t"], (event["joint"],))
         counters = dict(controller.counters()) if isinstance(controller, HasCounters) else {}
         counters |= actuator.counters()
+        events = fault_events(faults, float(t[upto - 1]) if upto else -1.0) + ([] if event is None else [event])
         return recorder.result(upto, robot=plant.robot, task=task, info=info, counters=counters,
                                funnel_bound=funnel, status=OK if stop is None else stop.status,
                                message="" if stop is None else stop.message,
                                stop_time=None if stop is None else stop.time,
-                               events=[] if event is None else [event])
+                               events=sorted(events, key=lambda e: e["t"]))
 
     def stopped(upto: int, stop: Stop) -> Result:
         partial = finish(upto, stop)
@@ -322,6 +335,27 @@ def _as_torque(controller, command, n: int, t: float) -> np.ndarray:
     if tau.shape != (n,):
         raise ValueError(f"{controller.name}.torque returned shape {tau.shape} at t = {t:.4f} s; expected ({n},)")
     return tau
+
+
+def _with_loads(plant, faults):
+    """``plant`` with the sudden loads among ``faults`` added to its tau_p."""
+    times, amplitudes = load_steps(faults, plant.n)
+    if not len(times):
+        return plant
+    if not callable(getattr(plant, "with_load", None)):
+        raise TypeError(f"a sudden-load fault needs a plant with with_load() (an exosmc.plant.Plant), "
+                        f"not {type(plant).__name__}")
+    return plant.with_load(times, amplitudes)
+
+
+def _reset_stage(stage, kind: type, what: str, n: int, rng, faults: np.ndarray) -> None:
+    """Reset a sensor or actuator before a run, handing it its faults (only ``kind`` takes them)."""
+    if not len(faults):
+        stage.reset(n, rng)
+    elif isinstance(stage, kind):
+        stage.reset(n, rng, faults=faults)
+    else:
+        raise TypeError(f"{what} faults need an exosmc.sim.{kind.__name__}, not {type(stage).__name__}")
 
 
 def _describe(stage) -> dict:

@@ -45,6 +45,10 @@ class RunInfo:
         Actuator saturation in force, N m.
     sensor, actuator : dict
         The stages' descriptions.
+    safety : dict or None
+        The safety monitor's limits (None: no monitor).
+    faults : list of dict
+        The injected faults (kind, joint, start, duration, size).
     loop : str
         "compiled" or "reference": which closed loop ran (their numbers are the same).
     loop_reason : str
@@ -60,6 +64,8 @@ class RunInfo:
     torque_limit: list | None = None
     sensor: dict = field(default_factory=dict)
     actuator: dict = field(default_factory=dict)
+    safety: dict | None = None
+    faults: list = field(default_factory=list)
     loop: str = "reference"
     loop_reason: str = ""
 
@@ -103,7 +109,9 @@ class Result:
     stop_time : float or None
         s, when a stopped run was stopped (None when ok).
     events : list of dict
-        What the safety monitor recorded: t s, joint (1-based), kind, detail (the value).
+        In time order, each fault injected (kind ``"fault <kind>"``, detail its size) and the safety
+        monitor's protective stop (kind the condition, detail the value): t s, joint (1-based),
+        kind, detail.
     """
 
     t: np.ndarray

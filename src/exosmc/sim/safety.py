@@ -23,7 +23,7 @@ import numpy as np
 
 from exosmc.jit import compile_kernel
 from exosmc.model import rbd_kernels
-from exosmc.schema import option, validate_options
+from exosmc.schema import check_length, option, validate_options
 
 #: Status of a run that the monitor stopped.
 PROTECTIVE_STOP = "protective-stop"
@@ -68,8 +68,8 @@ def safety_step(table, flags, bound, state, model, t, q_m, dq_m, q_d, command, w
     (n,) N m in place by the protective-stop torque. Returns whether the run is stopped.
 
     table : (6, n) lower and upper software limits rad, max speed rad/s, max torque N m, max error
-    rad, max jump rad (inf: off). flags : (2,) the stop (0: hold, 1: torque-off), the hold's damping
-    N m s/rad. bound : (n,) this sample's funnel bound rad (inf: none). state : (n + 6,) the last
+    rad, max jump rad (inf: off). flags : (1 + n,) the stop (0: hold, 1: torque-off), the hold's
+    damping per joint N m s/rad. bound : (n,) this sample's funnel bound rad (inf: none). state : (n + 6,) the last
     measured position, 1.0 once started, 1.0 once stopped, then the event's time s, joint (0-based),
     condition code and value. model : the nominal robot, packed (for the hold's gravity torque).
     """
@@ -88,7 +88,7 @@ def safety_step(table, flags, bound, state, model, t, q_m, dq_m, q_d, command, w
             zero[i] = 0.0
         rbd_kernels.rnea(model, q_m, zero, zero, command, work[n:])
         for i in range(n):
-            command[i] = command[i] - flags[1] * dq_m[i]
+            command[i] = command[i] - flags[1 + i] * dq_m[i]
     else:
         for i in range(n):
             command[i] = 0.0
@@ -121,8 +121,9 @@ class SafetyMonitor:
     max_jump : float or None
         rad in one sample, > 0.
     on_stop : {"hold", "torque-off"}
-    hold_damping : float
-        N m s/rad, in [0, 100].
+    hold_damping : float or (n,) list
+        N m s/rad, in [0, 100]; per joint, it must keep the sampled hold stable: b_i dt / D_ii
+        well below 1 with the drives' delay (the wrist's D_ii is about 0.015 kg m^2).
     """
 
     position_margin: float | None = option(None, "number", low=0.0, high=1.0, unit="rad",
@@ -137,9 +138,12 @@ class SafetyMonitor:
     max_jump: float | None = option(None, "number", low=0.0, high=3.2, low_open=True, unit="rad",
                                     doc="largest measured position change in one sample (None: off)")
     on_stop: str = option("hold", "string", choices=ON_STOP, doc="hold with gravity compensation, or torque off")
-    hold_damping: float = option(2.0, "number", low=0.0, high=100.0, unit="N m s/rad", doc="damping of the hold")
+    hold_damping: float | list = option(2.0, "numbers", low=0.0, high=100.0, unit="N m s/rad",
+                                        doc="damping of the hold, per joint")
 
     def __post_init__(self):
+        if isinstance(self.hold_damping, (tuple, np.ndarray)):
+            self.hold_damping = np.asarray(self.hold_damping, dtype=float).tolist()
         validate_options(self, "safety")
         self._state = np.zeros(1)
 
@@ -164,7 +168,8 @@ class SafetyMonitor:
         table[2], table[3], table[4], table[5] = (_limit(self.max_speed), _limit(self.max_torque),
                                                   _limit(self.max_error), _limit(self.max_jump))
         self._table, self._model = table, robot.tables
-        self._flags = np.array([ON_STOP.index(self.on_stop), self.hold_damping], dtype=float)
+        check_length("safety.hold_damping", self.hold_damping, n)
+        self._flags = np.concatenate([[ON_STOP.index(self.on_stop)], np.broadcast_to(self.hold_damping, (n,))])
         self._bound = (np.ascontiguousarray(funnel, dtype=float) if (self.funnel_exit and funnel is not None)
                        else np.full((1, n), np.inf))
         self._state = np.zeros(n + 6)

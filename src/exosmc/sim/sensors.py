@@ -15,23 +15,26 @@ import numpy as np
 
 from exosmc.jit import compile_kernel
 from exosmc.schema import option, validate_options
+from exosmc.sim.faults import DROPOUT, STUCK, encoder_fault, no_faults
 
 VELOCITIES = ("true", "difference")
 #: Rows of the sensor table.
 TABLE_ROWS = ("step", "noise_std", "difference", "cutoff")
 
 
-def measure_kernel(table, noise, k, state, dt, q, dq, q_out, dq_out):
-    """The measured (q, dq) at sample k, written into ``q_out``, ``dq_out`` (n,).
+def measure_kernel(table, noise, faults, k, t, state, dt, q, dq, q_out, dq_out):
+    """The measured (q, dq) at sample k, time t s, written into ``q_out``, ``dq_out`` (n,).
 
     table : (4, n): encoder step rad (0: exact), noise standard deviation rad, 1.0 for the
     velocity by difference (0.0: the true velocity), the difference's low-pass cut-off Hz (0: none).
     noise : (m, n) standard normal draws (row k is this sample's; a single row of zeros when the
-    noise is off). state : (2n + 1,) the last measured position, the filtered velocity, and 1.0 once
-    a sample has been measured. dt : the sampling period, s.
+    noise is off). faults : (F, 5) the encoder faults (:func:`exosmc.sim.faults.fault_table`).
+    state : (2n + 1,) the last measured position, the filtered velocity, and 1.0 once a sample has
+    been measured. dt : the sampling period, s.
 
-    q_m = step round((q + std w_k) / step); the velocity by difference is (q_m,k - q_m,k-1) / dt
-    through y_k = y_k-1 + a (x_k - y_k-1), a = 1 - exp(-2 pi f_c dt), and 0 at the first sample.
+    q_m = step round((q + std w_k + bias) / step), or the last q_m while stuck, or 0 in a dropout;
+    the velocity by difference is (q_m,k - q_m,k-1) / dt through y_k = y_k-1 + a (x_k - y_k-1),
+    a = 1 - exp(-2 pi f_c dt), and 0 at the first sample.
     """
     n = q.shape[0]
     started = state[2 * n] > 0.0
@@ -41,9 +44,17 @@ def measure_kernel(table, noise, k, state, dt, q, dq, q_out, dq_out):
         std = table[1, i]
         if std > 0.0:
             value = value + std * noise[row, i]
+        mode = 0
+        if faults.shape[0] > 0:
+            mode, bias = encoder_fault(faults, t, i)
+            value = value + bias
         step = table[0, i]
         if step > 0.0:
             value = step * math.floor(value / step + 0.5)
+        if mode == STUCK and started:
+            value = state[i]
+        elif mode == DROPOUT:
+            value = 0.0
         q_out[i] = value
         if table[2, i] > 0.0:
             raw = (value - state[i]) / dt if started else 0.0
@@ -96,7 +107,7 @@ class EncoderSensor:
         validate_options(self, "sensors")
         self._n, self._rng, self._k, self._noise, self._dt = 0, None, 0, np.zeros((1, 0)), 1.0
         self._state = np.zeros(1)
-        self._table = ideal_table(0)
+        self._table, self._faults = ideal_table(0), no_faults()
 
     @property
     def ideal(self) -> bool:
@@ -115,11 +126,13 @@ class EncoderSensor:
         out[2], out[3] = (1.0 if self.velocity == "difference" else 0.0), self.velocity_cutoff
         return out
 
-    def reset(self, n: int, rng: np.random.Generator | None = None) -> None:
-        """Forget the past samples; the noise will be drawn from ``rng`` (needed when noise_std > 0)."""
+    def reset(self, n: int, rng: np.random.Generator | None = None, faults: np.ndarray | None = None) -> None:
+        """Forget the past samples; the noise will be drawn from ``rng`` (needed when noise_std > 0);
+        ``faults``: the (F, 5) encoder-fault table of the run (None: none)."""
         if self.noise_std > 0.0 and rng is None:
             raise ValueError("sensors.noise_std > 0 needs a numpy.random.Generator (simulate(..., rng=))")
         self._n, self._rng, self._k = n, rng, 0
+        self._faults = no_faults() if faults is None else np.ascontiguousarray(faults, dtype=float)
         self._state = np.zeros(2 * n + 1)
         self._table = self.table(n)
         self._noise = np.zeros((1, n))
@@ -131,13 +144,14 @@ class EncoderSensor:
             self._noise = self._rng.standard_normal((samples, self._n))
 
     def kernel_arrays(self) -> tuple:
-        """(table, noise, state): what the compiled loop hands to :func:`measure_kernel`."""
-        return self._table, self._noise, self._state
+        """(table, noise, faults, state): what the compiled loop hands to :func:`measure_kernel`."""
+        return self._table, self._noise, self._faults, self._state
 
     def measure(self, t: float, q: np.ndarray, dq: np.ndarray):
         """(q_measured rad, dq_measured rad/s), each (n,), at the next sample."""
         q_out, dq_out = np.empty(self._n), np.empty(self._n)
-        measure_kernel(self._table, self._noise, self._k, self._state, self._dt, q, dq, q_out, dq_out)
+        measure_kernel(self._table, self._noise, self._faults, self._k, float(t), self._state, self._dt, q, dq, q_out,
+                       dq_out)
         self._k += 1
         return q_out, dq_out
 

@@ -82,10 +82,10 @@ class IdealActuator:
         nothing but the saturation, as the compiled loop runs it)."""
         if self.limit is None:
             return tau
-        table, jitter, state = self._arrays
+        table, jitter, faults, state = self._arrays
         out = np.empty(tau.shape[0])
-        actuate_kernel(table, jitter, 0, state, np.ascontiguousarray(tau, dtype=float), self.limit, self.saturated,
-                       1.0, 1, self._stages, out)
+        actuate_kernel(table, jitter, faults, 0, float(t), state, np.ascontiguousarray(tau, dtype=float), self.limit,
+                       self.saturated, 1.0, 1, self._stages, out)
         return out
 
     def counters(self) -> dict:

@@ -9,7 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from exosmc.jit import compile_kernel
-from exosmc.plant.contract import paper_sized, register_part
+from exosmc.plant.contract import PAPER_PLANT, paper_sized, register_part
 from exosmc.schema import check_length, validate_options, option
 
 
@@ -66,7 +66,7 @@ class JointFriction:
     @classmethod
     def scenario_fields(cls, scenario: str, n: int) -> dict | None:
         """Harmonic-drive friction in "paper": viscous 0.5 .. 0.05 N m s/rad, Coulomb 0.8 .. 0.08 N m."""
-        if scenario != "paper":
+        if scenario not in PAPER_PLANT:
             return None
         return {"viscous": paper_sized(0.5, n), "coulomb": paper_sized(0.8, n), "smoothing_velocity": 0.01}
 

@@ -19,8 +19,8 @@ run at 1 substep agrees with one at 8 to 1e-6 rad (tested). A stiffer stop needs
 sqrt(stiffness / D_ii) h <= 0.2 (tested at 1e6 N m/rad on the wrist: 1 substep diverges, the
 rule's 45 converge to PUSH / stiffness).
 
-Off in the named scenarios (the paper's plant has no stops); ``[plant.hard_stops] enabled = true``
-or ``make_plant(..., hard_stops={})`` turns them on.
+On in the "device" scenario; off in "nominal" and "paper" (the paper's plant has no stops), where
+``[plant.hard_stops] enabled = true`` or ``make_plant(..., hard_stops={})`` turns them on.
 """
 
 from __future__ import annotations
@@ -102,8 +102,8 @@ class JointHardStops:
 
     @classmethod
     def scenario_fields(cls, scenario: str, n: int) -> dict | None:
-        """Off in the named scenarios ("nominal", "paper"): the paper's plant has none."""
-        return None
+        """On, with the defaults, in "device"; off in "nominal" and "paper" (the paper's plant has none)."""
+        return {} if scenario == "device" else None
 
     @classmethod
     def build(cls, fields: dict, n: int, rng) -> "JointHardStops":

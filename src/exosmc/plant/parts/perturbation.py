@@ -17,7 +17,7 @@ import numpy as np
 
 from exosmc.checks import check_range, per_joint
 from exosmc.jit import compile_kernel
-from exosmc.plant.contract import paper_sized, register_part
+from exosmc.plant.contract import PAPER_PLANT, paper_sized, register_part
 from exosmc.schema import option
 
 NOISE_COMPONENTS = 32
@@ -235,7 +235,7 @@ class ExternalPerturbation:
     def scenario_fields(cls, scenario: str, n: int) -> dict | None:
         """In "paper": a 0.5 Hz effort (1 N m at the shoulder), a 5 Hz tremor (0.3 N m), a step at 4 s
         (1 N m) and 20 Hz band-limited noise (0.2 N m RMS), tapering shoulder to wrist."""
-        if scenario != "paper":
+        if scenario not in PAPER_PLANT:
             return None
         return {
             "sine_amplitude": [paper_sized(1.0, n), paper_sized(0.3, n)],
@@ -266,6 +266,21 @@ class ExternalPerturbation:
         """tau_p at time t (s), (n,) N m."""
         out = np.empty(self.n)
         perturbation_at(*self.tables(), float(t), out)
+        return out
+
+    def with_steps(self, times, amplitudes) -> "ExternalPerturbation":
+        """The same signal (same noise realisation) plus steps at ``times`` (P,) s of ``amplitudes``
+        (P, n) N m, which :attr:`scale` does not multiply (so this needs scale > 0)."""
+        if not self.scale > 0.0:
+            raise ValueError("perturbation.with_steps: the signal is scaled to zero; make a new one with the steps")
+        times = _array(times)
+        amplitudes = _rows(amplitudes, len(times), self.n, "step_amplitude", "step_time")
+        out = copy.copy(self)  # no __post_init__: the noise is not drawn again
+        step_time = _array(np.concatenate([self._step_time, times]))
+        step_amplitude = _array(np.concatenate([self._step_amplitude, np.asarray(amplitudes) / self.scale]))
+        for name, value in (("step_time", step_time), ("step_amplitude", step_amplitude),
+                            ("_step_time", step_time), ("_step_amplitude", step_amplitude)):
+            object.__setattr__(out, name, value)
         return out
 
     def scaled(self, factor: float) -> "ExternalPerturbation":

@@ -9,7 +9,7 @@ import numpy as np
 
 from exosmc.checks import check_range
 from exosmc.model.parameters import RobotParameters
-from exosmc.plant.contract import register_part
+from exosmc.plant.contract import PAPER_PLANT, register_part
 from exosmc.schema import check_length, option, validate_options
 
 
@@ -66,7 +66,7 @@ class ParameterUncertainty:
     @classmethod
     def scenario_fields(cls, scenario: str, n: int) -> dict | None:
         """In "paper": links 15 % heavier, 15 % more inertia, centres of mass 5 mm off on each axis."""
-        if scenario != "paper":
+        if scenario not in PAPER_PLANT:
             return None
         return {"mass_scale": 1.15, "inertia_scale": 1.15, "com_shift": [0.005, 0.005, 0.005]}
 

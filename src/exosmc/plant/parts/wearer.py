@@ -23,7 +23,7 @@ from typing import ClassVar
 import numpy as np
 
 from exosmc.model.parameters import RobotParameters
-from exosmc.plant.contract import register_part
+from exosmc.plant.contract import PAPER_PLANT, register_part
 from exosmc.plant.inertia import combine_bodies
 from exosmc.schema import option, validate_options
 
@@ -86,7 +86,7 @@ class WearerArm:
     @classmethod
     def scenario_fields(cls, scenario: str, n: int) -> dict | None:
         """In "paper": a relaxed 75 kg, 1.75 m adult."""
-        return {"body_mass": 75.0, "height": 1.75} if scenario == "paper" else None
+        return {"body_mass": 75.0, "height": 1.75} if scenario in PAPER_PLANT else None
 
     @classmethod
     def build(cls, fields: dict, n: int, rng) -> "WearerArm":

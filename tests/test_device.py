@@ -128,3 +128,19 @@ def test_faults_from_the_configuration_are_listed_with_their_events(tmp_path):
     assert summary["events"]["ppf-ftsmc"][0] == {"t": 0.3, "joint": 1, "kind": "fault sudden-load", "detail": 3.0}
     page = (tmp_path / "out" / "report.html").read_text()
     assert "Faults injected" in page and "fault sudden-load" in page
+
+
+def test_a_sweep_marks_a_protective_stop_apart_from_a_divergence(tmp_path):
+    from exosmc.experiments import run_sweep
+    from exosmc.plots.sweep import plot_sweep
+
+    rows = run_sweep(Config().replace(scenario="device"), tmp_path / "sweep", scales=[1.0], dts=[1e-3], duration=1.0,
+                     workers=1, controllers=["conventional-smc"])
+    row = rows["scale"][0]
+    assert row["status"] == PROTECTIVE_STOP and row["diverged"] is False and row["diverged_at"] is None
+    assert 0.0 < row["stop_time"] < 1.0 and np.isnan(row["mse_x"])
+    written = (tmp_path / "sweep" / "sweep_scale.csv").read_text().splitlines()
+    assert written[0].endswith("status,stop_time") and ",protective-stop," in written[1]
+    figure = plot_sweep([{**row, "value": 1.0}])
+    gids = {artist.get_gid() for ax in figure.axes for artist in ax.get_lines()}
+    assert "protective-stop" in gids and "diverged" not in gids

@@ -241,6 +241,8 @@ def cmd_sweep(args) -> int:
             head = f"{kind:<5} {row['controller']:<17} scale {row['scale']:<5g} dt {row['dt'] * 1e3:<5g} ms  "
             if row["diverged"]:
                 print(head + f"DIVERGED at t = {row['diverged_at']:.3f} s (no MSE)")
+            elif row.get("status") == "protective-stop":
+                print(head + f"STOPPED by the safety monitor at t = {row['stop_time']:.3f} s (no MSE)")
             else:
                 exits = f" exits {row['funnel_exits']}" if row["funnel_exits"] else ""
                 print(head + f"mse {row['mse_x']:.2e} {row['mse_y']:.2e} {row['mse_z']:.2e}{exits}")

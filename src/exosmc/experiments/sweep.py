@@ -18,12 +18,13 @@ from exosmc.experiments.paper_reference import PAPER_CONTROLLERS, paper_levels
 from exosmc.experiments.runs import run_batch, run_controller
 from exosmc.experiments.toml_writer import dumps
 from exosmc.files import ResultDirectory, write_text
+from exosmc.sim.result import DIVERGED
 
 DEFAULT_SCALES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0)
 DEFAULT_DTS = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3)  # beyond 4 ms: where it breaks
 CONTROLLERS = PAPER_CONTROLLERS
 COLUMNS = ("controller", "scale", "dt", "mse_x", "mse_y", "mse_z", "joint_max", "funnel_exits", "diverged",
-           "diverged_at", "wall_s")
+           "diverged_at", "wall_s", "status", "stop_time")
 
 _SETUPS: dict = {}  # per process: setups by (config, scale), so each task's IK runs once
 
@@ -36,17 +37,21 @@ def _setup(config: Config, scale: float, controllers):
 
 
 def _row(job: dict, scale: float, dt: float, result, wall: float) -> dict:
-    diverged = result.status != "ok"
+    """A point's row: a run that diverged or that the safety monitor stopped has no MSE (its first
+    part's, or the hold's after the stop, would mislead); ``status`` says which, ``stop_time`` when."""
+    stopped = result.status != "ok"
+    diverged = result.status == DIVERGED
     m = result.metrics() if len(result.t) > 1 else {"mse_x": np.nan, "mse_y": np.nan, "mse_z": np.nan,
                                                      "joint_max": [np.nan], "funnel_exits": 0}
     return {
         "controller": registry.controller_class(job["controller"]).name, "scale": scale, "dt": dt,
-        # a diverged run's MSE would be that of its first part only: NaN, and its stop time
-        **{f"mse_{a}": np.nan if diverged else m[f"mse_{a}"] for a in "xyz"},
+        **{f"mse_{a}": np.nan if stopped else m[f"mse_{a}"] for a in "xyz"},
         "joint_max": float(np.max(m["joint_max"])), "funnel_exits": m["funnel_exits"],
         "diverged": diverged,
         "diverged_at": result.stop_time if diverged else None,
         "wall_s": wall,
+        "status": result.status,
+        "stop_time": result.stop_time if stopped else None,
     }
 
 

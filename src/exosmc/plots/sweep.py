@@ -64,7 +64,8 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
         Finite MSEs are joined by lines, filled markers for runs without funnel exits, hollow ones
         for runs with ``funnel_exits > 0``. A diverged run (``diverged`` true, or no finite MSE) has
         no MSE and is marked by an ``x`` at the top of each panel, at its x; these markers carry
-        ``gid`` ``"diverged"``.
+        ``gid`` ``"diverged"``; a run the safety monitor stopped (``status`` "protective-stop") an
+        open square there, ``gid`` ``"protective-stop"``.
     """
     if not rows:
         raise ValueError("no rows to plot")
@@ -87,7 +88,7 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
     controllers = list(dict.fromkeys(str(row["controller"]) for row in rows))
     fig = new_figure(FIG_WIDTH, 2.9)
     axes = fig.subplots(1, 3, sharey=True, sharex=True)
-    any_diverged = any_exits = False
+    any_diverged = any_exits = any_held = False
     low, high = np.inf, -np.inf
     for ax, key in zip(axes, MSE_KEYS):
         style_axes(ax)
@@ -96,8 +97,11 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
             color = controller_color(controller)
             mine = sorted((row for row in rows if str(row["controller"]) == controller),
                           key=lambda row: position[row[x_key]])
-            good, bad = [], []
+            good, bad, held = [], [], []
             for row in mine:
+                if row.get("status") == "protective-stop":
+                    held.append(row)
+                    continue
                 diverged = bool(row.get("diverged", False)) or not all(_finite_positive(row.get(m)) for m in MSE_KEYS)
                 (bad if diverged else good).append(row)
             if good:
@@ -119,6 +123,12 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
                 mark, = ax.plot(x, [DIVERGED_Y - c * DIVERGED_STEP] * len(x), ls="none", marker="x", ms=6,
                                 mew=1.5, color=color, transform=marks, clip_on=False, zorder=4)
                 mark.set_gid("diverged")
+            if held:
+                any_held = True
+                x = [position[row[x_key]] for row in held]
+                mark, = ax.plot(x, [DIVERGED_Y - c * DIVERGED_STEP] * len(x), ls="none", marker="s", ms=5,
+                                mew=1.2, color=color, mfc="white", transform=marks, clip_on=False, zorder=4)
+                mark.set_gid("protective-stop")
         for controller, levels in (references or {}).items():
             if key in levels:
                 ax.axhline(levels[key], color=controller_color(controller), ls="--", lw=0.8, zorder=1,
@@ -135,7 +145,7 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
         # the data fill the axes up to a fraction ``fill``, leaving room for the diverged markers
         bottom = np.log10(low) - 0.25
         span = max(np.log10(high) - bottom, 1.0)
-        fill = DIVERGED_Y - DIVERGED_STEP * (len(controllers) + 1) if any_diverged else 0.92
+        fill = DIVERGED_Y - DIVERGED_STEP * (len(controllers) + 1) if (any_diverged or any_held) else 0.92
         axes[0].set_ylim(10 ** bottom, 10 ** (bottom + span / fill))
     else:
         axes[0].set_ylim(1e-8, 1.0)
@@ -152,6 +162,9 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
     if any_diverged:
         handles.append(Line2D([], [], ls="none", marker="x", ms=6, mew=1.5, color="#555555"))
         labels.append("diverged (no MSE; marked at top)")
+    if any_held:
+        handles.append(Line2D([], [], ls="none", marker="s", ms=5, mew=1.2, color="#555555", mfc="white"))
+        labels.append("stopped by the safety monitor (no MSE; marked at top)")
     fig.legend(handles, labels, loc="outside upper center", ncol=2 if len(labels) > 3 else len(labels), frameon=False,
                fontsize=SMALL_FONT_SIZE)
     save(fig, path)

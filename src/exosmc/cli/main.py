@@ -75,7 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     def common(p, out_default):
         p.add_argument("--scenario", choices=SCENARIOS, default=None,
-                       help="plant scenario (default: the config's, else 'paper')")
+                       help="scenario: nominal, paper (the paper's plant), or device (the paper's plant with end "
+                            "stops, encoders, drives and a safety monitor); default: the config's, else 'paper'")
         p.add_argument("--config", type=Path, help="TOML config file (gains, plant, task, sim)")
         p.add_argument("--duration", type=_positive_float, help="length of the run, s (default: the task's 8 s)")
         p.add_argument("--seed", type=int, help="seed of the perturbation noise (default: the config's, else 2023)")

@@ -279,16 +279,20 @@ def test_runs_interrupted_at_random_moments_never_leave_a_result_that_passes_for
         _, err = child.communicate(timeout=60)
         outcomes.append(child.returncode)
         assert "Traceback" not in err, err
-        assert child.returncode in (0, 130, 143), err
+        # -SIGTERM: the signal came after main() had returned (the default action ends the
+        # interpreter on its way out); then the run had finished and its result is in place
+        finished_first = child.returncode == -signal.SIGTERM
+        assert child.returncode in (0, 130, 143) or finished_first, err
         # what is in --out is whole and from one run: the earlier one, or this one if it finished
         assert _consistent(out)
         seed = json.loads((out / "summary.json").read_text())["seed"]
-        assert seed == (10 + trial if child.returncode == 0 else json.loads((out / COMPLETE).read_text())["seed"])
+        finished = child.returncode == 0 or finished_first
+        assert seed == (10 + trial if finished else json.loads((out / COMPLETE).read_text())["seed"])
         kept = out.with_name("paper.incomplete")
         if child.returncode != 0 and kept.exists():
             assert not (kept / COMPLETE).exists() and (kept / INCOMPLETE).exists()
             assert not is_complete(kept)
-    assert any(code != 0 for code in outcomes), outcomes  # at least one was really interrupted
+    assert any(code in (130, 143) for code in outcomes), outcomes  # at least one was really interrupted
     assert not list(tmp_path.glob(".paper.partial-*"))  # staging never left behind
 
 

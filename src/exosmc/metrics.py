@@ -1,6 +1,7 @@
 """Performance measures of a closed-loop run (Table II and the paper's other claims, measured).
 
-Every function takes a :class:`exosmc.sim.Result` (or its arrays) and returns plain numbers.
+Every function takes a :class:`exosmc.sim.Result` (or its arrays) and returns plain numbers;
+:func:`wilson_interval` and :func:`campaign_rates` summarise many runs (a campaign's rows).
 """
 
 from __future__ import annotations
@@ -91,3 +92,44 @@ def compute_metrics(result, transient: float = DEFAULT_TRANSIENT, band: float = 
         "events": list(getattr(result, "events", [])),
         "stop_time": result.stop_time,
     }
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a proportion (95 % for the default ``z``): ``(low, high)`` in [0, 1].
+
+    Unlike the normal approximation it stays inside [0, 1] and is not empty at 0 or ``trials``
+    successes (Wilson 1927; Brown, Cai and DasGupta 2001 recommend it for small ``trials``).
+    ``trials == 0`` gives (0, 1): nothing is known.
+    """
+    if not 0 <= successes <= trials:
+        raise ValueError(f"wilson_interval: successes = {successes} must lie in [0, trials = {trials}]")
+    if trials == 0:
+        return 0.0, 1.0
+    p = successes / trials
+    z2 = z * z
+    centre = (p + z2 / (2 * trials)) / (1 + z2 / trials)
+    half = z * np.sqrt(p * (1 - p) / trials + z2 / (4 * trials * trials)) / (1 + z2 / trials)
+    low = 0.0 if successes == 0 else max(0.0, centre - half)  # exact ends: rounding must not exclude p
+    high = 1.0 if successes == trials else min(1.0, centre + half)
+    return float(low), float(high)
+
+
+def campaign_rates(rows: list[dict]) -> list[dict]:
+    """Over a campaign's rows (``controller``, ``status``, ``funnel_exits``), per controller in
+    order of first appearance: runs, successes (status ok) and funnel exits (runs with at least
+    one; None for a controller without a funnel), each rate with its 95 % Wilson interval."""
+    out = []
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        mine = [r for r in rows if r["controller"] == name]
+        ok = sum(r["status"] == "ok" for r in mine)
+        entry = {"controller": name, "runs": len(mine), "ok": ok, "success_rate": ok / len(mine),
+                 "success_interval": wilson_interval(ok, len(mine))}
+        with_funnel = [r for r in mine if r["funnel_exits"] is not None]
+        if with_funnel:
+            exits = sum(r["funnel_exits"] > 0 for r in with_funnel)
+            entry.update(funnel_runs=len(with_funnel), exits=exits, exit_rate=exits / len(with_funnel),
+                         exit_interval=wilson_interval(exits, len(with_funnel)))
+        else:
+            entry.update(funnel_runs=0, exits=None, exit_rate=None, exit_interval=None)
+        out.append(entry)
+    return out

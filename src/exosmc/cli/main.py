@@ -1,4 +1,4 @@
-"""``exosmc``: simulate, paper, sweep, compare and export from the command line.
+"""``exosmc``: simulate, paper, sweep, compare, campaign and export from the command line.
 
 User errors (bad options, bad config or robot files, unwritable output) end with exit status 2 and
 one line naming the problem; a run that diverges ends with status 1 after saving what it has.
@@ -108,6 +108,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controllers", type=_name_list, default=None, metavar="all|LIST",
                    help="'all' (the default: every registered controller) or comma-separated, each 'all' or "
                         + refs)
+
+    p = sub.add_parser("campaign", help="Monte Carlo robustness campaign over sampled plants: campaign.sqlite "
+                                        "(resumable), runs.csv, figures, report.html")
+    p.add_argument("--runs", type=int, help="number of sampled plants (runs); with --resume, more grows the campaign")
+    p.add_argument("--controllers", type=_name_list, default=None, metavar="all|LIST",
+                   help="'all' (the default: every registered controller) or comma-separated, each " + refs)
+    p.add_argument("--seed", type=int, help="campaign seed S: run r has SeedSequence(S).spawn(N)[r] (default 2023)")
+    p.add_argument("--scenario", choices=SCENARIOS, default=None,
+                   help="scenario of the base plant (default: the config's, else 'paper')")
+    p.add_argument("--config", type=Path, help="TOML config file: the base configuration and [campaign.distributions]")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local processes, or the local Dask cluster's workers (default: one per core)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on the Dask scheduler at this address")
+    where.add_argument("--cluster", choices=("local",), help="start a local Dask cluster for the campaign")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address the local Dask cluster binds to (default 127.0.0.1: this machine only)")
+    p.add_argument("--batch", type=int, help="runs per task sent to a worker (default: from the campaign's size)")
+    p.add_argument("--resume", action="store_true", help="continue the campaign stored in --out")
+    p.add_argument("--only", type=int, metavar="RUN",
+                   help="run RUN alone, print its rows and check them against the stored ones")
+    p.add_argument("--export", action="store_true", help="only write the export of the campaign in --out")
+    p.add_argument("--out", type=Path, required=True, help="campaign directory")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = sub.add_parser("export", help="write the robot as URDF or MJCF")
     p.add_argument("format", choices=("urdf", "mjcf"))
@@ -282,6 +306,116 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def _campaign_args(args) -> bool:
+    """Whether the command line defines a campaign (else it is the one stored in --out)."""
+    return any(v is not None for v in (args.controllers, args.seed, args.scenario, args.config))
+
+
+def _campaign_from_args(args):
+    from exosmc.control import registry
+    from exosmc.experiments.campaign import Campaign
+    from exosmc.experiments.compare import compare_controllers
+    from exosmc.plant import DEFAULT_SEED
+
+    controllers = compare_controllers(args.controllers)
+    for ref in controllers:
+        registry.controller_class(ref)
+    seed = DEFAULT_SEED if args.seed is None else args.seed
+    if seed < 0:
+        raise UserError(f"--seed: {seed} is out of range; allowed: integers >= 0")
+    return Campaign.create(seed=seed, controllers=controllers, config=args.config, scenario=args.scenario,
+                           batch=args.batch)
+
+
+def _row_line(row: dict) -> str:
+    head = f"run {row['run']:<6} {row['controller']:<17}"
+    if row["status"] != "ok":
+        return f"{head} {row['status'].upper()}: {row['stop_reason']}"
+    return f"{head} mse_x {row['mse_x']:.3e}  mse_y {row['mse_y']:.3e}  mse_z {row['mse_z']:.3e} m^2"
+
+
+def _campaign_only(args) -> int:
+    from exosmc.experiments.campaign import repeat_run, stored_campaign, stored_rows
+    from exosmc.experiments.campaign.export import flat, parameter_columns
+    from exosmc.files import write_text
+
+    if args.resume or args.export:
+        raise UserError("--only: runs one run alone; leave out --resume and --export")
+    out = args.out.absolute()
+    stored = stored_rows(out, args.only)
+    campaign = _campaign_from_args(args) if _campaign_args(args) or not stored else stored_campaign(out)[0]
+    rows = repeat_run(campaign, args.only)
+    for row in rows:
+        print(_row_line(row))
+    path = write_text(out / f"run-{args.only}.toml", campaign.run_config(args.only).to_toml(campaign.n))
+    print(f"the run's configuration: {path} (exosmc simulate --config {path} --controller NAME repeats it)")
+    if not stored:
+        return 0
+    params = parameter_columns(campaign, campaign.n)
+    by_name = {r["controller"]: flat(r, params) for r in stored}
+    differ = [r["controller"] for r in rows if r["controller"] in by_name and flat(r, params) != by_name[r["controller"]]]
+    if differ:
+        print(f"exosmc: run {args.only} differs from the row stored in {out}: {', '.join(differ)}", file=sys.stderr)
+        return EXIT_DIVERGED
+    print(f"the same as the {len(by_name)} rows stored in {out}")
+    return 0
+
+
+def cmd_campaign(args) -> int:
+    from exosmc.experiments.campaign import export_campaign, run_campaign, stored_campaign
+    from exosmc.experiments.campaign.definition import MAX_RUNS
+
+    if args.workers is not None and not 1 <= args.workers <= 64:
+        raise UserError(f"--workers: {args.workers} is out of range; allowed: [1, 64]")
+    if args.runs is not None and not 1 <= args.runs <= MAX_RUNS:
+        raise UserError(f"--runs: {args.runs} is out of range; allowed: [1, {MAX_RUNS}]")
+    if args.only is not None:
+        return _campaign_only(args)
+    out = args.out.absolute()
+    if args.export and not args.resume:
+        if _campaign_args(args) or args.runs is not None:
+            raise UserError("--export: writes the export of the campaign in --out; leave out the campaign's options")
+        stored_campaign(out)
+        files = export_campaign(out)
+        print(f"wrote {len(files)} files to {out} (open {out / 'report.html'})")
+        return 0
+    if not args.resume and args.runs is None:
+        raise UserError("--runs: a new campaign needs the number of runs")
+    campaign = _campaign_from_args(args) if (_campaign_args(args) or not args.resume) else None
+    workers = args.workers or os.cpu_count() or 1
+    bar = ProgressBar(enabled=not args.no_progress)
+    try:
+        summary = run_campaign(campaign, out, runs=args.runs, resume=args.resume, workers=workers,
+                               scheduler=args.scheduler, cluster=args.cluster, host=args.host, progress=bar)
+    except (KeyboardInterrupt, Terminated) as stop:
+        bar.close()
+        said = "interrupted" if isinstance(stop, KeyboardInterrupt) else "terminated"
+        print(f"exosmc: {said}; every finished share is stored in {out / 'campaign.sqlite'}; continue with "
+              f"exosmc campaign --resume --out {args.out}", file=sys.stderr)
+        return 130 if isinstance(stop, KeyboardInterrupt) else 143
+    bar.close()
+    _print_campaign(out, summary)
+    return 0
+
+
+def _print_campaign(out: Path, summary: dict) -> None:
+    import json
+
+    from exosmc.report import format_number
+
+    facts = json.loads((out / "summary.json").read_text())
+    for entry in facts["controllers"]:
+        lo, hi = entry["success_interval"]
+        exits = "" if entry["exit_rate"] is None else f"  funnel exits {100 * entry['exit_rate']:.1f} %"
+        mse = "  ".join(f"{a} {format_number(entry[f'mse_{a}']['q50'])}" if entry[f"mse_{a}"]["q50"] is not None
+                        else f"{a} -" for a in "xyz")
+        print(f"{entry['controller']:<17} ok {entry['ok']}/{entry['runs']} ({100 * lo:.1f}-{100 * hi:.1f} %)"
+              f"{exits}  median MSE {mse} m^2")
+    print(f"{summary['rows']} rows ({summary['failed']} not ok), {summary['new']} run now on {summary['executor']} "
+          f"in {summary['wall_s']:.1f} s")
+    print(f"wrote {len(summary['files'])} files to {out} (open {out / 'report.html'})")
+
+
 def cmd_export(args) -> int:
     from exosmc.files import write_text
     from exosmc.model import load_robot
@@ -299,7 +433,7 @@ def cmd_export(args) -> int:
 
 
 COMMANDS = {"simulate": cmd_simulate, "paper": cmd_paper, "sweep": cmd_sweep, "compare": cmd_compare,
-            "export": cmd_export}
+            "campaign": cmd_campaign, "export": cmd_export}
 
 
 class Terminated(BaseException):
@@ -337,6 +471,7 @@ def main(argv=None) -> int:
     ``<out>.incomplete``).
     """
     from exosmc.control import ControllerError, GainError
+    from exosmc.experiments.campaign import CampaignError, MissingExtra, StoreError
     from exosmc.files import OutputBusy, OutputRefused
     from exosmc.model import RobotFileError
     from exosmc.schema import OptionError
@@ -351,7 +486,7 @@ def main(argv=None) -> int:
             warnings.showwarning = _one_line_warning
             return COMMANDS[args.command](args)
     except (UserError, OptionError, RobotFileError, GainError, ControllerError, OutputBusy,
-            OutputRefused) as error:
+            OutputRefused, CampaignError, MissingExtra, StoreError) as error:
         print(f"exosmc: error: {error}", file=sys.stderr)
         return EXIT_USER_ERROR
     except BrokenPipeError:

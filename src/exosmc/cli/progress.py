@@ -10,7 +10,8 @@ class ProgressBar:
     """Draws ``label [#####-----]  50%  3.2 s, ~3.1 s left`` on a terminal; on a pipe, a line after
     the first second, then every ``every`` seconds, and one when a label is done.
 
-    Call the instance as ``bar(label, done, total)``; call :meth:`close` at the end.
+    Call the instance as ``bar(label, done, total)`` (or ``bar(label, done, total, note)``, a note
+    such as failures and rate after the time); call :meth:`close` at the end.
     """
 
     def __init__(self, stream=None, width: int = 30, enabled: bool = True, every: float = 10.0):
@@ -24,7 +25,7 @@ class ProgressBar:
         self.every = every
         self._next_line = 1.0
 
-    def __call__(self, label: str, done: int, total: int) -> None:
+    def __call__(self, label: str, done: int, total: int, note: str = "") -> None:
         if not self.enabled:
             return
         if label != self._label:
@@ -37,6 +38,7 @@ class ProgressBar:
         elapsed = now - self._started
         finished = done >= total
         left = f", ~{elapsed * (total - done) / done:.0f} s left" if 0 < done < total else ""
+        left += f"  {note}" if note else ""
         if self.tty and (finished or now - self._last_draw > 0.1):
             filled = int(self.width * done / max(total, 1))
             self.stream.write(f"\r{label:<22} [{'#' * filled}{'-' * (self.width - filled)}] "
@@ -44,7 +46,7 @@ class ProgressBar:
             self.stream.flush()
             self._last_draw = now
         elif not self.tty and finished:
-            self.stream.write(f"{label}: done in {elapsed:.1f} s\n")
+            self.stream.write(f"{label}: done in {elapsed:.1f} s" + (f"  {note}" if note else "") + "\n")
             self.stream.flush()
         elif not self.tty and elapsed >= self._next_line:
             self.stream.write(f"{label}: {100 * done / max(total, 1):.0f}% after {elapsed:.0f} s{left}\n")

@@ -13,9 +13,13 @@ from exosmc.sim.result import Result
 from exosmc.sim.stages import IdealActuator, IdealSensor
 
 
+#: Keywords of :func:`exosmc.simulate` that may differ from run to run of a batch (``per_run``).
+PER_RUN_KEYS = ("options", "sensor", "actuator", "monitors", "safety", "faults")
+
+
 def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None = None,
                    progress: Callable[[int, int], None] | None = None, workers: int | None = None,
-                   **options) -> list[Result]:
+                   per_run: Sequence[dict] | None = None, **options) -> list[Result]:
     """``[simulate(p, controller, task, **options) for p in plants]``, the task's reference
     computed once; each run on the compiled loop when its components allow, ``workers`` of them at
     once (threads: the compiled loop releases the GIL).
@@ -36,6 +40,10 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
     workers : int or None
         Runs at once, in [1, 64]; None: one per core. More than one needs every run on the
         compiled loop and a controller with ``clone()``; otherwise the runs go one by one.
+    per_run : sequence of dict or None
+        One per plant: keywords of :data:`PER_RUN_KEYS` that replace the shared ones for that run
+        (its own sensor, actuator, safety monitor, faults or ``options=``; a run's ``options`` must
+        keep the shared sample grid, ``dt`` and ``duration``, since the reference is shared).
     **options
         Any keyword of :func:`exosmc.simulate` (``dt``, ``options=``, ``sensor``, ...) but ``rng``
         and ``progress``.
@@ -53,47 +61,71 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
         raise ValueError(f"simulate_batch: {len(rngs)} generators for {len(plants)} plants")
     if not plants:
         return []
-    stage_keys = ("sensor", "actuator", "monitors", "safety", "faults")
-    stages = {k: options.pop(k) for k in stage_keys if k in options}
+    stages = {k: options.pop(k) for k in PER_RUN_KEYS[1:] if k in options}
     opts = resolve_options(options.pop("options", None), **options)
     n = plants[0].n
     if any(p.n != n for p in plants):
         raise ValueError("simulate_batch: every plant must have the same number of joints")
+    runs = _runs(plants, rngs, stages, opts, per_run)
     reference = task.reference(sample_times(opts, task, n))  # shared by the runs, which only read it
     workers = min(os.cpu_count() or 1, len(plants)) if workers is None else workers
     if not 1 <= workers <= 64:
         raise ValueError(f"simulate_batch: workers = {workers!r} is out of range; allowed: [1, 64]")
-    if workers > 1 and _parallel(plants, controller, stages, opts):
-        return _in_threads(plants, rngs, controller, task, opts, reference, stages, workers, progress)
+    if workers > 1 and _parallel(runs, controller):
+        return _in_threads(runs, controller, task, reference, workers, progress)
     results = []
-    for i, (plant, rng) in enumerate(zip(plants, rngs)):
-        results.append(simulate(plant, controller, task, options=opts, rng=rng, reference=reference, **stages))
+    for i, (plant, rng, run_opts, own) in enumerate(runs):
+        results.append(simulate(plant, controller, task, options=run_opts, rng=rng, reference=reference, **own))
         if progress is not None:
             progress(i + 1, len(plants))
     return results
 
 
-def _parallel(plants, controller, stages, opts) -> bool:
+def _runs(plants, rngs, stages, opts, per_run) -> list[tuple]:
+    """(plant, rng, options, stages) of each run: the shared ones, with ``per_run``'s laid over."""
+    if per_run is None:
+        return [(plant, rng, opts, stages) for plant, rng in zip(plants, rngs)]
+    per_run = list(per_run)
+    if len(per_run) != len(plants):
+        raise ValueError(f"simulate_batch: {len(per_run)} per_run entries for {len(plants)} plants")
+    runs = []
+    for i, (plant, rng, own) in enumerate(zip(plants, rngs, per_run)):
+        unknown = sorted(set(own) - set(PER_RUN_KEYS))
+        if unknown:
+            raise TypeError(f"simulate_batch: per_run[{i}] has {unknown[0]!r}; allowed: {', '.join(PER_RUN_KEYS)}")
+        run_opts = own.get("options", opts)
+        if (run_opts.dt, run_opts.duration) != (opts.dt, opts.duration):
+            raise ValueError(f"simulate_batch: per_run[{i}] options change dt or duration; the batch shares "
+                             "one sample grid (run it apart)")
+        runs.append((plant, rng, run_opts, {**stages, **{k: v for k, v in own.items() if k != "options"}}))
+    return runs
+
+
+def _parallel(runs, controller) -> bool:
     """Whether every run takes the compiled loop and each can have its own controller."""
-    if opts.loop == "reference" or not callable(getattr(controller, "clone", None)):
+    if not callable(getattr(controller, "clone", None)):
         return False
-    sensor, actuator = stages.get("sensor") or IdealSensor(), stages.get("actuator") or IdealActuator()
-    return all(fast_path.blocker(p, controller, sensor, actuator, stages.get("monitors", ())) is None for p in plants)
+    for plant, _, opts, stages in runs:
+        sensor, actuator = stages.get("sensor") or IdealSensor(), stages.get("actuator") or IdealActuator()
+        if opts.loop == "reference" or fast_path.blocker(plant, controller, sensor, actuator,
+                                                         stages.get("monitors", ())) is not None:
+            return False
+    return True
 
 
-def _in_threads(plants, rngs, controller, task, opts, reference, stages, workers, progress) -> list[Result]:
-    def one(plant, rng):
+def _in_threads(runs, controller, task, reference, workers, progress) -> list[Result]:
+    def one(plant, rng, opts, stages):
         own = {k: v if k == "monitors" else copy.deepcopy(v) for k, v in stages.items()}
         return simulate(plant, controller.clone(), task, options=opts, rng=rng, reference=reference, **own)
 
-    results: list = [None] * len(plants)
+    results: list = [None] * len(runs)
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(one, plant, rng): i for i, (plant, rng) in enumerate(zip(plants, rngs))}
+        futures = {pool.submit(one, *run): i for i, run in enumerate(runs)}
         for done, future in enumerate(as_completed(futures), start=1):
             results[futures[future]] = future.result()
             if progress is not None:
-                progress(done, len(plants))
+                progress(done, len(runs))
     return results
 
 
-__all__ = ["simulate_batch"]
+__all__ = ["PER_RUN_KEYS", "simulate_batch"]

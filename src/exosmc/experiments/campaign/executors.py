@@ -1,0 +1,112 @@
+"""Where a campaign's shares run, behind one :class:`concurrent.futures.Executor` interface.
+
+- one worker: in this process, as each share is submitted (:class:`InlineExecutor`);
+- ``workers`` local processes: :class:`concurrent.futures.ProcessPoolExecutor`;
+- Dask distributed (the ``cluster`` extra): a running scheduler (``scheduler="tcp://host:port"``),
+  or ``cluster="local"``, a :class:`distributed.LocalCluster` of ``workers`` processes bound to
+  ``host`` (loopback unless another address is named), through ``Client.get_executor()``.
+
+The rows do not depend on the executor: each run's numbers come from its seed alone.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import signal
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+
+#: What to install for the Dask executors.
+CLUSTER_EXTRA = "pip install 'exosmc[cluster]'"
+
+
+class MissingExtra(ImportError):
+    """A feature needs an optional dependency that is not installed; the message says what to install."""
+
+
+class InlineExecutor(Executor):
+    """Runs each call at ``submit``, in this process (one worker: no processes to start or feed)."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except Exception as error:  # noqa: BLE001 - handed to the caller through the future
+            future.set_exception(error)
+        return future
+
+
+def _ignore_interrupts() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers itself)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_processes(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the workers now (an interrupt must not leave them running)."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public terminate()
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(timeout=5)
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise MissingExtra(f"--scheduler and --cluster need Dask distributed, which is not installed: "
+                           f"{CLUSTER_EXTRA}") from None
+    return distributed
+
+
+@contextlib.contextmanager
+def open_executor(workers: int = 1, *, scheduler: str | None = None, cluster: str | None = None,
+                  host: str = "127.0.0.1"):
+    """Yield ``(executor, description)``; on leaving, the workers are stopped (at once after an
+    exception, an interrupt included, with every share not yet started cancelled).
+
+    Parameters
+    ----------
+    workers : int
+        Local processes, or the LocalCluster's workers (one thread each); ignored with ``scheduler``.
+    scheduler : str or None
+        Address of a running Dask scheduler, e.g. ``"tcp://10.0.0.5:8786"``.
+    cluster : {"local"} or None
+        Start a Dask LocalCluster for the campaign.
+    host : str
+        Address the LocalCluster binds to (default loopback: nothing outside this machine can join).
+    """
+    if scheduler is not None and cluster is not None:
+        raise ValueError("give either a scheduler address or a cluster, not both")
+    if scheduler is None and cluster is None:
+        if workers == 1:
+            yield InlineExecutor(), "in this process"
+            return
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts)
+        try:
+            yield pool, f"{workers} local processes"
+        except BaseException:
+            _stop_processes(pool)
+            raise
+        else:
+            pool.shutdown()
+        return
+    if cluster not in (None, "local"):
+        raise ValueError(f"cluster {cluster!r} is unknown (allowed: local)")
+    distributed = _distributed()
+    with contextlib.ExitStack() as stack:
+        if scheduler is not None:
+            client = stack.enter_context(distributed.Client(scheduler, set_as_default=False))
+            where = f"the Dask scheduler at {scheduler}"
+        else:
+            local = stack.enter_context(distributed.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, host=host, dashboard_address=None,
+                silence_logs=logging.ERROR))
+            client = stack.enter_context(distributed.Client(local, set_as_default=False))
+            where = f"a local Dask cluster of {workers} workers on {host}"
+        executor = client.get_executor(pure=False)
+        try:
+            yield executor, where
+        finally:
+            executor.shutdown(wait=False)  # the client's exit cancels what is still queued

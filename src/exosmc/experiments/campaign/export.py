@@ -1,0 +1,240 @@
+"""A campaign's export, from its database: ``runs.csv`` (and ``runs.parquet`` where pyarrow is
+installed), the figures, ``summary.json``, ``config.toml`` and ``report.html``; then
+``COMPLETE.json`` if every (run, controller) is in, else ``INCOMPLETE.json`` with the counts.
+
+Every file is written whole or not at all; exporting again rewrites them from the rows.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from exosmc.control import registry
+from exosmc.experiments.campaign.definition import Campaign
+from exosmc.experiments.campaign.store import DATABASE, CampaignStore
+from exosmc.experiments.campaign.worker import ROW_COLUMNS
+from exosmc.experiments.config import Config
+from exosmc.experiments.toml_writer import dumps
+from exosmc.experiments.versions import versions
+from exosmc.files import INCOMPLETE, atomic_path, clear_marker, mark_complete, write_text
+from exosmc.metrics import campaign_rates
+from exosmc.plots import plot_mse_against, plot_mse_ecdf, plot_rates
+from exosmc.report import BulletList, Figure, Heading, Paragraph, Preformatted, Table, format_number, write_report
+
+AXES = ("x", "y", "z")
+#: The quantiles of MSE over a controller's finished runs in the summary and the report.
+QUANTILES = (0.5, 0.9, 0.99)
+
+
+def parameter_columns(campaign: Campaign, n: int) -> list[tuple[str, str, int | None]]:
+    """(column, key, joint index or None) of each sampled parameter, in key order; a per-joint
+    draw is one column per joint, ``key[j]`` with j from 1."""
+    out = []
+    for dist in sorted(campaign.distributions, key=lambda d: d.key):
+        if dist.joints:
+            out += [(f"{dist.key}[{j + 1}]", dist.key, j) for j in range(n)]
+        else:
+            out.append((dist.key, dist.key, None))
+    return out
+
+
+def table_columns(campaign: Campaign, n: int) -> list[str]:
+    """Columns of runs.csv: :data:`ROW_COLUMNS`, then the sampled parameters."""
+    return [*ROW_COLUMNS, *(c for c, _, _ in parameter_columns(campaign, n))]
+
+
+def flat(row: dict, params: list) -> dict:
+    """A row with its draws as columns (see :func:`parameter_columns`)."""
+    out = {k: row[k] for k in ROW_COLUMNS}
+    for column, key, j in params:
+        value = row["params"].get(key)
+        out[column] = value if j is None or value is None else value[j]
+    return out
+
+
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)  # exact: reads back to the stored float
+    return str(value)
+
+
+def runs_csv(rows: list[dict], columns: list[str]) -> str:
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([_cell(row[c]) for c in columns])
+    return text.getvalue()
+
+
+def write_parquet(path: Path, rows: list[dict], columns: list[str]) -> bool:
+    """``runs.parquet`` (the same table as runs.csv) if pyarrow is installed; returns whether it was written."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return False
+    text = {"controller", "status", "stop_reason"}
+    ints = {"run", "seed", "funnel_exits"}
+    arrays = {}
+    for c in columns:
+        values = [row[c] for row in rows]
+        kind = pa.string() if c in text else pa.int64() if c in ints else pa.float64()
+        if c == "seed":
+            kind = pa.uint64()
+        arrays[c] = pa.array(values, type=kind)
+    with atomic_path(path) as tmp:
+        pq.write_table(pa.table(arrays), tmp)
+    return True
+
+
+def _slug(key: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", key).strip("_")
+
+
+def controller_summary(rows: list[dict]) -> list[dict]:
+    """Per controller: the rates (:func:`exosmc.metrics.campaign_rates`) and the quantiles of each
+    axis's MSE over its finished runs."""
+    out = []
+    for entry in campaign_rates(rows):
+        mine = [r for r in rows if r["controller"] == entry["controller"] and r["status"] == "ok"]
+        for a in AXES:
+            values = np.array([r[f"mse_{a}"] for r in mine if r[f"mse_{a}"] is not None], dtype=float)
+            entry[f"mse_{a}"] = {f"q{round(q * 100)}": (float(np.quantile(values, q)) if values.size else None)
+                                 for q in QUANTILES}
+        out.append(entry)
+    return out
+
+
+def failure_reasons(rows: list[dict]) -> list[tuple[str, str, int]]:
+    """(controller, status and reason, count) of every run that did not go to its end, most frequent first."""
+    counts: dict = {}
+    for r in rows:
+        if r["status"] != "ok":
+            reason = re.sub(r"t = [0-9.]+ s", "t = ... s", r["stop_reason"] or "")
+            key = (r["controller"], f"{r['status']}: {reason}" if reason else r["status"])
+            counts[key] = counts.get(key, 0) + 1
+    return sorted(((c, why, k) for (c, why), k in counts.items()), key=lambda e: (-e[2], e[0], e[1]))
+
+
+def export_campaign(out) -> list[str]:
+    """Write the export of the campaign in ``out`` (see the module docstring); returns the files written."""
+    out = Path(out).absolute()
+    started = time.perf_counter()
+    with CampaignStore(out / DATABASE) as store:
+        record, runs = store.meta("campaign"), store.meta("runs")
+        campaign = Campaign.from_record(record)
+        rows = store.rows(campaign.names)
+        shares = store.shares()
+    clear_marker(out)
+    base = Config.from_dict(campaign.document)
+    n = campaign.n
+    params = parameter_columns(campaign, n)
+    columns = table_columns(campaign, n)
+    table = [flat(r, params) for r in rows]
+    files = [write_text(out / "runs.csv", runs_csv(table, columns))]
+    if write_parquet(out / "runs.parquet", table, columns):
+        files.append(out / "runs.parquet")
+    figures = {"fig_mse_ecdf.png": "Empirical CDF of the workspace MSE per axis over the runs of each controller "
+                                   "(a curve that stops below 1: runs that did not go to their end).",
+               "fig_rates.png": "Success rate (runs that went to their end) and funnel-exit rate of each "
+                                "controller, with 95 % Wilson intervals."}
+    if rows:
+        plot_mse_ecdf(rows, out / "fig_mse_ecdf.png")
+        plot_rates(rows, out / "fig_rates.png")
+        for dist in campaign.distributions:
+            name = f"fig_mse_vs_{_slug(dist.key)}.png"
+            label = dist.key + (" (factor)" if dist.apply == "scale" else "") + (" (largest |.| over joints)"
+                                                                                 if dist.joints else "")
+            plot_mse_against(rows, dist.key, out / name, label=label)
+            figures[name] = f"Workspace MSE against {label}; ticks at the bottom: runs that did not go to their end."
+    else:
+        figures = {}
+    files += [out / f for f in figures]
+    expected = runs * len(campaign.controllers)
+    summary = {
+        "campaign": record, "runs": runs, "rows": len(rows), "expected_rows": expected,
+        "complete": len(rows) == expected, "controllers": controller_summary(rows),
+        "failures": [{"controller": c, "reason": why, "count": k} for c, why, k in failure_reasons(rows)],
+        "workers": _workers(shares), "versions": versions(),
+        "columns": columns, "wall_time_s": {"export": time.perf_counter() - started},
+    }
+    files.append(write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
+    merged = base.merged(n, campaign.names)
+    merged["campaign"] = {"distributions": {d.key: d.to_table() for d in campaign.distributions},
+                          **({"batch": campaign.batch} if campaign.batch is not None else {})}
+    files.append(write_text(out / "config.toml", dumps(merged)))
+    files.append(write_report(out / "report.html", title="Robustness campaign",
+                              subtitle=f"{len(rows)} of {expected} rows: {runs} sampled plants × "
+                                       f"{len(campaign.controllers)} controllers, seed {campaign.seed}, "
+                                       f"scenario {campaign.scenario}",
+                              sections=_sections(campaign, rows, summary, figures, out)))
+    if summary["complete"]:
+        mark_complete(out, kind="campaign", runs=runs, rows=len(rows))
+    else:
+        write_text(out / INCOMPLETE, json.dumps({"complete": False, "rows": len(rows), "expected_rows": expected,
+                                                 "reason": "rows missing; continue with exosmc campaign --resume"},
+                                                indent=2) + "\n")
+    return [str(Path(f).relative_to(out)) for f in files]
+
+
+def _workers(shares: list[dict]) -> list[dict]:
+    by: dict = {}
+    for s in shares:
+        entry = by.setdefault(s["worker"], {"worker": s["worker"], "shares": 0, "rows": 0, "wall_s": 0.0})
+        entry["shares"] += 1
+        entry["rows"] += s["rows"]
+        entry["wall_s"] += s["wall"]
+    return list(by.values())
+
+
+def _interval(entry: dict, key: str) -> str:
+    rate, (lo, hi) = entry[f"{key}_rate"], entry[f"{key}_interval"]
+    return f"{100 * rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def _sections(campaign: Campaign, rows: list[dict], summary: dict, figures: dict, out: Path) -> list:
+    sections = [Heading("What was run"), Paragraph(
+        f"Each run draws a plant (and its sensors, drives and initial error) from the distributions below, "
+        f"with its own seed from numpy.random.SeedSequence({campaign.seed}).spawn; every controller of a run "
+        f"sees the same plant, noise and disturbance, with the gains of the configuration (config.toml), "
+        f"never retuned. Success: the run went to its end (it neither diverged nor was stopped by the safety "
+        f"monitor). Intervals are 95 % Wilson score intervals.")]
+    sections.append(Table(caption="Sampled parameters", header=["key", "distribution", "parameters", "applied"],
+                          rows=[[d.key, d.name, ", ".join(f"{k} {format_number(v)}" for k, v in d.to_table().items()
+                                                            if k not in ("distribution", "apply", "joints")),
+                                 ("× the configured value" if d.apply == "scale" else "set")
+                                 + (", one draw per joint" if d.joints else "")] for d in campaign.distributions]))
+    if rows:
+        sections.append(Heading("Results per controller"))
+        sections.append(Table(
+            caption="Success and funnel exits over the runs; MSE quantiles over the runs that went to their end",
+            header=["controller", "runs", "success", "funnel exits", *[f"MSE {a.upper()} median / 90 % (m^2)"
+                                                                         for a in AXES]],
+            rows=[[registry.display_name(e["controller"]), e["runs"], _interval(e, "success"),
+                   "–" if e["exit_rate"] is None else _interval(e, "exit"),
+                   *[" / ".join(format_number(e[f"mse_{a}"][q]) if e[f"mse_{a}"][q] is not None else "–"
+                                for q in ("q50", "q90")) for a in AXES]] for e in summary["controllers"]]))
+        if summary["failures"]:
+            sections.append(Table(caption="Runs that did not go to their end", header=["controller", "why", "runs"],
+                                  rows=[[registry.display_name(f["controller"]), f["reason"], f["count"]]
+                                        for f in summary["failures"]]))
+        sections.append(Heading("Figures"))
+        sections += [Figure(caption, out / name) for name, caption in figures.items()]
+    sections += [Heading("Repeat a run"), Paragraph(
+        "Every row of runs.csv can be run again alone, with the same numbers:"),
+        Preformatted(f"exosmc campaign --only RUN --out {out.name}")]
+    if not summary["complete"]:
+        sections.insert(0, Paragraph(f"This campaign is not finished: {summary['rows']} of "
+                                     f"{summary['expected_rows']} rows. Continue it with exosmc campaign --resume "
+                                     f"--out {out.name}."))
+    return sections

@@ -1,0 +1,248 @@
+"""Run a campaign: split the (run, controller) pairs still missing into shares, send them to an
+executor, and commit each share's rows as it comes back.
+
+A campaign directory holds ``campaign.sqlite`` (the definition and the rows) and, once every row
+is in, the export (``runs.csv``, figures, ``report.html``) and ``COMPLETE.json``. An interrupted or
+killed campaign keeps every share committed; ``resume=True`` runs what is missing, and nothing twice.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import math
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, wait
+from pathlib import Path
+
+from exosmc.experiments.campaign.definition import MAX_RUNS, Campaign
+from exosmc.experiments.campaign.executors import open_executor
+from exosmc.experiments.campaign.export import export_campaign
+from exosmc.experiments.campaign.store import DATABASE, CampaignStore
+from exosmc.experiments.campaign.worker import run_share
+from exosmc.files import INCOMPLETE, OutputBusy, OutputRefused, clear_marker
+
+#: Most runs in one share.
+MAX_BATCH = 16
+
+
+class CampaignError(RuntimeError):
+    """A campaign cannot start or go on as asked; the message says why and what to do."""
+
+
+@contextlib.contextmanager
+def claimed(out: Path):
+    """Hold ``out`` for this process (an ``flock`` on ``.<name>.lock`` beside it): one campaign
+    writes a directory at a time (OutputBusy with the holder's pid otherwise)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    lock = out.parent / f".{out.name}.lock"
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as error:
+            if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                try:
+                    pid = int(os.pread(fd, 32, 0).decode().strip() or 0) or None
+                except ValueError:
+                    pid = None
+                raise OutputBusy(out, pid) from None
+            raise
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, 0)
+        os.close(fd)
+
+
+def _check_directory(out: Path) -> None:
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / DATABASE).exists())):
+        raise OutputRefused(f"{out}: exists and is not a campaign directory; choose another --out")
+
+
+def open_campaign(out: Path, campaign: Campaign | None, runs: int | None, resume: bool) -> tuple:
+    """Open ``out``'s store and settle the campaign and its number of runs: a new one is stored;
+    a resumed one is read back (and, if ``campaign`` is given, must be the same campaign; ``runs``
+    may grow it). Returns (store, campaign, runs)."""
+    if runs is not None and not 1 <= runs <= MAX_RUNS:
+        raise CampaignError(f"--runs: {runs} is out of range; allowed: [1, {MAX_RUNS}]")
+    exists = (out / DATABASE).exists()
+    if resume and not exists:
+        raise CampaignError(f"--resume: {out} holds no campaign ({DATABASE} is missing)")
+    if not resume and exists:
+        raise CampaignError(f"--out {out}: holds a campaign already; continue it with --resume, export it with "
+                            "--export, or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    store = CampaignStore(out / DATABASE)
+    try:
+        if not resume:
+            if campaign is None or runs is None:
+                raise CampaignError("a new campaign needs --runs")
+            store.define(campaign.record(), runs)
+            return store, campaign, runs
+        stored = Campaign.from_record(store.meta("campaign"))
+        if campaign is not None and campaign.identity() != stored.identity():
+            raise CampaignError(f"--resume: {out} holds another campaign ({_difference(stored, campaign)}); "
+                                "resume without those options, or choose another --out")
+        stored_runs = store.meta("runs")
+        if runs is not None and runs < stored_runs:
+            raise CampaignError(f"--runs: {runs} is fewer than the campaign's {stored_runs}; allowed: >= {stored_runs}")
+        if runs is not None and runs > stored_runs:
+            store.define(stored.record(), runs)
+        return store, stored, max(stored_runs, runs or 0)
+    except BaseException:
+        store.close()
+        raise
+
+
+def _difference(stored: Campaign, asked: Campaign) -> str:
+    a, b = stored.record(), asked.record()
+    differ = [k for k in ("seed", "controllers", "document", "distributions") if a[k] != b[k]]
+    words = {"seed": "--seed", "controllers": "--controllers", "document": "--config or --scenario",
+             "distributions": "[campaign.distributions]"}
+    return "different " + ", ".join(words[k] for k in differ)
+
+
+def missing(store: CampaignStore, campaign: Campaign, runs: int) -> list[tuple[int, list[str]]]:
+    """Each run with a controller not yet stored, and those controllers (references)."""
+    done = store.done()
+    refs = list(zip(campaign.controllers, campaign.names))
+    out = []
+    for run in range(runs):
+        todo = [ref for ref, name in refs if (run, name) not in done]
+        if todo:
+            out.append((run, todo))
+    return out
+
+
+def shares(todo: list, batch: int | None, workers: int) -> list[list]:
+    """``todo`` cut into shares of ``batch`` runs (None: enough shares to keep every worker busy,
+    at most :data:`MAX_BATCH` runs each)."""
+    if batch is None:
+        batch = max(1, min(MAX_BATCH, math.ceil(len(todo) / (4 * max(workers, 1)))))
+    return [todo[i:i + batch] for i in range(0, len(todo), batch)]
+
+
+def repeat_run(campaign: Campaign, run: int) -> list[dict]:
+    """Run ``run`` of ``campaign`` alone, in this process, for every controller: the same rows as
+    the campaign stores for it (the run's numbers come from its seed alone)."""
+    if not 0 <= run < MAX_RUNS:
+        raise CampaignError(f"--only: {run} is out of range; allowed: [0, {MAX_RUNS - 1}]")
+    return run_share(campaign.record(), [(run, list(campaign.controllers))])["rows"]
+
+
+def stored_campaign(out) -> tuple[Campaign, int]:
+    """The campaign stored in ``out`` and its number of runs (CampaignError if there is none)."""
+    out = Path(out).absolute()
+    if not (out / DATABASE).exists():
+        raise CampaignError(f"--out {out}: holds no campaign ({DATABASE} is missing)")
+    with CampaignStore(out / DATABASE) as store:
+        return Campaign.from_record(store.meta("campaign")), store.meta("runs")
+
+
+def stored_rows(out, run: int) -> list[dict]:
+    """The rows stored in ``out`` for ``run`` (none if the directory holds no campaign)."""
+    out = Path(out).absolute()
+    if not (out / DATABASE).exists():
+        return []
+    with CampaignStore(out / DATABASE) as store:
+        return [r for r in store.rows() if r["run"] == run]
+
+
+def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, resume: bool = False,
+                 workers: int = 1, scheduler: str | None = None, cluster: str | None = None,
+                 host: str = "127.0.0.1", progress=None, export: bool = True) -> dict:
+    """Run (or resume) a campaign into ``out``.
+
+    Parameters
+    ----------
+    campaign : Campaign or None
+        The campaign; None with ``resume``: the one stored in ``out``.
+    out : path
+        The campaign directory.
+    runs : int or None
+        Number of runs (None with ``resume``: the stored number; more grows the campaign).
+    workers, scheduler, cluster, host
+        Where the shares run (:func:`exosmc.experiments.campaign.executors.open_executor`).
+    progress : callable or None
+        ``progress(label, done, total, note)``: rows done and to do in this call, and a note with
+        the campaign's totals, failures and rate.
+    export : bool
+        Write the export (:func:`exosmc.experiments.campaign.export.export_campaign`) at the end.
+
+    Returns
+    -------
+    dict
+        ``runs``, ``rows`` (stored), ``failed`` (rows whose status is not ok), ``new`` (rows run
+        now), ``wall_s``, ``executor``, ``files`` (exported).
+    """
+    out = Path(out).absolute()
+    _check_directory(out)
+    started = time.perf_counter()
+    with claimed(out):
+        store, campaign, runs = open_campaign(out, campaign, runs, resume)
+        try:
+            clear_marker(out)  # a directory being added to never passes for complete
+            with contextlib.suppress(FileNotFoundError):
+                (out / INCOMPLETE).unlink()
+            todo = missing(store, campaign, runs)
+            total = sum(len(refs) for _, refs in todo)
+            record = campaign.record()
+            described = "nothing to run"
+            if todo:
+                with open_executor(workers, scheduler=scheduler, cluster=cluster, host=host) as (executor, described):
+                    _drive(executor, record, shares(todo, campaign.batch, workers), store, workers, total,
+                           runs * len(campaign.controllers), progress)
+            stored, failed = store.counts()
+        finally:
+            store.close()
+        files = []
+        if export:
+            files = export_campaign(out)
+    return {"runs": runs, "rows": stored, "failed": failed, "new": total, "wall_s": time.perf_counter() - started,
+            "executor": described, "files": files}
+
+
+def _drive(executor, record: dict, batches: list, store: CampaignStore, workers: int, total: int, whole: int,
+           progress) -> None:
+    """Keep a few shares per worker in flight; commit each as it returns."""
+    window = 2 * max(workers, 1) + 1
+    pending = list(reversed(batches))
+    running: set = set()
+    stored, failed = store.counts()
+    done = 0
+    started = time.perf_counter()
+
+    def report():
+        if progress is not None:
+            rate = 60.0 * done / max(time.perf_counter() - started, 1e-9)
+            progress("campaign", done, total, f"{stored}/{whole} rows, {failed} not ok, {rate:.0f}/min")
+
+    report()
+    try:
+        while pending or running:
+            while pending and len(running) < window:
+                running.add(executor.submit(run_share, record, pending.pop()))
+            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                try:
+                    share = future.result()
+                except Exception as error:
+                    raise CampaignError(f"a worker failed ({type(error).__name__}: {error}); every share finished "
+                                        "before is stored; continue with --resume") from error
+                store.add(share["rows"], share["worker"], share["wall"])
+                done += len(share["rows"])
+                stored += len(share["rows"])
+                failed += sum(r["status"] != "ok" for r in share["rows"])
+                report()
+    finally:
+        for future in running:
+            future.cancel()
+
+
+__all__ = ["CampaignError", "missing", "open_campaign", "repeat_run", "run_campaign", "shares", "stored_campaign",
+           "stored_rows"]

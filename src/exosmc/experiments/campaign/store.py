@@ -1,0 +1,151 @@
+"""A campaign's rows in an embedded SQLite database, ``DIR/campaign.sqlite``.
+
+The database is in WAL mode with ``synchronous = FULL``: each worker's share is committed in one
+transaction as soon as it comes back, so a campaign killed at any moment (SIGKILL included) keeps
+every share committed before, and loses only shares in flight, which ``--resume`` runs again.
+``(run, controller)`` is the primary key: a row can be stored once, never twice.
+
+Tables: ``meta`` (the campaign's definition, its number of runs, the schema version), ``rows`` (one
+per (run, controller): seed, status, stop reason, metrics, the sampled parameters as JSON) and
+``shares`` (which worker ran how many rows in what time: for the cluster's operator, not the science).
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from pathlib import Path
+
+from exosmc.experiments.campaign.worker import ROW_COLUMNS
+
+#: File name of the database in a campaign directory.
+DATABASE = "campaign.sqlite"
+SCHEMA_VERSION = 1
+
+_TYPES = {"run": "INTEGER NOT NULL", "controller": "TEXT NOT NULL", "seed": "INTEGER NOT NULL",
+          "status": "TEXT NOT NULL", "funnel_exits": "INTEGER", "stop_reason": "TEXT"}
+_SCHEMA = f"""
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS rows (
+    {", ".join(f"{c} {_TYPES.get(c, 'REAL')}" for c in ROW_COLUMNS)},
+    params TEXT NOT NULL,
+    PRIMARY KEY (run, controller)
+);
+CREATE TABLE IF NOT EXISTS shares (
+    id INTEGER PRIMARY KEY, worker TEXT NOT NULL, rows INTEGER NOT NULL, wall REAL NOT NULL, finished REAL NOT NULL
+);
+"""
+
+
+class StoreError(RuntimeError):
+    """The database is not a campaign of this version, or holds another campaign than asked."""
+
+
+class CampaignStore:
+    """The rows of one campaign; one writer (the process running the campaign) at a time.
+
+    Parameters
+    ----------
+    path : path
+        The database file (created if missing).
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+        try:
+            self._db.execute("PRAGMA journal_mode = WAL")
+            self._db.execute("PRAGMA synchronous = FULL")
+            self._db.executescript(_SCHEMA)
+            version = self.meta("schema_version")
+            if version is None:
+                self._set_meta({"schema_version": SCHEMA_VERSION})
+            elif version != SCHEMA_VERSION:
+                raise StoreError(f"{self.path}: campaign database of schema version {version}; this exosmc "
+                                 f"reads version {SCHEMA_VERSION}")
+        except sqlite3.DatabaseError as error:
+            self._db.close()
+            raise StoreError(f"{self.path}: not a campaign database ({error})") from None
+        except BaseException:
+            self._db.close()
+            raise
+
+    def close(self) -> None:
+        self._db.close()
+
+    def __enter__(self) -> "CampaignStore":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- the definition ----------------------------------------------------------------------------
+    def meta(self, key: str):
+        """A value of ``meta`` (decoded JSON), or None."""
+        found = self._db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return None if found is None else json.loads(found[0])
+
+    def _set_meta(self, values: dict) -> None:
+        with self._transaction():
+            self._db.executemany("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)",
+                                 [(k, json.dumps(v, sort_keys=True)) for k, v in values.items()])
+
+    def define(self, record: dict, runs: int) -> None:
+        """Store the campaign's definition (its :meth:`Campaign.record`) and number of runs."""
+        self._set_meta({"campaign": record, "runs": runs})
+
+    # -- rows --------------------------------------------------------------------------------------
+    def add(self, rows: list[dict], worker: str = "", wall: float = 0.0) -> None:
+        """Store ``rows`` (and one ``shares`` entry) in one transaction, committed on return.
+
+        Raises
+        ------
+        sqlite3.IntegrityError
+            If a (run, controller) is already stored (nothing of ``rows`` is then kept).
+        """
+        columns = (*ROW_COLUMNS, "params")
+        sql = f"INSERT INTO rows ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"
+        values = [tuple(r[c] for c in ROW_COLUMNS) + (json.dumps(r["params"], sort_keys=True),) for r in rows]
+        with self._transaction():
+            self._db.executemany(sql, values)
+            self._db.execute("INSERT INTO shares (worker, rows, wall, finished) VALUES (?, ?, ?, ?)",
+                             (worker, len(rows), wall, time.time()))
+
+    def done(self) -> set[tuple[int, str]]:
+        """Every stored (run, controller)."""
+        return set(self._db.execute("SELECT run, controller FROM rows"))
+
+    def counts(self) -> tuple[int, int]:
+        """(rows stored, rows whose status is not ``ok``)."""
+        total, failed = self._db.execute("SELECT COUNT(*), COALESCE(SUM(status != 'ok'), 0) FROM rows").fetchone()
+        return int(total), int(failed)
+
+    def rows(self, order: tuple = ()) -> list[dict]:
+        """Every row, by run and then in the controllers' ``order``; ``params`` decoded."""
+        cursor = self._db.execute(f"SELECT {', '.join(ROW_COLUMNS)}, params FROM rows")
+        rows = [{**dict(zip(ROW_COLUMNS, values[:-1])), "params": json.loads(values[-1])} for values in cursor]
+        rank = {name: i for i, name in enumerate(order)}
+        return sorted(rows, key=lambda r: (r["run"], rank.get(r["controller"], len(rank)), r["controller"]))
+
+    def shares(self) -> list[dict]:
+        """Every share's worker, rows and wall time (s), in the order they finished."""
+        return [dict(zip(("worker", "rows", "wall", "finished"), v))
+                for v in self._db.execute("SELECT worker, rows, wall, finished FROM shares ORDER BY id")]
+
+    def _transaction(self):
+        return _Transaction(self._db)
+
+
+class _Transaction:
+    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (``ROLLBACK`` on any exception, an interrupt included)."""
+
+    def __init__(self, db):
+        self.db = db
+
+    def __enter__(self):
+        self.db.execute("BEGIN IMMEDIATE")
+
+    def __exit__(self, kind, error, traceback):
+        self.db.execute("COMMIT" if kind is None else "ROLLBACK")
+        return False

@@ -1,0 +1,153 @@
+"""What a worker does with its share of a campaign: build each run's plant and stages, run every
+controller over the share's plants in one :func:`exosmc.simulate_batch`, and make the rows.
+
+A worker keeps the campaign's robot and task (the inverse kinematics) once per process; only the
+plant, the stages and the initial error change from run to run. A run whose components have no
+compiled kernels runs on the reference loop (``simulate_batch`` chooses per run).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import socket
+import time
+
+import numpy as np
+
+from exosmc.control import registry
+from exosmc.experiments.campaign.definition import Campaign, run_seed
+from exosmc.experiments.compare import compare_row
+from exosmc.experiments.config import Config, Setup, build, build_plant
+from exosmc.sim import simulate, simulate_batch
+
+#: Columns of a row, in order, before the sampled parameters (``params``).
+ROW_COLUMNS = ("run", "controller", "seed", "status", "mse_x", "mse_y", "mse_z", "joint_rms_max", "joint_max",
+               "torque_rms", "torque_peak", "chattering", "time_in_band", "funnel_exits", "stop_time",
+               "stop_reason")
+#: Status of a run that raised instead of returning (the message is its stop reason).
+ERROR = "error"
+
+_CACHE: dict = {}  # per process: the campaign and its base setup, so that the task's IK runs once
+
+
+def prepared(record: dict) -> tuple[Campaign, Setup]:
+    """The campaign of ``record`` and its base :class:`~exosmc.experiments.config.Setup` (robot,
+    task, gains), built once per process."""
+    key = json.dumps(record, sort_keys=True)
+    if key not in _CACHE:
+        for ref in record["controllers"]:  # a worker loads controllers named by reference itself
+            registry.controller_class(ref)
+        campaign = Campaign.from_record(record)
+        same_task = [setup for c, setup in _CACHE.values() if c.document == campaign.document
+                     and c.controllers == campaign.controllers]
+        if len(_CACHE) >= 4:
+            _CACHE.clear()
+        _CACHE[key] = campaign, (same_task[0] if same_task else
+                                 build(Config.from_dict(campaign.document), controllers=campaign.controllers))
+    return _CACHE[key]
+
+
+@dataclasses.dataclass
+class Run:
+    """Run ``run`` of a campaign as a worker needs it: its seed, draws, setup and stages."""
+
+    run: int
+    seed: int
+    draws: dict
+    setup: Setup
+
+    @classmethod
+    def build(cls, campaign: Campaign, run: int, base: Setup) -> "Run":
+        draws = campaign.draws(run)
+        config = Config.from_dict(campaign.run_document(run, draws))
+        plant = build_plant(config, base.robot)
+        setup = Setup(config=config, robot=base.robot, plant=plant, task=base.task, sim=config.sim)
+        return cls(run, run_seed(campaign.seed, run), draws, setup)
+
+    def keywords(self) -> dict:
+        """``simulate``'s stage keywords and options for this run (a fresh sensor Generator each call)."""
+        stages = self.setup.stages()
+        rng = stages.pop("rng", None)
+        stages["options"] = dataclasses.replace(self.setup.sim, on_divergence="return")
+        return {"rng": rng, "stages": stages}
+
+
+def row(run: Run, name: str, result=None, error: BaseException | None = None) -> dict:
+    """The row of ``run`` under controller ``name``: its seed, status, stop reason, metrics
+    (:func:`exosmc.experiments.compare.compare_row`: no MSE for a run that did not go to its end)
+    and draws."""
+    head = {"run": run.run, "controller": name, "seed": run.seed}
+    if error is not None or len(result.t) < 2:
+        reason = (f"{type(error).__name__}: {error}".splitlines()[0] if error is not None
+                  else f"{result.status} at t = 0: {result.message}".splitlines()[0])
+        status = ERROR if error is not None else result.status
+        cells = {k: None for k in ROW_COLUMNS[3:]}
+        return {**head, **cells, "status": status, "stop_time": 0.0, "stop_reason": reason, "params": run.draws}
+    cells = compare_row(result.metrics())
+    if cells["status"] != "ok" and cells["stop_reason"] is None:
+        cells["stop_reason"] = result.message.splitlines()[0] if result.message else cells["status"]
+    return {**head, **{k: cells[k] for k in ROW_COLUMNS[3:]}, "params": run.draws}
+
+
+def _run_all(runs: list[Run], ref: str) -> list[dict]:
+    """Controller ``ref`` on every run, in one batch; if the batch raises, run by run, so that the
+    run that raises is a row with its error and the others are kept."""
+    name = registry.controller_class(ref).name
+    base = runs[0].setup
+    controller = _controller(base, ref)
+    keywords = [r.keywords() for r in runs]
+    try:
+        results = simulate_batch([r.setup.plant for r in runs], controller, base.task, workers=1,
+                                 rngs=[k["rng"] for k in keywords], per_run=[k["stages"] for k in keywords],
+                                 options=keywords[0]["stages"]["options"])
+        return [row(r, name, result) for r, result in zip(runs, results)]
+    except Exception:
+        pass
+    rows = []
+    for r in runs:
+        k = r.keywords()
+        try:
+            result = simulate(r.setup.plant, _controller(base, ref), base.task, rng=k["rng"], **k["stages"])
+            rows.append(row(r, name, result))
+        except Exception as error:  # noqa: BLE001 - the campaign goes on; the row says what happened
+            rows.append(row(r, name, error=error))
+    return rows
+
+
+def _controller(setup: Setup, ref: str):
+    return setup.controller(ref)
+
+
+def run_share(campaign_record: dict, share: list) -> dict:
+    """Run a worker's share of a campaign.
+
+    Parameters
+    ----------
+    campaign_record : dict
+        :meth:`Campaign.record` (plain data, so that any executor can send it).
+    share : list of (int, list of str)
+        Each run and the controllers (references) still to run on it.
+
+    Returns
+    -------
+    dict
+        ``rows`` (one per (run, controller), see :data:`ROW_COLUMNS`), ``worker`` (host:pid) and
+        ``wall`` (s).
+    """
+    started = time.perf_counter()
+    campaign, base = prepared(campaign_record)
+    runs = {run: Run.build(campaign, run, base) for run, _ in share}
+    rows = []
+    for ref in campaign.controllers:
+        mine = [runs[run] for run, refs in share if ref in refs]
+        if mine:
+            rows += _run_all(mine, ref)
+    order = {ref: i for i, ref in enumerate(campaign.names)}
+    rows.sort(key=lambda r: (r["run"], order[r["controller"]]))
+    for r in rows:
+        for key, value in r.items():
+            if isinstance(value, (np.floating, np.integer)):
+                r[key] = value.item()
+    return {"rows": rows, "worker": f"{socket.gethostname()}:{os.getpid()}", "wall": time.perf_counter() - started}

@@ -1,0 +1,112 @@
+"""Figures of a robustness campaign: the distribution of workspace MSE per controller (ECDF), the
+success and funnel-exit rates with their Wilson intervals, and MSE against each sampled parameter.
+
+Every function takes the campaign's rows (plain dicts: ``controller``, ``status``, ``mse_x``,
+``mse_y``, ``mse_z``, ``funnel_exits``, ``params``) and draws a run that did not go to its end
+nowhere on an MSE axis (it has no MSE); the rates count it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from exosmc.metrics import campaign_rates
+from exosmc.plots.style import controller_color, display_name, new_figure, save, style_axes, styled
+
+AXES = ("x", "y", "z")
+
+
+def _controllers(rows) -> list[str]:
+    return list(dict.fromkeys(r["controller"] for r in rows))
+
+
+def _positive(values) -> np.ndarray:
+    values = np.array([np.nan if v is None else v for v in values], dtype=float)
+    return values[np.isfinite(values) & (values > 0)]
+
+
+@styled
+def plot_mse_ecdf(rows: list[dict], path=None) -> Figure:
+    """Empirical CDF of the workspace MSE on X, Y and Z (three log-x panels), one line per
+    controller; the curve of a controller whose runs did not all go to the end stops below 1."""
+    fig = new_figure(height=3.2)
+    axes = fig.subplots(1, 3, sharey=True)
+    for name in _controllers(rows):
+        mine = [r for r in rows if r["controller"] == name]
+        for ax, a in zip(axes, AXES):
+            values = np.sort(_positive(r[f"mse_{a}"] for r in mine))
+            if values.size:
+                fraction = np.arange(1, values.size + 1) / len(mine)
+                ax.step(np.concatenate([[values[0]], values]), np.concatenate([[0.0], fraction]), where="post",
+                        color=controller_color(name), label=display_name(name), linewidth=1.2)
+    for ax, a in zip(axes, AXES):
+        ax.set_xscale("log")
+        ax.set_xlabel(f"MSE {a.upper()} (m$^2$)")
+        ax.set_ylim(0, 1.02)
+        style_axes(ax)
+    axes[0].set_ylabel("fraction of runs")
+    axes[-1].legend(loc="lower right", fontsize="small")
+    save(fig, path)
+    return fig
+
+
+@styled
+def plot_rates(rows: list[dict], path=None) -> Figure:
+    """Success rate (runs that went to their end) and funnel-exit rate (runs with an exit, among
+    controllers with a funnel) per controller, with 95 % Wilson intervals."""
+    table = campaign_rates(rows)
+    fig = new_figure(height=3.0)
+    axes = fig.subplots(1, 2)
+    y = np.arange(len(table))
+    for ax, key, title in ((axes[0], "success", "success rate"), (axes[1], "exit", "funnel-exit rate")):
+        for i, entry in enumerate(table):
+            rate = entry["success_rate" if key == "success" else "exit_rate"]
+            interval = entry[f"{key}_interval"]
+            if rate is None:
+                ax.text(0.5, i, "no funnel", ha="center", va="center", fontsize="small", color="#777777")
+                continue
+            color = controller_color(entry["controller"])
+            ax.errorbar(rate, i, xerr=[[max(rate - interval[0], 0.0)], [max(interval[1] - rate, 0.0)]], fmt="o", color=color,
+                        capsize=3)
+        ax.set_xlim(-0.02, 1.02)
+        ax.set_yticks(y, [display_name(e["controller"]) for e in table])
+        ax.set_ylim(len(table) - 0.5, -0.5)
+        ax.set_xlabel(f"{title} (95 % Wilson interval)")
+        style_axes(ax)
+    axes[1].set_yticklabels([])
+    save(fig, path)
+    return fig
+
+
+def parameter_values(rows: list[dict], key: str) -> np.ndarray:
+    """The draw of ``key`` in each row; a per-joint draw as its largest magnitude."""
+    return np.array([np.max(np.abs(v)) if isinstance(v := r["params"][key], list) else v for r in rows], dtype=float)
+
+
+@styled
+def plot_mse_against(rows: list[dict], key: str, path=None, *, label: str | None = None) -> Figure:
+    """Workspace MSE on X, Y and Z (three log-y panels) against the draws of parameter ``key``,
+    one colour per controller; runs that did not go to their end are ticks along the bottom."""
+    fig = new_figure(height=3.2)
+    axes = fig.subplots(1, 3, sharex=True)
+    for name in _controllers(rows):
+        mine = [r for r in rows if r["controller"] == name]
+        x = parameter_values(mine, key)
+        for ax, a in zip(axes, AXES):
+            mse = np.array([np.nan if r[f"mse_{a}"] is None else r[f"mse_{a}"] for r in mine], dtype=float)
+            good = np.isfinite(mse) & (mse > 0)
+            ax.scatter(x[good], mse[good], s=6, color=controller_color(name), label=display_name(name), alpha=0.6,
+                       linewidths=0)
+            if np.any(~good):
+                ax.plot(x[~good], np.zeros(int(np.sum(~good))), "|", color=controller_color(name), markersize=8,
+                        transform=ax.get_xaxis_transform(), gid="not-finished")
+    shown = label or key
+    for ax, a in zip(axes, AXES):
+        ax.set_yscale("log")
+        ax.set_xlabel(shown)
+        ax.set_title(f"MSE {a.upper()} (m$^2$)")
+        style_axes(ax)
+    axes[-1].legend(loc="best", fontsize="small", markerscale=2)
+    save(fig, path)
+    return fig

@@ -1,9 +1,9 @@
 """Speed of a robustness campaign, end to end, as a ratio against a bare computed-torque loop.
 
-Run: ``python benchmarks/bench_campaign.py [--runs 400] [--workers 2]``. In one process it times:
+Run: ``python benchmarks/bench_campaign.py [--runs 1000] [--workers 2]``. In one process it times:
 
 1. the bare Pinocchio computed-torque RK4 loop of one 8-s run at 1 kHz (``bench_control.bare_loop``),
-   median of 3;
+   median of 6, three before and three after the campaigns;
 2. a campaign of the PPF-FTSMC on the ``paper`` scenario with the default distributions, on
    ``--workers`` local processes, end to end: sampling, plants, simulation, metrics and SQLite
    commits (no export), from a cold start of the workers;
@@ -49,7 +49,7 @@ def timed_campaign(runs: int, workers: int) -> tuple[float, float]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=400)
+    parser.add_argument("--runs", type=int, default=1000)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
 
@@ -58,17 +58,22 @@ def main() -> int:
     t = exosmc.sim.loop.sample_times(exosmc.SimOptions(), task, robot.n)
     q_d, dq_d, ddq_d = task.reference(t)
     bare = []
-    for _ in range(3):
-        start = time.perf_counter()
-        bare_loop(robot.model, q_d, dq_d, ddq_d, 1e-3)
-        bare.append(time.perf_counter() - start)
-    bare_s = statistics.median(bare)
-    print(f"bare computed-torque RK4 loop, one 8-s run: {bare_s:.3f} s")
+
+    def time_bare():
+        for _ in range(3):
+            start = time.perf_counter()
+            bare_loop(robot.model, q_d, dq_d, ddq_d, 1e-3)
+            bare.append(time.perf_counter() - start)
 
     small = 2 * args.workers
     timed_campaign(small, args.workers)  # fills the compiled-code cache, if it is empty
+    time_bare()  # before and after the campaigns: the machine's load changes over a minute
     small_wall, small_cpu = timed_campaign(small, args.workers)
     wall, cpu = timed_campaign(args.runs, args.workers)
+    time_bare()
+    bare_s = statistics.median(bare)
+    print(f"bare computed-torque RK4 loop, one 8-s run: {bare_s:.3f} s (median of {len(bare)}, "
+          f"{min(bare):.3f}-{max(bare):.3f} s)")
     core = wall * args.workers / args.runs
     marginal = (wall - small_wall) * args.workers / (args.runs - small)
     print(f"campaign of {args.runs} runs on {args.workers} processes: {wall:.2f} s wall, {cpu:.2f} s CPU, "

@@ -29,7 +29,9 @@ from exosmc.experiments.compare import compare_row
 from exosmc.experiments.runs import run_controller
 from exosmc.files import COMPLETE, is_complete
 
-EXOSMC = [sys.executable, "-c", "import sys; from exosmc.cli import main; sys.exit(main())"]
+# Ctrl-C's handler installed even where this test runs with SIGINT ignored (a background job)
+EXOSMC = [sys.executable, "-c", "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+          "from exosmc.cli import main; sys.exit(main())"]
 RUNS = 6
 SEED = 11
 #: Short runs: the campaign machinery is under test, not the 8-s task.

@@ -21,6 +21,19 @@ def _controllers(rows) -> list[str]:
     return list(dict.fromkeys(r["controller"] for r in rows))
 
 
+def _legend(fig, axes, **options) -> None:
+    """One legend for the panels, below them (never over a curve)."""
+    handles, labels = axes[0].get_legend_handles_labels()
+    for ax in axes[1:]:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            if label not in labels:
+                handles.append(h)
+                labels.append(label)
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncols=min(4, len(labels)), fontsize="small",
+                   frameon=False, **options)
+
+
 def _positive(values) -> np.ndarray:
     values = np.array([np.nan if v is None else v for v in values], dtype=float)
     return values[np.isfinite(values) & (values > 0)]
@@ -30,7 +43,7 @@ def _positive(values) -> np.ndarray:
 def plot_mse_ecdf(rows: list[dict], path=None) -> Figure:
     """Empirical CDF of the workspace MSE on X, Y and Z (three log-x panels), one line per
     controller; the curve of a controller whose runs did not all go to the end stops below 1."""
-    fig = new_figure(height=3.2)
+    fig = new_figure(height=3.6)
     axes = fig.subplots(1, 3, sharey=True)
     for name in _controllers(rows):
         mine = [r for r in rows if r["controller"] == name]
@@ -46,7 +59,7 @@ def plot_mse_ecdf(rows: list[dict], path=None) -> Figure:
         ax.set_ylim(0, 1.02)
         style_axes(ax)
     axes[0].set_ylabel("fraction of runs")
-    axes[-1].legend(loc="lower right", fontsize="small")
+    _legend(fig, axes)
     save(fig, path)
     return fig
 
@@ -88,7 +101,7 @@ def parameter_values(rows: list[dict], key: str) -> np.ndarray:
 def plot_mse_against(rows: list[dict], key: str, path=None, *, label: str | None = None) -> Figure:
     """Workspace MSE on X, Y and Z (three log-y panels) against the draws of parameter ``key``,
     one colour per controller; runs that did not go to their end are ticks along the bottom."""
-    fig = new_figure(height=3.2)
+    fig = new_figure(height=3.6)
     axes = fig.subplots(1, 3, sharex=True)
     for name in _controllers(rows):
         mine = [r for r in rows if r["controller"] == name]
@@ -107,6 +120,6 @@ def plot_mse_against(rows: list[dict], key: str, path=None, *, label: str | None
         ax.set_xlabel(shown)
         ax.set_title(f"MSE {a.upper()} (m$^2$)")
         style_axes(ax)
-    axes[-1].legend(loc="best", fontsize="small", markerscale=2)
+    _legend(fig, axes, markerscale=2)
     save(fig, path)
     return fig

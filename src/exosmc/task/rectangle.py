@@ -108,7 +108,19 @@ class RectangleTask:
         return t, side, t0, t1 - t0
 
     def position(self, t) -> np.ndarray:
-        """Desired end-effector position x_d(t), (3,) m for scalar t, (m, 3) for an array."""
+        """Desired end-effector position x_d(t), (3,) m for scalar t, (m, 3) for an array.
+
+        The path of the last long array of times asked is kept: every run of a batch or a campaign
+        asks for the same sample grid (a copy is returned, the same numbers)."""
+        last = getattr(self, "_last_path", None)
+        if last is not None and np.ndim(t) == 1 and len(t) == len(last[0]) and np.array_equal(t, last[0]):
+            return last[1].copy()
+        path = self._position(t)
+        if np.ndim(t) == 1 and len(t) >= 256:
+            self._last_path = (np.array(t, dtype=float), path.copy())  # one tuple: safe between threads
+        return path
+
+    def _position(self, t) -> np.ndarray:
         t, side, t0, T = self._locate(t)
         tau = (t - t0) / T
         s = tau**3 * (10 - 15 * tau + 6 * tau**2)

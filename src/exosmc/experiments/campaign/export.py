@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from exosmc.control import registry
-from exosmc.experiments.campaign.definition import Campaign
+from exosmc.experiments.campaign.definition import Campaign, key_spec
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore
 from exosmc.experiments.campaign.worker import ROW_COLUMNS
 from exosmc.experiments.config import Config
@@ -115,6 +115,31 @@ def controller_summary(rows: list[dict]) -> list[dict]:
     return out
 
 
+def sensitivity(rows: list[dict], params: list) -> list[dict]:
+    """Per controller and axis, over its finished runs: the sampled parameter (a column of
+    :func:`parameter_columns`) whose draws rank-correlate most with the MSE (Spearman's rho), and
+    rho; None where fewer than 10 runs finished or nothing varies."""
+    from scipy.stats import spearmanr
+
+    out = []
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        mine = [flat(r, params) for r in rows if r["controller"] == name and r["status"] == "ok"]
+        entry = {"controller": name}
+        for a in AXES:
+            best = None
+            if len(mine) >= 10:
+                y = np.array([r[f"mse_{a}"] for r in mine], dtype=float)
+                for column, _, _ in params:
+                    x = np.array([r[column] for r in mine], dtype=float)
+                    if np.ptp(x) > 0 and np.ptp(y) > 0:
+                        rho = float(spearmanr(x, y)[0])
+                        if np.isfinite(rho) and (best is None or abs(rho) > abs(best[1])):
+                            best = (column, rho)
+            entry[f"mse_{a}"] = None if best is None else {"parameter": best[0], "rho": best[1]}
+        out.append(entry)
+    return out
+
+
 def failure_reasons(rows: list[dict]) -> list[tuple[str, str, int]]:
     """(controller, status and reason, count) of every run that did not go to its end, most frequent first."""
     counts: dict = {}
@@ -153,8 +178,9 @@ def export_campaign(out) -> list[str]:
         plot_rates(rows, out / "fig_rates.png")
         for dist in campaign.distributions:
             name = f"fig_mse_vs_{_slug(dist.key)}.png"
-            label = dist.key + (" (factor)" if dist.apply == "scale" else "") + (" (largest |.| over joints)"
-                                                                                 if dist.joints else "")
+            unit = key_spec(dist.key).unit
+            label = dist.key + (" (factor)" if dist.apply == "scale" else f" ({unit})" if unit else "") + (
+                ", largest |.| over joints" if dist.joints else "")
             plot_mse_against(rows, dist.key, out / name, label=label)
             figures[name] = f"Workspace MSE against {label}; ticks at the bottom: runs that did not go to their end."
     else:
@@ -165,6 +191,7 @@ def export_campaign(out) -> list[str]:
         "campaign": record, "runs": runs, "rows": len(rows), "expected_rows": expected,
         "complete": len(rows) == expected, "controllers": controller_summary(rows),
         "failures": [{"controller": c, "reason": why, "count": k} for c, why, k in failure_reasons(rows)],
+        "sensitivity": sensitivity(rows, params),
         "workers": _workers(shares), "versions": versions(),
         "columns": columns, "wall_time_s": {"export": time.perf_counter() - started},
     }
@@ -224,6 +251,14 @@ def _sections(campaign: Campaign, rows: list[dict], summary: dict, figures: dict
                    "–" if e["exit_rate"] is None else _interval(e, "exit"),
                    *[" / ".join(format_number(e[f"mse_{a}"][q]) if e[f"mse_{a}"][q] is not None else "–"
                                 for q in ("q50", "q90")) for a in AXES]] for e in summary["controllers"]]))
+        if any(e[f"mse_{a}"] for e in summary["sensitivity"] for a in AXES):
+            sections.append(Table(
+                caption="What drives each controller's error: the sampled parameter whose draws rank-correlate "
+                        "most with its MSE (Spearman's rho, over its finished runs)",
+                header=["controller", *[f"MSE {a.upper()}" for a in AXES]],
+                rows=[[registry.display_name(e["controller"]),
+                       *["–" if e[f"mse_{a}"] is None else f"{e[f'mse_{a}']['parameter']} ({e[f'mse_{a}']['rho']:+.2f})"
+                         for a in AXES]] for e in summary["sensitivity"]]))
         if summary["failures"]:
             sections.append(Table(caption="Runs that did not go to their end", header=["controller", "why", "runs"],
                                   rows=[[registry.display_name(f["controller"]), f["reason"], f["count"]]

@@ -27,7 +27,8 @@ from exosmc.experiments.campaign.export import table_columns
 from exosmc.experiments.campaign.worker import ROW_COLUMNS
 from exosmc.experiments.compare import compare_row
 from exosmc.experiments.runs import run_controller
-from exosmc.files import COMPLETE, is_complete
+from exosmc.files import COMPLETE, INCOMPLETE, is_complete
+from exosmc.model import load_robot
 
 # Ctrl-C's handler installed even where this test runs with SIGINT ignored (a background job)
 EXOSMC = [sys.executable, "-c", "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
@@ -159,6 +160,7 @@ def test_the_serial_campaign_has_every_row_and_its_export(serial, files):
     ppf = summary["controllers"][0]
     assert ppf["controller"] == "ppf-ftsmc" and ppf["ok"] == RUNS and ppf["exit_rate"] == 0.0
     assert summary["controllers"][1]["exit_rate"] is None  # no funnel
+    assert summary["findings"][0] == f"Every run of every controller went to its end ({RUNS} runs each)."
     assert "Robustness campaign" in (serial / "report.html").read_text()
 
 
@@ -219,6 +221,9 @@ def test_a_controller_that_fails_part_way_is_a_row_with_its_error(files, tmp_pat
         else:
             assert r["status"] == "ok"
     assert "lost its calibration" in (tmp_path / "flaky" / "report.html").read_text()
+    findings = json.loads((tmp_path / "flaky" / "summary.json").read_text())["findings"]
+    assert findings[0].startswith("Lowest success: flaky, 0 of 3 runs (0.0 %, 95 % interval 0.0-56.1 %); every run "
+                                  "went to its end for Computed torque PD"), findings
 
 
 def _count(out: Path) -> int:
@@ -256,6 +261,7 @@ def test_a_killed_campaign_resumes_with_every_row_exactly_once(serial, files, ca
         os.killpg(child.pid, signal.SIGKILL)
         child.wait(timeout=30)
         assert _count(out) < 120, "the campaign finished before it was killed"
+        assert (out / INCOMPLETE).exists() and not (out / COMPLETE).exists()  # it says it is not done
     code, text, err = cli(capsys, "campaign", "--resume", "--out", out, "--no-progress")
     assert code == 0, err
     rows = rows_of(out)
@@ -263,7 +269,7 @@ def test_a_killed_campaign_resumes_with_every_row_exactly_once(serial, files, ca
     assert [r for r in rows if r["run"] < RUNS] == rows_of(serial)  # what was killed left nothing corrupt
     with CampaignStore(out / "campaign.sqlite") as store:
         assert sum(s["rows"] for s in store.shares()) == 120  # no share stored twice
-    assert is_complete(out)
+    assert is_complete(out) and not (out / INCOMPLETE).exists()
 
 
 @pytest.mark.slow
@@ -339,3 +345,31 @@ def test_without_dask_the_cluster_options_say_what_to_install(capsys, tmp_path, 
     code, _, err = cli(capsys, "campaign", "--runs", 2, "--controllers", "computed-torque", "--cluster", "local",
                        "--out", tmp_path / "c", "--no-progress")
     one_line_error(code, err, "exosmc[cluster]")
+
+
+def test_one_process_writes_a_campaign_directory_at_a_time(serial, capsys):
+    from exosmc.experiments.campaign.run import claimed
+
+    lock = serial.parent / f".{serial.name}.lock"
+    with claimed(serial):
+        code, _, err = cli(capsys, "campaign", "--export", "--out", serial)
+        one_line_error(code, err, f"process {os.getpid()} is writing")
+        assert lock.read_text().strip() == str(os.getpid())  # the refused writer left the holder's pid
+    code, _, err = cli(capsys, "campaign", "--export", "--out", serial)
+    assert code == 0, err
+
+
+def test_a_plant_that_cannot_be_built_is_a_row_per_controller(tmp_path):
+    config = tmp_path / "stops.toml"
+    config.write_text(CONFIG + '[campaign.distributions]\n"plant.hard_stops.lower" = '
+                               '{ distribution = "uniform", low = -1.0, high = 5.0 }\n')
+    campaign = Campaign.create(seed=1, controllers=["computed-torque", "ppf-ftsmc"], config=config)
+    summary = run_campaign(campaign, tmp_path / "stops", runs=4, workers=1, export=False)
+    rows = rows_of(tmp_path / "stops")
+    assert len(rows) == 8 and summary["failed"] == 6
+    upper = min(load_robot().joint_limits[1])  # the stops' default upper ends: Table I's limits
+    for r in rows:  # draws above a joint's upper stop cannot make a plant: both controllers' rows say so
+        if r["params"]["plant.hard_stops.lower"] >= upper:
+            assert r["status"] == "error" and "must be below hard_stops.upper" in r["stop_reason"]
+        else:
+            assert r["status"] == "ok"

@@ -232,3 +232,11 @@ def test_a_batch_with_per_run_stages_equals_the_runs_one_by_one(robot, task):
                               options=options)
     with pytest.raises(TypeError, match="allowed: options, sensor"):
         exosmc.simulate_batch(plants[:1], controller, task, per_run=[{"rng": 1}], options=options)
+
+
+def test_scaling_a_key_whose_part_is_off_is_refused(tmp_path):
+    config = tmp_path / "c.toml"
+    config.write_text('[campaign.distributions]\n"plant.hard_stops.stiffness" = '
+                      '{ distribution = "uniform", low = 0.5, high = 2.0, apply = "scale" }\n')
+    with pytest.raises(DistributionError, match='"scale" needs a value to scale'):
+        Campaign.create(seed=1, controllers=["computed-torque"], config=config)

@@ -362,7 +362,7 @@ def _campaign_only(args) -> int:
 
 
 def cmd_campaign(args) -> int:
-    from exosmc.experiments.campaign import export_campaign, run_campaign, stored_campaign
+    from exosmc.experiments.campaign import export_stored, run_campaign
     from exosmc.experiments.campaign.definition import MAX_RUNS
 
     if args.workers is not None and not 1 <= args.workers <= 64:
@@ -375,8 +375,7 @@ def cmd_campaign(args) -> int:
     if args.export and not args.resume:
         if _campaign_args(args) or args.runs is not None:
             raise UserError("--export: writes the export of the campaign in --out; leave out the campaign's options")
-        stored_campaign(out)
-        files = export_campaign(out)
+        files = export_stored(out)
         print(f"wrote {len(files)} files to {out} (open {out / 'report.html'})")
         return 0
     if not args.resume and args.runs is None:

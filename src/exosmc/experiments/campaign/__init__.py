@@ -14,10 +14,10 @@ from exosmc.experiments.campaign.definition import Campaign, run_seed
 from exosmc.experiments.campaign.distributions import DEFAULT_DISTRIBUTIONS, Distribution, DistributionError
 from exosmc.experiments.campaign.executors import MissingExtra, open_executor
 from exosmc.experiments.campaign.export import export_campaign
-from exosmc.experiments.campaign.run import CampaignError, repeat_run, run_campaign, stored_campaign, stored_rows
+from exosmc.experiments.campaign.run import CampaignError, export_stored, repeat_run, run_campaign, stored_campaign, stored_rows
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore, StoreError
 from exosmc.experiments.campaign.worker import ROW_COLUMNS
 
 __all__ = ["Campaign", "CampaignError", "CampaignStore", "DATABASE", "DEFAULT_DISTRIBUTIONS", "Distribution",
-           "DistributionError", "MissingExtra", "ROW_COLUMNS", "StoreError", "export_campaign", "open_executor",
+           "DistributionError", "MissingExtra", "ROW_COLUMNS", "StoreError", "export_campaign", "export_stored", "open_executor",
            "repeat_run", "run_campaign", "run_seed", "stored_campaign", "stored_rows"]

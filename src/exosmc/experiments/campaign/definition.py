@@ -127,7 +127,7 @@ class Campaign:
             distributions = table["distributions"]
         else:
             distributions = DEFAULT_DISTRIBUTIONS[base.plant.scenario]
-        batch = table.get("batch", batch)
+        batch = table.get("batch") if batch is None else batch  # the command line's --batch wins
         return cls.from_record({"seed": seed, "controllers": list(controllers), "document": document,
                                 "distributions": distributions, "batch": batch})
 
@@ -156,8 +156,14 @@ class Campaign:
         base_values = {}
         for dist in distributions:
             spec = key_spec(dist.key)
-            base_values[dist.key] = _get(merged, dist.key)
-            check_support(dist, spec, base_values[dist.key], robot.n)
+            if dist.apply == "scale":
+                try:
+                    base_values[dist.key] = _get(merged, dist.key)
+                except KeyError:
+                    raise DistributionError(f'campaign.distributions."{dist.key}".apply: "scale" needs a value to '
+                                            f"scale, and {dist.key} has none here (its part is off in this "
+                                            'scenario); use apply = "set"') from None
+            check_support(dist, spec, base_values.get(dist.key), robot.n)
         campaign = cls(seed, controllers, document, distributions, batch, base_values, robot.n)
         campaign._check_funnels(base, robot)
         return campaign

@@ -7,6 +7,7 @@ Every file is written whole or not at all; exporting again rewrites them from th
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -192,9 +193,11 @@ def export_campaign(out) -> list[str]:
         "complete": len(rows) == expected, "controllers": controller_summary(rows),
         "failures": [{"controller": c, "reason": why, "count": k} for c, why, k in failure_reasons(rows)],
         "sensitivity": sensitivity(rows, params),
+        "findings": [],
         "workers": _workers(shares), "versions": versions(),
         "columns": columns, "wall_time_s": {"export": time.perf_counter() - started},
     }
+    summary["findings"] = findings(summary)
     files.append(write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
     merged = base.merged(n, campaign.names)
     merged["campaign"] = {"distributions": {d.key: d.to_table() for d in campaign.distributions},
@@ -206,12 +209,58 @@ def export_campaign(out) -> list[str]:
                                        f"scenario {campaign.scenario}",
                               sections=_sections(campaign, rows, summary, figures, out)))
     if summary["complete"]:
+        with contextlib.suppress(FileNotFoundError):
+            (out / INCOMPLETE).unlink()
         mark_complete(out, kind="campaign", runs=runs, rows=len(rows))
     else:
         write_text(out / INCOMPLETE, json.dumps({"complete": False, "rows": len(rows), "expected_rows": expected,
                                                  "reason": "rows missing; continue with exosmc campaign --resume"},
                                                 indent=2) + "\n")
     return [str(Path(f).relative_to(out)) for f in files]
+
+
+def findings(summary: dict) -> list[str]:
+    """What the campaign's numbers say, worked out from them (nothing written in advance)."""
+    entries, name = summary["controllers"], registry.display_name
+    if not entries:
+        return []
+    out = []
+    whole = [e for e in entries if e["ok"] == e["runs"]]
+    worst = min(entries, key=lambda e: e["success_rate"])
+    lo, hi = worst["success_interval"]
+    if len(whole) == len(entries):
+        out.append(f"Every run of every controller went to its end ({entries[0]['runs']} runs each).")
+    else:
+        out.append(f"Lowest success: {name(worst['controller'])}, {worst['ok']} of {worst['runs']} runs "
+                   f"({100 * worst['success_rate']:.1f} %, 95 % interval {100 * lo:.1f}-{100 * hi:.1f} %)"
+                   + (f"; every run went to its end for {', '.join(name(e['controller']) for e in whole)}."
+                      if whole else "."))
+    for e in entries:
+        if e["exit_rate"]:
+            lo, hi = e["exit_interval"]
+            out.append(f"{name(e['controller'])} left its funnel in {e['exits']} of {e['funnel_runs']} runs "
+                       f"({100 * e['exit_rate']:.1f} %, {100 * lo:.1f}-{100 * hi:.1f} %).")
+    for a in AXES:
+        ranked = [e for e in entries if e[f"mse_{a}"]["q50"] is not None]
+        if len(ranked) >= 2:
+            ranked.sort(key=lambda e: e[f"mse_{a}"]["q50"])
+            first, second = ranked[0], ranked[1]
+            ratio = format_number(second[f"mse_{a}"]["q50"] / first[f"mse_{a}"]["q50"])
+            survivors = (f" (over its {first['ok']} finished runs of {first['runs']}: the stopped ones are not in "
+                         "it)" if first["ok"] < first["runs"] else "")
+            out.append(f"Lowest median MSE {a.upper()}: {name(first['controller'])}, "
+                       f"{format_number(first[f'mse_{a}']['q50'])} m^2, {ratio} times below the next "
+                       f"({name(second['controller'])}){survivors}.")
+    for e in summary["sensitivity"]:
+        drivers: dict = {}
+        for a in AXES:
+            found = e[f"mse_{a}"]
+            if found and abs(found["rho"]) >= 0.5:
+                drivers.setdefault(found["parameter"], []).append(f"{a.upper()} {found['rho']:+.2f}")
+        if drivers:
+            out.append(f"{name(e['controller'])}'s error follows " + "; ".join(
+                f"{p} (Spearman rho: {', '.join(axes)})" for p, axes in drivers.items()) + ".")
+    return out
 
 
 def _workers(shares: list[dict]) -> list[dict]:
@@ -242,7 +291,7 @@ def _sections(campaign: Campaign, rows: list[dict], summary: dict, figures: dict
                                  ("× the configured value" if d.apply == "scale" else "set")
                                  + (", one draw per joint" if d.joints else "")] for d in campaign.distributions]))
     if rows:
-        sections.append(Heading("Results per controller"))
+        sections += [Heading("Findings"), BulletList(findings(summary)), Heading("Results per controller")]
         sections.append(Table(
             caption="Success and funnel exits over the runs; MSE quantiles over the runs that went to their end",
             header=["controller", "runs", "success", "funnel exits", *[f"MSE {a.upper()} median / 90 % (m^2)"

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import json
 import math
 import os
 import time
@@ -22,7 +23,7 @@ from exosmc.experiments.campaign.executors import open_executor
 from exosmc.experiments.campaign.export import export_campaign
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore
 from exosmc.experiments.campaign.worker import run_share
-from exosmc.files import INCOMPLETE, OutputBusy, OutputRefused, clear_marker
+from exosmc.files import INCOMPLETE, OutputBusy, OutputRefused, clear_marker, write_text
 
 #: Most runs in one share.
 MAX_BATCH = 16
@@ -40,16 +41,17 @@ def claimed(out: Path):
     lock = out.parent / f".{out.name}.lock"
     fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
     try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as error:
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as error:
-            if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                try:
-                    pid = int(os.pread(fd, 32, 0).decode().strip() or 0) or None
-                except ValueError:
-                    pid = None
-                raise OutputBusy(out, pid) from None
-            raise
+            pid = int(os.pread(fd, 32, 0).decode().strip() or 0) or None
+        except ValueError:
+            pid = None
+        os.close(fd)  # the holder's pid stays in the file
+        if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise OutputBusy(out, pid) from None
+        raise
+    try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         yield
@@ -135,6 +137,14 @@ def repeat_run(campaign: Campaign, run: int) -> list[dict]:
     return run_share(campaign.record(), [(run, list(campaign.controllers))])["rows"]
 
 
+def export_stored(out) -> list[str]:
+    """Write the export of the campaign in ``out`` (claimed meanwhile: not while it is running)."""
+    out = Path(out).absolute()
+    stored_campaign(out)
+    with claimed(out):
+        return export_campaign(out)
+
+
 def stored_campaign(out) -> tuple[Campaign, int]:
     """The campaign stored in ``out`` and its number of runs (CampaignError if there is none)."""
     out = Path(out).absolute()
@@ -186,9 +196,10 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
     with claimed(out):
         store, campaign, runs = open_campaign(out, campaign, runs, resume)
         try:
-            clear_marker(out)  # a directory being added to never passes for complete
-            with contextlib.suppress(FileNotFoundError):
-                (out / INCOMPLETE).unlink()
+            clear_marker(out)  # a directory being added to never passes for complete, even if killed
+            write_text(out / INCOMPLETE, json.dumps({
+                "complete": False, "reason": f"running (process {os.getpid()}), or stopped before its end",
+                "continue": f"exosmc campaign --resume --out {out}"}, indent=2) + "\n")
             todo = missing(store, campaign, runs)
             total = sum(len(refs) for _, refs in todo)
             record = campaign.record()
@@ -244,5 +255,5 @@ def _drive(executor, record: dict, batches: list, store: CampaignStore, workers:
             future.cancel()
 
 
-__all__ = ["CampaignError", "missing", "open_campaign", "repeat_run", "run_campaign", "shares", "stored_campaign",
+__all__ = ["CampaignError", "export_stored", "missing", "open_campaign", "repeat_run", "run_campaign", "shares", "stored_campaign",
            "stored_rows"]

@@ -80,11 +80,13 @@ def row(run: Run, name: str, result=None, error: BaseException | None = None) ->
     and draws."""
     head = {"run": run.run, "controller": name, "seed": run.seed}
     if error is not None or len(result.t) < 2:
-        reason = (f"{type(error).__name__}: {error}".splitlines()[0] if error is not None
-                  else f"{result.status} at t = 0: {result.message}".splitlines()[0])
-        status = ERROR if error is not None else result.status
         cells = {k: None for k in ROW_COLUMNS[3:]}
-        return {**head, **cells, "status": status, "stop_time": 0.0, "stop_reason": reason, "params": run.draws}
+        if error is not None:  # where it raised is in the message, if anywhere
+            cells.update(status=ERROR, stop_reason=f"{type(error).__name__}: {error}".splitlines()[0])
+        else:
+            cells.update(status=result.status, stop_time=0.0,
+                         stop_reason=f"{result.status} at t = 0: {result.message}".splitlines()[0])
+        return {**head, **cells, "params": run.draws}
     cells = compare_row(result.metrics())
     if cells["status"] != "ok" and cells["stop_reason"] is None:
         cells["stop_reason"] = result.message.splitlines()[0] if result.message else cells["status"]
@@ -96,7 +98,7 @@ def _run_all(runs: list[Run], ref: str) -> list[dict]:
     run that raises is a row with its error and the others are kept."""
     name = registry.controller_class(ref).name
     base = runs[0].setup
-    controller = _controller(base, ref)
+    controller = base.controller(ref)
     keywords = [r.keywords() for r in runs]
     try:
         results = simulate_batch([r.setup.plant for r in runs], controller, base.task, workers=1,
@@ -109,15 +111,11 @@ def _run_all(runs: list[Run], ref: str) -> list[dict]:
     for r in runs:
         k = r.keywords()
         try:
-            result = simulate(r.setup.plant, _controller(base, ref), base.task, rng=k["rng"], **k["stages"])
+            result = simulate(r.setup.plant, base.controller(ref), base.task, rng=k["rng"], **k["stages"])
             rows.append(row(r, name, result))
         except Exception as error:  # noqa: BLE001 - the campaign goes on; the row says what happened
             rows.append(row(r, name, error=error))
     return rows
-
-
-def _controller(setup: Setup, ref: str):
-    return setup.controller(ref)
 
 
 def run_share(campaign_record: dict, share: list) -> dict:
@@ -138,10 +136,15 @@ def run_share(campaign_record: dict, share: list) -> dict:
     """
     started = time.perf_counter()
     campaign, base = prepared(campaign_record)
-    runs = {run: Run.build(campaign, run, base) for run, _ in share}
-    rows = []
+    runs, rows = {}, []
+    for run, refs in share:
+        try:
+            runs[run] = Run.build(campaign, run, base)
+        except Exception as error:  # noqa: BLE001 - a plant that cannot be built is a row per controller
+            broken = Run(run, run_seed(campaign.seed, run), campaign.draws(run), None)
+            rows += [row(broken, registry.controller_class(ref).name, error=error) for ref in refs]
     for ref in campaign.controllers:
-        mine = [runs[run] for run, refs in share if ref in refs]
+        mine = [runs[run] for run, refs in share if ref in refs and run in runs]
         if mine:
             rows += _run_all(mine, ref)
     order = {ref: i for i, ref in enumerate(campaign.names)}

@@ -107,6 +107,23 @@ def paper_smc_run(robot, task, paper_plant):
     return exosmc.simulate(paper_plant, exosmc.ConventionalSMC(robot), task)
 
 
+def run_cli(capsys, *argv) -> tuple[int, str, str]:
+    """``exosmc`` in this process: (exit status, standard output, standard error)."""
+    from exosmc.cli import main
+
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line_error(code, err, *fragments) -> None:
+    """Assert a user error: exit status 2 and one line on standard error, naming each fragment."""
+    assert code == 2, err
+    assert "Traceback" not in err and err.count("\n") == 1 and err.startswith("exosmc: error: "), err
+    for fragment in fragments:
+        assert fragment in err, (fragment, err)
+
+
 @contextlib.contextmanager
 def each_task_solved_once(cache: dict | None = None):
     """Within the block, exosmc.experiments.config builds each distinct RectangleTask only once.

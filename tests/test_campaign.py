@@ -17,9 +17,8 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import each_task_solved_once
+from conftest import each_task_solved_once, one_line_error, run_cli
 
-from exosmc.cli import main
 from exosmc.control import registry
 from exosmc.experiments import build
 from exosmc.experiments.campaign import Campaign, CampaignStore, MissingExtra, open_executor, run_campaign
@@ -87,17 +86,7 @@ def _registry_as_it_was():
     registry._by_reference.update(by_reference)
 
 
-def cli(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line_error(code, err, *fragments):
-    assert code == 2, err
-    assert "Traceback" not in err and err.count("\n") == 1 and err.startswith("exosmc: error: "), err
-    for fragment in fragments:
-        assert fragment in err, (fragment, err)
+cli = run_cli
 
 
 @pytest.fixture(scope="module")

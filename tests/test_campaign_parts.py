@@ -113,13 +113,26 @@ def test_a_key_that_cannot_take_the_draws_is_refused_before_any_run(key, table, 
         assert w in str(error.value)
 
 
-def test_a_campaign_whose_initial_error_can_leave_the_funnel_is_refused(tmp_path):
+def _sampling(tmp_path, key: str, table: str):
+    """A config file whose [campaign.distributions] samples ``key`` as ``table`` (TOML inline)."""
     config = tmp_path / "c.toml"
-    config.write_text('[campaign.distributions]\n"sim.initial_error" = '
-                      '{ distribution = "uniform", low = -0.2, high = 0.2, joints = true }\n')
+    config.write_text(f'[campaign.distributions]\n"{key}" = {table}\n')
+    return config
+
+
+def test_a_campaign_whose_initial_error_can_leave_the_funnel_is_refused(tmp_path):
+    config = _sampling(tmp_path, "sim.initial_error", '{ distribution = "uniform", low = -0.2, high = 0.2, '
+                                                      'joints = true }')
     with pytest.raises(ConfigError, match="outside the ppf-ftsmc funnel"):
         Campaign.create(seed=1, controllers=["ppf-ftsmc"], config=config)
     Campaign.create(seed=1, controllers=["computed-torque"], config=config)  # no funnel: allowed
+
+
+def test_scaling_a_key_whose_part_is_off_is_refused(tmp_path):
+    config = _sampling(tmp_path, "plant.hard_stops.stiffness", '{ distribution = "uniform", low = 0.5, high = 2.0, '
+                                                               'apply = "scale" }')
+    with pytest.raises(DistributionError, match='"scale" needs a value to scale'):
+        Campaign.create(seed=1, controllers=["computed-torque"], config=config)
 
 
 def test_a_run_is_the_base_document_with_its_draws_laid_over():
@@ -232,11 +245,3 @@ def test_a_batch_with_per_run_stages_equals_the_runs_one_by_one(robot, task):
                               options=options)
     with pytest.raises(TypeError, match="allowed: options, sensor"):
         exosmc.simulate_batch(plants[:1], controller, task, per_run=[{"rng": 1}], options=options)
-
-
-def test_scaling_a_key_whose_part_is_off_is_refused(tmp_path):
-    config = tmp_path / "c.toml"
-    config.write_text('[campaign.distributions]\n"plant.hard_stops.stiffness" = '
-                      '{ distribution = "uniform", low = 0.5, high = 2.0, apply = "scale" }\n')
-    with pytest.raises(DistributionError, match='"scale" needs a value to scale'):
-        Campaign.create(seed=1, controllers=["computed-torque"], config=config)

@@ -17,13 +17,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import each_task_solved_once
+from conftest import each_task_solved_once, one_line_error, run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import exosmc
 from exosmc import files
-from exosmc.cli import main
 from exosmc.files import COMPLETE, INCOMPLETE, OutputBusy, ResultDirectory, is_complete
 
 N = 7
@@ -36,17 +35,7 @@ def _each_task_solved_once():
         yield
 
 
-def cli(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line_error(code, err, *fragments):
-    assert code == 2, err
-    assert "Traceback" not in err and err.count("\n") == 1 and err.startswith("exosmc: error: "), err
-    for fragment in fragments:
-        assert fragment in err, (fragment, err)
+cli = run_cli
 
 
 # -- the public API, fuzzed --------------------------------------------------------------------------

@@ -136,14 +136,19 @@ def _csv_cell(value) -> str:
     return repr(float(value))  # exact: reads back to the same float as metrics.json
 
 
-def compare_csv(rows: list[dict]) -> str:
-    """compare.csv: :data:`COLUMNS`, one row per controller; empty cells for None; floats exact."""
+def csv_table(rows: list[dict], columns) -> str:
+    """CSV text of ``rows`` under ``columns``: empty cells for None; floats exact (``repr``)."""
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")
-    writer.writerow(COLUMNS)
+    writer.writerow(columns)
     for row in rows:
-        writer.writerow([_csv_cell(row[k]) for k in COLUMNS])
+        writer.writerow([_csv_cell(row[k]) for k in columns])
     return text.getvalue()
+
+
+def compare_csv(rows: list[dict]) -> str:
+    """compare.csv: :data:`COLUMNS`, one row per controller; empty cells for None; floats exact."""
+    return csv_table(rows, COLUMNS)
 
 
 def _cell(row: dict, key: str) -> str:

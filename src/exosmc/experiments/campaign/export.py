@@ -8,8 +8,6 @@ Every file is written whole or not at all; exporting again rewrites them from th
 from __future__ import annotations
 
 import contextlib
-import csv
-import io
 import json
 import re
 import time
@@ -21,6 +19,7 @@ from exosmc.control import registry
 from exosmc.experiments.campaign.definition import Campaign, key_spec
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore
 from exosmc.experiments.campaign.worker import ROW_COLUMNS
+from exosmc.experiments.compare import csv_table
 from exosmc.experiments.config import Config
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.versions import versions
@@ -58,23 +57,6 @@ def flat(row: dict, params: list) -> dict:
         value = row["params"].get(key)
         out[column] = value if j is None or value is None else value[j]
     return out
-
-
-def _cell(value) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return repr(value)  # exact: reads back to the stored float
-    return str(value)
-
-
-def runs_csv(rows: list[dict], columns: list[str]) -> str:
-    text = io.StringIO()
-    writer = csv.writer(text, lineterminator="\n")
-    writer.writerow(columns)
-    for row in rows:
-        writer.writerow([_cell(row[c]) for c in columns])
-    return text.getvalue()
 
 
 def write_parquet(path: Path, rows: list[dict], columns: list[str]) -> bool:
@@ -167,7 +149,7 @@ def export_campaign(out) -> list[str]:
     params = parameter_columns(campaign, n)
     columns = table_columns(campaign, n)
     table = [flat(r, params) for r in rows]
-    files = [write_text(out / "runs.csv", runs_csv(table, columns))]
+    files = [write_text(out / "runs.csv", csv_table(table, columns))]
     if write_parquet(out / "runs.parquet", table, columns):
         files.append(out / "runs.parquet")
     figures = {"fig_mse_ecdf.png": "Empirical CDF of the workspace MSE per axis over the runs of each controller "

@@ -245,3 +245,16 @@ def test_a_batch_with_per_run_stages_equals_the_runs_one_by_one(robot, task):
                               options=options)
     with pytest.raises(TypeError, match="allowed: options, sensor"):
         exosmc.simulate_batch(plants[:1], controller, task, per_run=[{"rng": 1}], options=options)
+
+
+def test_a_store_that_cannot_be_written_keeps_what_it_had_and_says_so(tmp_path):
+    from exosmc.experiments.campaign import StoreError
+
+    path = tmp_path / "campaign.sqlite"
+    with CampaignStore(path) as store:
+        store.add([_row(0, "a")])
+        store._db.execute("PRAGMA query_only = ON")  # as a full disk would, every write now fails
+        with pytest.raises(StoreError, match="cannot store 1 rows .* continue with --resume"):
+            store.add([_row(1, "a")])
+    with CampaignStore(path) as store:
+        assert store.done() == {(0, "a")}

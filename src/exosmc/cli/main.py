@@ -343,7 +343,8 @@ def _campaign_only(args) -> int:
         raise UserError("--only: runs one run alone; leave out --resume and --export")
     out = args.out.absolute()
     stored = stored_rows(out, args.only)
-    campaign = _campaign_from_args(args) if _campaign_args(args) or not stored else stored_campaign(out)[0]
+    held = (out / "campaign.sqlite").exists()
+    campaign = _campaign_from_args(args) if _campaign_args(args) or not held else stored_campaign(out)[0]
     rows = repeat_run(campaign, args.only)
     for row in rows:
         print(_row_line(row))
@@ -457,6 +458,16 @@ def _resignal(hook):
     return handle
 
 
+def _campaign_errors() -> tuple:
+    """The campaign's user errors, once its modules are loaded (only then can they be raised; other
+    commands need not load them)."""
+    if "exosmc.experiments.campaign" not in sys.modules:
+        return ()
+    from exosmc.experiments.campaign import CampaignError, MissingExtra, StoreError
+
+    return CampaignError, MissingExtra, StoreError
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """A warning on the command line: one line, no source location (it is about the run, not the code)."""
     print(f"exosmc: warning: {message}", file=sys.stderr if file is None else file)
@@ -470,7 +481,6 @@ def main(argv=None) -> int:
     ``<out>.incomplete``).
     """
     from exosmc.control import ControllerError, GainError
-    from exosmc.experiments.campaign import CampaignError, MissingExtra, StoreError
     from exosmc.files import OutputBusy, OutputRefused
     from exosmc.model import RobotFileError
     from exosmc.schema import OptionError
@@ -485,7 +495,7 @@ def main(argv=None) -> int:
             warnings.showwarning = _one_line_warning
             return COMMANDS[args.command](args)
     except (UserError, OptionError, RobotFileError, GainError, ControllerError, OutputBusy,
-            OutputRefused, CampaignError, MissingExtra, StoreError) as error:
+            OutputRefused) as error:
         print(f"exosmc: error: {error}", file=sys.stderr)
         return EXIT_USER_ERROR
     except BrokenPipeError:
@@ -500,6 +510,11 @@ def main(argv=None) -> int:
     except OSError as error:  # a full disk, a file or directory that cannot be written or read
         where = f"{error.filename}: " if error.filename else ""
         print(f"exosmc: error: {where}{error.strerror or error}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except Exception as error:
+        if not isinstance(error, _campaign_errors()):
+            raise
+        print(f"exosmc: error: {error}", file=sys.stderr)
         return EXIT_USER_ERROR
     except SystemExit as done:  # --help and --version: argparse's own exit, status 0
         return done.code if isinstance(done.code, int) else 0

@@ -103,14 +103,20 @@ class CampaignStore:
         ------
         sqlite3.IntegrityError
             If a (run, controller) is already stored (nothing of ``rows`` is then kept).
+        StoreError
+            If the database cannot be written (a full disk); nothing of ``rows`` is kept.
         """
         columns = (*ROW_COLUMNS, "params")
         sql = f"INSERT INTO rows ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"
         values = [tuple(r[c] for c in ROW_COLUMNS) + (json.dumps(r["params"], sort_keys=True),) for r in rows]
-        with self._transaction():
-            self._db.executemany(sql, values)
-            self._db.execute("INSERT INTO shares (worker, rows, wall, finished) VALUES (?, ?, ?, ?)",
-                             (worker, len(rows), wall, time.time()))
+        try:
+            with self._transaction():
+                self._db.executemany(sql, values)
+                self._db.execute("INSERT INTO shares (worker, rows, wall, finished) VALUES (?, ?, ?, ?)",
+                                 (worker, len(rows), wall, time.time()))
+        except sqlite3.OperationalError as error:  # a full disk, a read-only file: nothing of the share is kept
+            raise StoreError(f"{self.path}: cannot store {len(rows)} rows ({error}); every share stored before is "
+                             "kept; continue with --resume once it can be written") from None
 
     def done(self) -> set[tuple[int, str]]:
         """Every stored (run, controller)."""

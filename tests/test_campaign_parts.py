@@ -258,3 +258,17 @@ def test_a_store_that_cannot_be_written_keeps_what_it_had_and_says_so(tmp_path):
             store.add([_row(1, "a")])
     with CampaignStore(path) as store:
         assert store.done() == {(0, "a")}
+
+
+def test_the_readmes_distributions_are_a_valid_campaign(tmp_path):
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = readme.split("```toml\n  [campaign.distributions]\n", 1)[1].split("```", 1)[0]
+    config = tmp_path / "c.toml"
+    config.write_text("[campaign.distributions]\n" + "\n".join(line.strip() for line in block.splitlines()))
+    campaign = Campaign.create(seed=1, controllers=["ppf-ftsmc"], config=config)
+    assert [d.key for d in campaign.distributions] == sorted(["plant.wearer.body_mass", "plant.friction.viscous",
+                                                              "sim.initial_error", "sensors.noise_std",
+                                                              "actuators.delay_samples"])
+    assert campaign.run_config(0).actuators.delay_samples in (0, 1, 2)

@@ -272,12 +272,35 @@ def test_ctrl_c_stops_the_workers_keeps_every_finished_share_and_resume_complete
     assert "Traceback" not in err and "continue with exosmc campaign --resume" in err
     kept = _count(out)
     assert 3 <= kept < 120 and not (out / COMPLETE).exists()
-    time.sleep(0.5)
-    assert subprocess.run(["pgrep", "-g", str(child.pid)], capture_output=True).stdout == b""  # no worker left
+    assert _gone(child.pid, 5)  # no worker left
     code, text, err = cli(capsys, "campaign", "--resume", "--out", out, "--no-progress", "--workers", 2)
     assert code == 0, err
     assert _count(out) == 120 and is_complete(out)
     assert f"{120 - kept} run now" in text
+
+
+def _gone(group: int, within: float) -> bool:
+    """Whether no process of the process group ``group`` is left after at most ``within`` s."""
+    deadline = time.time() + within
+    while subprocess.run(["pgrep", "-g", str(group)], capture_output=True).stdout:
+        if time.time() > deadline:
+            return False
+        time.sleep(0.2)
+    return True
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_a_local_dask_cluster_stops_it_quietly(files, tmp_path):
+    pytest.importorskip("distributed")
+    out = tmp_path / "dask-interrupted"
+    child = _start(out, files, "--cluster", "local", "--workers", 2)
+    _wait_for_rows(child, out, 3)
+    os.killpg(child.pid, signal.SIGINT)  # as a Ctrl-C at the terminal: every process of the group
+    text, err = child.communicate(timeout=60)
+    assert child.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err  # the workers left it to the campaign
+    assert 3 <= _count(out) < 120
+    assert _gone(child.pid, 15)
 
 
 def test_resuming_grows_a_campaign_and_refuses_another_one(serial, files, capsys, tmp_path):

@@ -41,6 +41,22 @@ def _ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def _interrupts_ignored():
+    """SIGINT ignored while the block starts processes, which inherit it (a Ctrl-C at the terminal
+    reaches the whole process group; the workers must leave it to this process, which stops them)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _stop_processes(pool: ProcessPoolExecutor) -> None:
     """Cancel what has not started and end the workers now (an interrupt must not leave them running)."""
     pool.shutdown(wait=False, cancel_futures=True)
@@ -100,9 +116,10 @@ def open_executor(workers: int = 1, *, scheduler: str | None = None, cluster: st
             client = stack.enter_context(distributed.Client(scheduler, set_as_default=False))
             where = f"the Dask scheduler at {scheduler}"
         else:
-            local = stack.enter_context(distributed.LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, host=host, dashboard_address=None,
-                silence_logs=logging.ERROR))
+            with _interrupts_ignored():  # the workers start ignoring Ctrl-C: it is this process's to handle
+                local = stack.enter_context(distributed.LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True, host=host, dashboard_address=None,
+                    silence_logs=logging.ERROR))
             client = stack.enter_context(distributed.Client(local, set_as_default=False))
             where = f"a local Dask cluster of {workers} workers on {host}"
         executor = client.get_executor(pure=False)

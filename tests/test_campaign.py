@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 from conftest import each_task_solved_once, one_line_error, run_cli
 
+import exosmc
 from exosmc.control import registry
 from exosmc.experiments import build
 from exosmc.experiments.campaign import Campaign, CampaignStore, MissingExtra, open_executor, run_campaign
@@ -26,6 +27,7 @@ from exosmc.experiments.campaign.export import table_columns
 from exosmc.experiments.campaign.worker import ROW_COLUMNS
 from exosmc.experiments.compare import compare_row
 from exosmc.experiments.runs import run_controller
+from exosmc.experiments.versions import versions
 from exosmc.files import COMPLETE, INCOMPLETE, is_complete
 from exosmc.model import load_robot
 
@@ -306,8 +308,14 @@ def test_ctrl_c_on_a_local_dask_cluster_stops_it_quietly(files, tmp_path):
 def test_resuming_grows_a_campaign_and_refuses_another_one(serial, files, capsys, tmp_path):
     out = tmp_path / "grown"
     run_campaign(_campaign(files), out, runs=2, workers=1, export=False)
-    run_campaign(None, out, runs=RUNS, resume=True, workers=1)
+    with CampaignStore(out / "campaign.sqlite") as store:
+        assert store.meta("versions")["exosmc"] == exosmc.__version__
+        store.set_meta("versions", {**store.meta("versions"), "numpy": "1.0.0"})  # as if started elsewhere
+    with pytest.warns(UserWarning, match=r"other versions \(numpy 1.0.0 -> "):
+        run_campaign(None, out, runs=RUNS, resume=True, workers=1)
     assert rows_of(out) == rows_of(serial)
+    with CampaignStore(out / "campaign.sqlite") as store:
+        store.set_meta("versions", versions())
     code, _, err = cli(capsys, "campaign", "--resume", "--seed", SEED + 1, "--controllers",
                        ",".join(files["controllers"]), "--config", files["config"], "--out", out)
     one_line_error(code, err, "holds another campaign", "--seed")

@@ -15,6 +15,7 @@ import json
 import math
 import os
 import time
+import warnings
 from concurrent.futures import FIRST_COMPLETED, wait
 from pathlib import Path
 
@@ -23,6 +24,7 @@ from exosmc.experiments.campaign.executors import open_executor
 from exosmc.experiments.campaign.export import export_campaign
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore
 from exosmc.experiments.campaign.worker import run_share
+from exosmc.experiments.versions import versions
 from exosmc.files import INCOMPLETE, OutputBusy, OutputRefused, clear_marker, write_text
 
 #: Most runs in one share.
@@ -85,8 +87,10 @@ def open_campaign(out: Path, campaign: Campaign | None, runs: int | None, resume
             if campaign is None or runs is None:
                 raise CampaignError("a new campaign needs --runs")
             store.define(campaign.record(), runs)
+            store.set_meta("versions", versions())
             return store, campaign, runs
         stored = Campaign.from_record(store.meta("campaign"))
+        _warn_versions(store.meta("versions") or {}, versions())
         if campaign is not None and campaign.identity() != stored.identity():
             raise CampaignError(f"--resume: {out} holds another campaign ({_difference(stored, campaign)}); "
                                 "resume without those options, or choose another --out")
@@ -99,6 +103,15 @@ def open_campaign(out: Path, campaign: Campaign | None, runs: int | None, resume
     except BaseException:
         store.close()
         raise
+
+
+def _warn_versions(stored: dict, now: dict) -> None:
+    """Warn when a campaign is resumed on other versions than it started on (its rows could differ
+    in their last bits from what the first version would have given)."""
+    changed = [f"{name} {stored[name]} -> {now.get(name)}" for name in sorted(stored) if stored[name] != now.get(name)]
+    if changed:
+        warnings.warn(f"resuming a campaign started on other versions ({', '.join(changed)}): the new rows may "
+                      "differ in their last digits from what the first versions would give", stacklevel=3)
 
 
 def _difference(stored: Campaign, asked: Campaign) -> str:

@@ -5,7 +5,8 @@ transaction as soon as it comes back, so a campaign killed at any moment (SIGKIL
 every share committed before, and loses only shares in flight, which ``--resume`` runs again.
 ``(run, controller)`` is the primary key: a row can be stored once, never twice.
 
-Tables: ``meta`` (the campaign's definition, its number of runs, the schema version), ``rows`` (one
+Tables: ``meta`` (the campaign's definition, its number of runs, the versions it started on, the
+schema version), ``rows`` (one
 per (run, controller): seed, status, stop reason, metrics, the sampled parameters as JSON) and
 ``shares`` (which worker ran how many rows in what time: for the cluster's operator, not the science).
 """
@@ -85,6 +86,10 @@ class CampaignStore:
         """A value of ``meta`` (decoded JSON), or None."""
         found = self._db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
         return None if found is None else json.loads(found[0])
+
+    def set_meta(self, key: str, value) -> None:
+        """Store ``value`` (plain data) as ``meta[key]``."""
+        self._set_meta({key: value})
 
     def _set_meta(self, values: dict) -> None:
         with self._transaction():

@@ -165,6 +165,7 @@ def test_local_processes_and_a_local_dask_cluster_give_the_serial_rows(serial, f
     dask = files["root"] / "dask"
     summary = run_campaign(_campaign(files, batch=4), dask, runs=RUNS, workers=2, cluster="local", export=False)
     assert "local Dask cluster" in summary["executor"] and "127.0.0.1" in summary["executor"]
+    assert summary["executor"].endswith("(2 threads)")  # its size, counted from the scheduler
     assert rows_of(dask) == expected
     with CampaignStore(dask / "campaign.sqlite") as store:
         assert len({s["worker"] for s in store.shares()}) >= 1 and sum(s["rows"] for s in store.shares()) == RUNS * 3

@@ -79,8 +79,9 @@ def _distributed():
 @contextlib.contextmanager
 def open_executor(workers: int = 1, *, scheduler: str | None = None, cluster: str | None = None,
                   host: str = "127.0.0.1"):
-    """Yield ``(executor, description)``; on leaving, the workers are stopped (at once after an
-    exception, an interrupt included, with every share not yet started cancelled).
+    """Yield ``(executor, description, slots)``, ``slots`` the calls it runs at once (a Dask
+    cluster's threads, counted when it is reached); on leaving, the workers are stopped (at once
+    after an exception, an interrupt included, with every share not yet started cancelled).
 
     Parameters
     ----------
@@ -97,11 +98,11 @@ def open_executor(workers: int = 1, *, scheduler: str | None = None, cluster: st
         raise ValueError("give either a scheduler address or a cluster, not both")
     if scheduler is None and cluster is None:
         if workers == 1:
-            yield InlineExecutor(), "in this process"
+            yield InlineExecutor(), "in this process", 1
             return
         pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts)
         try:
-            yield pool, f"{workers} local processes"
+            yield pool, f"{workers} local processes", workers
         except BaseException:
             _stop_processes(pool)
             raise
@@ -123,7 +124,8 @@ def open_executor(workers: int = 1, *, scheduler: str | None = None, cluster: st
             client = stack.enter_context(distributed.Client(local, set_as_default=False))
             where = f"a local Dask cluster of {workers} workers on {host}"
         executor = client.get_executor(pure=False)
+        slots = sum(w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values())
         try:
-            yield executor, where
+            yield executor, f"{where} ({slots} threads)", max(slots, 1)
         finally:
             executor.shutdown(wait=False)  # the client's exit cancels what is still queued

@@ -173,7 +173,7 @@ def stored_rows(out, run: int) -> list[dict]:
     if not (out / DATABASE).exists():
         return []
     with CampaignStore(out / DATABASE) as store:
-        return [r for r in store.rows() if r["run"] == run]
+        return store.rows(run=run)
 
 
 def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, resume: bool = False,
@@ -218,8 +218,9 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
             record = campaign.record()
             described = "nothing to run"
             if todo:
-                with open_executor(workers, scheduler=scheduler, cluster=cluster, host=host) as (executor, described):
-                    _drive(executor, record, shares(todo, campaign.batch, workers), store, workers, total,
+                with open_executor(workers, scheduler=scheduler, cluster=cluster, host=host) as (executor, described,
+                                                                                                  slots):
+                    _drive(executor, record, shares(todo, campaign.batch, slots), store, slots, total,
                            runs * len(campaign.controllers), progress)
             stored, failed = store.counts()
         finally:

@@ -132,9 +132,10 @@ class CampaignStore:
         total, failed = self._db.execute("SELECT COUNT(*), COALESCE(SUM(status != 'ok'), 0) FROM rows").fetchone()
         return int(total), int(failed)
 
-    def rows(self, order: tuple = ()) -> list[dict]:
-        """Every row, by run and then in the controllers' ``order``; ``params`` decoded."""
-        cursor = self._db.execute(f"SELECT {', '.join(ROW_COLUMNS)}, params FROM rows")
+    def rows(self, order: tuple = (), run: int | None = None) -> list[dict]:
+        """Every row (or run ``run``'s), by run and then in the controllers' ``order``; ``params`` decoded."""
+        where, args = ("", ()) if run is None else (" WHERE run = ?", (run,))
+        cursor = self._db.execute(f"SELECT {', '.join(ROW_COLUMNS)}, params FROM rows{where}", args)
         rows = [{**dict(zip(ROW_COLUMNS, values[:-1])), "params": json.loads(values[-1])} for values in cursor]
         rank = {name: i for i, name in enumerate(order)}
         return sorted(rows, key=lambda r: (r["run"], rank.get(r["controller"], len(rank)), r["controller"]))

@@ -461,25 +461,3 @@ def test_perturbation_shapes_refused_with_the_key(tmp_path, capsys, table, patte
     assert status == 2
     assert len(err.strip().splitlines()) == 1
     assert re.search(pattern, err), err
-
-
-def test_an_interrupt_dropped_in_a_finaliser_is_signalled_again():
-    """Python prints and drops an exception raised in a weakref callback or __del__; a SIGTERM
-    landing there would be lost (the run would go on). The command line's hook signals it again."""
-    import signal
-    import time
-    from types import SimpleNamespace
-
-    from exosmc.cli.main import Terminated, _on_sigterm, _resignal
-
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        hook = _resignal(lambda unraisable: pytest.fail("an interrupt reached the default hook"))
-        with pytest.raises(Terminated):
-            hook(SimpleNamespace(exc_value=Terminated()))
-            time.sleep(1.0)  # the handler runs at the next bytecode
-        others = []
-        _resignal(others.append)(SimpleNamespace(exc_value=ValueError("x")))
-        assert len(others) == 1
-    finally:
-        signal.signal(signal.SIGTERM, previous)

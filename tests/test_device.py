@@ -105,7 +105,7 @@ def test_the_reports_list_the_device_and_every_event(device_compare, tmp_path):
     assert written["events"] == summary["events"]
     page = (out / "report.html").read_text()
     for text in ("The device", "encoder_counts = 200000", "delay_samples = 1", "max_error = 0.200", "Events",
-                 "exosmc.sim.device"):
+                 "exosmc.sim.device", "none: a law asking for the previous torque gets its own command"):
         assert text in page, text
 
     setup = build(Config().replace(scenario="device", duration=1.0))

@@ -420,7 +420,7 @@ def test_stages_are_protocols_the_loop_checks(robot, task):
     assert not np.array_equal(seen.q[-1], plain.q[-1])
 
 
-def test_a_controller_given_the_applied_torque_sees_the_actuators_output(robot, task):
+def test_a_controller_asking_for_the_previous_torque_gets_its_command_or_the_torque_sensors_reading(robot, task):
     class Recording:
         name = "recording"
 
@@ -441,5 +441,11 @@ def test_a_controller_given_the_applied_torque_sees_the_actuators_output(robot, 
     result = exosmc.simulate(exosmc.make_plant(robot, "nominal"), controller, task, duration=0.01,
                              torque_limit=20.0)
     np.testing.assert_array_equal(controller.seen[0], np.zeros(7))
-    np.testing.assert_array_equal(np.array(controller.seen[1:]), result.tau[:-1])
+    # no torque sensor: what it sent, not the saturated torque the plant got
+    np.testing.assert_array_equal(np.array(controller.seen[1:]), result.tau_cmd[:-1])
     assert np.all(np.abs(result.tau) <= 20.0) and result.counters["saturated_samples"] == [11] * 7
+    assert np.all(np.abs(result.tau_cmd) > 20.0)
+    # an exact torque sensor: the torque applied over the previous sample
+    sensed = exosmc.simulate(exosmc.make_plant(robot, "nominal"), controller, task, duration=0.01,
+                             torque_limit=20.0, sensor=exosmc.sim.EncoderSensor(torque_sensor=True))
+    np.testing.assert_array_equal(np.array(controller.seen[1:]), sensed.tau[:-1])

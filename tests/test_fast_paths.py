@@ -125,8 +125,9 @@ def test_a_non_finite_torque_stops_both_loops_and_the_applied_torque_is_handed_o
     _assert_same_run(fast, reference)
     assert fast.status == "diverged" and fast.stop_time == 0.5 and "joint(s) [3]" in fast.message
     assert len(fast.t) == 500 and controller.law_kernel.state[0] == 501  # the law ran at 0.5 s too
-    # the law saw at sample k the torque applied over sample k - 1 (after the saturation)
-    np.testing.assert_array_equal(fast.signals["applied"][1:], fast.tau[:-1])
+    # the law saw at sample k its command of sample k - 1 (no torque sensor: not the saturated torque)
+    np.testing.assert_array_equal(fast.signals["applied"][1:], fast.tau_cmd[:-1])
+    assert np.abs(fast.tau_cmd - fast.tau).max() > 0.0
     np.testing.assert_array_equal(fast.signals["applied"][0], np.zeros(7))
 
 

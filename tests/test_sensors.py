@@ -78,7 +78,8 @@ def test_the_sensors_table_of_the_configuration(robot):
     stages = setup.stages()
     assert stages["sensor"].encoder_counts == COUNTS and isinstance(stages["rng"], np.random.Generator)
     assert setup.merged["sensors"] == {"encoder_counts": COUNTS, "noise_std": 1e-5, "velocity": "difference",
-                                       "velocity_cutoff": 0.0}
+                                       "velocity_cutoff": 0.0, "torque_sensor": False,
+                                       "torque_noise_std": 0.0, "torque_cutoff": 0.0}
     assert build(Config()).stages() == {}  # exact sensors: the plain loop's keywords
     with pytest.raises(OptionError, match=r"sensors.noise_std .*allowed: \[0, 0.1\]"):
         Config.from_dict({"sensors": {"noise_std": 1.0}})

@@ -14,6 +14,7 @@ from exosmc.control import NeedsAppliedTorque, make_controller
 from exosmc.control.kernel import HasKernel
 from exosmc.control.laws.sta_tde import M_BAR_DEFAULT, STATDE, m_bar_rule, sta_tde_law
 from exosmc.jit import AVAILABLE, plain_function
+from exosmc.schema import OptionError
 
 needs_numba = pytest.mark.skipif(not AVAILABLE, reason="numba not installed")
 TS = 1e-3
@@ -227,20 +228,94 @@ def test_compiled_and_reference_loops_agree_bit_for_bit(saturated_runs):
         assert np.array_equal(fast.signals[name], reference.signals[name]), name
 
 
+def _h_hat_from(result, m_bar, previous):
+    """H_hat of samples 2.. as the law's docstring states it, with ``previous`` (m, n) N m as tau_{k-1}."""
+    ts = (result.t[2:] - result.t[1:-1])[:, None]
+    q = result.q_meas
+    return previous[1:-1] - m_bar * ((q[2:] - 2.0 * q[1:-1] + q[:-2]) / (ts * ts))
+
+
 @pytest.mark.parametrize("loop", ["reference", "compiled"])
-def test_the_law_sees_the_saturated_torque_of_the_previous_sample(robot, saturated_runs, loop):
+def test_the_law_is_given_the_command_it_sent_not_the_saturated_torque(robot, saturated_runs, loop):
+    """Without a torque sensor a controller knows its own command, not what the drive delivered
+    (here clipped by a tight limit): H_hat uses the previous command, tau_cmd."""
     if loop not in saturated_runs:
         pytest.skip("numba not installed")
     result = saturated_runs[loop]
     assert result.status == "ok" and sum(result.counters["saturated_samples"]) > 0
     assert np.any(np.abs(result.tau) == np.asarray(TIGHT_LIMIT, dtype=float))  # commands were clipped
+    assert np.abs(result.tau_cmd - result.tau).max() > 1.0  # so the two differ
     m_bar = STATDE(robot).gains["M_bar"]
-    t, q, tau, h_hat = result.t, result.q, result.tau, result.signals["H_hat"]
+    h_hat = result.signals["H_hat"]
     for k in (0, 1):
-        np.testing.assert_allclose(h_hat[k], robot.gravity(q[k]), rtol=1e-12, atol=1e-12)
-    ts = (t[2:] - t[1:-1])[:, None]
-    want = tau[1:-1] - m_bar * ((q[2:] - 2.0 * q[1:-1] + q[:-2]) / (ts * ts))
+        np.testing.assert_allclose(h_hat[k], robot.gravity(result.q[k]), rtol=1e-12, atol=1e-12)
+    want = _h_hat_from(result, m_bar, result.tau_cmd)
     np.testing.assert_allclose(h_hat[2:], want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def _device_run(robot, task, loop, **sensors):
+    """0.5 s of STA-TDE behind the device's drives (delay, lag, rate limit, jitter) and a drive at
+    50 % on joint 2 from 0.2 s: what the plant gets is far from the command."""
+    plant = exosmc.make_plant(robot, "paper")
+    sensor = exosmc.sim.EncoderSensor(**sensors)
+    actuator = exosmc.sim.DeviceActuator(delay_samples=1, time_constant=1e-3, rate_limit=2000.0, jitter=2.5e-4)
+    fault = exosmc.sim.Fault("actuator-loss", joint=2, start=0.2, duration=1.0, size=0.5)
+    return exosmc.simulate(plant, STATDE(robot), task, duration=0.5, substeps=4, loop=loop, sensor=sensor,
+                           actuator=actuator, faults=[fault], rng=np.random.default_rng(5), on_divergence="return")
+
+
+def _torque_sensor_oracle(tau, noise_std, cutoff, dt, rng_draws):
+    """The torque sensor of exosmc.sim.torque_sensor's docstring, in NumPy."""
+    x = tau + noise_std * rng_draws
+    y = np.empty_like(x)
+    a = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt) if cutoff > 0 else 1.0
+    y[0] = x[0]
+    for k in range(1, len(x)):
+        y[k] = y[k - 1] + a * (x[k] - y[k - 1])
+    return y
+
+
+@pytest.mark.parametrize("loop", ["reference", "compiled"])
+def test_on_the_device_the_law_gets_the_command_unless_a_torque_sensor_is_configured(robot, task, loop):
+    if loop == "compiled" and not AVAILABLE:
+        pytest.skip("numba not installed")
+    m_bar = STATDE(robot).gains["M_bar"]
+    plain = _device_run(robot, task, loop)
+    assert plain.info.loop == loop and plain.status == "ok"
+    assert np.abs(plain.tau_cmd - plain.tau).max() > 1.0  # the drive's lag, delay and the fault
+    want = _h_hat_from(plain, m_bar, plain.tau_cmd)
+    np.testing.assert_allclose(plain.signals["H_hat"][2:], want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+    sensed = _device_run(robot, task, loop, torque_sensor=True, torque_noise_std=0.05, torque_cutoff=200.0)
+    assert sensed.info.loop == loop and sensed.info.sensor["torque_sensor"] is True
+    # the noise is drawn after the encoders' (none here) from the run's Generator
+    draws = np.random.default_rng(5).standard_normal(sensed.q.shape)
+    reading = _torque_sensor_oracle(sensed.tau, 0.05, 200.0, 1e-3, draws)
+    want = _h_hat_from(sensed, m_bar, reading)
+    np.testing.assert_allclose(sensed.signals["H_hat"][2:], want, rtol=1e-11, atol=1e-11 * np.abs(want).max())
+    # before the first torque is read, the two runs are the same; then they part
+    np.testing.assert_array_equal(sensed.q[:3], plain.q[:3])
+    assert np.abs(sensed.q - plain.q).max() > 1e-6
+
+
+@needs_numba
+def test_the_torque_sensor_is_the_same_on_both_loops_bit_for_bit(robot, task):
+    options = dict(torque_sensor=True, torque_noise_std=0.05, torque_cutoff=200.0)
+    fast, reference = (_device_run(robot, task, loop, encoder_counts=200_000, noise_std=1e-5, **options)
+                       for loop in ("compiled", "reference"))
+    for name in ("q", "dq", "tau", "tau_cmd", "q_meas"):
+        assert np.array_equal(getattr(fast, name), getattr(reference, name)), name
+    assert np.array_equal(fast.signals["H_hat"], reference.signals["H_hat"])
+
+
+def test_a_noisy_torque_sensor_needs_a_generator_and_its_options_are_checked(robot, task):
+    with pytest.raises(ValueError, match="torque_noise_std"):
+        exosmc.simulate(exosmc.make_plant(robot, "nominal"), STATDE(robot), task, duration=0.01,
+                        sensor=exosmc.sim.EncoderSensor(torque_sensor=True, torque_noise_std=0.1))
+    for bad in ({"torque_noise_std": -1.0}, {"torque_cutoff": math.inf}, {"torque_noise_std": 11.0}):
+        with pytest.raises(OptionError, match=next(iter(bad))):
+            exosmc.sim.EncoderSensor(**bad)
+    assert not exosmc.sim.EncoderSensor(torque_sensor=True).ideal
 
 
 # -- gains ---------------------------------------------------------------------------------------

@@ -24,6 +24,8 @@ import shutil
 import time
 from pathlib import Path
 
+from exosmc.interrupts import checkpoint
+
 #: Written last into a finished result directory.
 COMPLETE = "COMPLETE.json"
 #: Written into what an interrupted run kept.
@@ -64,6 +66,7 @@ def _fsync_directory(directory: Path) -> None:
 def atomic_path(path):
     """Yield a temporary path beside ``path`` (same suffix); on success it is fsynced and renamed
     onto ``path``, on any exception it is removed and ``path`` is unchanged."""
+    checkpoint()  # a safe point: nothing of this file is written yet
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}{path.suffix}")

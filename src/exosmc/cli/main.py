@@ -15,7 +15,9 @@ import threading
 import warnings
 from pathlib import Path
 
+from exosmc import interrupts
 from exosmc.cli.progress import ProgressBar
+from exosmc.interrupts import Terminated
 
 EXIT_USER_ERROR = 2
 EXIT_DIVERGED = 1
@@ -436,23 +438,16 @@ COMMANDS = {"simulate": cmd_simulate, "paper": cmd_paper, "sweep": cmd_sweep, "c
             "campaign": cmd_campaign, "export": cmd_export}
 
 
-class Terminated(BaseException):
-    """SIGTERM, raised in the main thread so that every ``with`` block cleans up as for Ctrl-C."""
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated()
-
-
-def _resignal(hook):
-    """A ``sys.unraisablehook`` that does not lose an interrupt: raised inside a finaliser or a
-    weakref callback (where Python prints and drops exceptions), Ctrl-C or SIGTERM is signalled
-    again, to land in ordinary code; anything else goes to ``hook``."""
+def _flag_interrupts(hook):
+    """A ``sys.unraisablehook`` that does not lose an interrupt: an interrupt raised inside a
+    finaliser or a weakref callback (where Python prints and drops exceptions; only a second,
+    forcing signal can raise there) is flagged again, for the next safe point to raise; anything
+    else goes to ``hook``. It never raises itself: an exception inside the hook is a traceback."""
     def handle(unraisable):
         if isinstance(unraisable.exc_value, Terminated):
-            signal.raise_signal(signal.SIGTERM)
+            interrupts.request(signal.SIGTERM)
         elif isinstance(unraisable.exc_value, KeyboardInterrupt):
-            signal.raise_signal(signal.SIGINT)
+            interrupts.request(signal.SIGINT)
         else:
             hook(unraisable)
     return handle
@@ -485,13 +480,14 @@ def main(argv=None) -> int:
     from exosmc.model import RobotFileError
     from exosmc.schema import OptionError
 
-    previous, unraisable = None, sys.unraisablehook
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-        sys.unraisablehook = _resignal(unraisable)
+    unraisable = sys.unraisablehook
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:
+        sys.unraisablehook = _flag_interrupts(unraisable)
     try:
         args = build_parser().parse_args(argv)
-        with warnings.catch_warnings():
+        # Ctrl-C and SIGTERM set a flag; the package raises it at its next safe point
+        with interrupts.deferred(), warnings.catch_warnings():
             warnings.showwarning = _one_line_warning
             return COMMANDS[args.command](args)
     except (UserError, OptionError, RobotFileError, GainError, ControllerError, OutputBusy,
@@ -525,8 +521,7 @@ def main(argv=None) -> int:
         print("exosmc: terminated; what was finished is kept in <out>.incomplete", file=sys.stderr)
         return 143
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        if main_thread:
             sys.unraisablehook = unraisable
 
 

@@ -60,11 +60,13 @@ class HasFunnel(Protocol):
 
 @runtime_checkable
 class NeedsAppliedTorque(Protocol):
-    """A law that uses the torque actually applied over the previous sample (time-delay estimation)."""
+    """A law that uses the previous torque (time-delay estimation): what a device controller can
+    know of it, its own previous command, or a joint torque sensor's reading where one is configured."""
 
     def applied_torque(self, tau: np.ndarray) -> None:
-        """Called by the closed loop before each ``torque`` call with the torque applied over the
-        previous sample, (n,) N m (zeros before the first sample)."""
+        """Called by the closed loop before each ``torque`` call with the previous torque, (n,) N m:
+        the command of the previous sample, or the torque sensor's reading of the torque applied
+        over it (zeros before the first sample)."""
 
 
 def checked_inputs(n: int, t, q, dq, q_d, dq_d, ddq_d):

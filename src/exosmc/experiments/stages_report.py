@@ -29,8 +29,12 @@ def _stage_rows(stages: dict, scenario: dict) -> list[list[str]]:
     sensor, actuator, safety = stages["sensor"], stages["actuator"], stages["safety"]
     stops = scenario.get("hard_stops")
     limit = stages["torque_limit"]
+    torque = {k: v for k, v in sensor.items() if k.startswith("torque_")}
+    encoders = {k: v for k, v in sensor.items() if k not in torque}
     return [
-        ["encoders", "ideal: the true q and dq" if sensor.get("kind") == "ideal" else _values(sensor)],
+        ["encoders", "ideal: the true q and dq" if sensor.get("kind") == "ideal" else _values(encoders)],
+        ["joint torque sensor", _values(torque, skip=("torque_sensor",)) if torque.get("torque_sensor")
+         else "none: a law asking for the previous torque gets its own command"],
         ["drives", "ideal: the command at once" if actuator.get("kind") == "ideal"
          else _values({k: v for k, v in actuator.items() if k != "torque_limit"})],
         ["torque limit (N m)", "none" if limit is None else format_number(limit)],

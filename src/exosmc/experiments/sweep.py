@@ -18,6 +18,7 @@ from exosmc.experiments.paper_reference import PAPER_CONTROLLERS, paper_levels
 from exosmc.experiments.runs import run_batch, run_controller
 from exosmc.experiments.toml_writer import dumps
 from exosmc.files import ResultDirectory, write_text
+from exosmc.interrupts import wait_any
 from exosmc.sim.result import DIVERGED
 
 DEFAULT_SCALES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0)
@@ -110,6 +111,18 @@ def _stop(pool) -> None:
         process.join(timeout=5)
 
 
+def _in_order(pool, work, batch):
+    """``map(work, batch)``, on ``pool`` when there is one, each wait a safe point for a flagged
+    Ctrl-C (``pool.map`` would block until the point it waits for is done)."""
+    if pool is None:
+        yield from map(work, batch)  # each point's run has safe points of its own
+        return
+    futures = [pool.submit(work, item) for item in batch]
+    for future in futures:
+        wait_any([future])
+        yield future.result()
+
+
 def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS, duration: float | None = None,
               workers: int = 2, progress=None, controllers=CONTROLLERS) -> dict:
     """Run both sweeps and write ``sweep_scale.csv``, ``sweep_dt.csv``, ``fig_sweep_scale.png``,
@@ -155,8 +168,7 @@ def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS
         pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts) if workers > 1 else None
         try:
             for kind, (work, batch) in jobs.items():
-                mapped = pool.map(work, batch) if pool else map(work, batch)
-                for done_rows in mapped:
+                for done_rows in _in_order(pool, work, batch):
                     rows[kind].extend(done_rows)
                     if progress is not None:
                         progress(f"sweep {kind}", len(rows[kind]), totals[kind])

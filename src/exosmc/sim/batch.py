@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import copy
 import os
-from concurrent.futures import ThreadPoolExecutor, as_completed
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Sequence
 
+from exosmc.interrupts import wait_any
 from exosmc.sim import fast_path
 from exosmc.sim.loop import resolve_options, sample_times, simulate
 from exosmc.sim.result import Result
@@ -121,10 +122,19 @@ def _in_threads(runs, controller, task, reference, workers, progress) -> list[Re
     results: list = [None] * len(runs)
     with ThreadPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(one, *run): i for i, run in enumerate(runs)}
-        for done, future in enumerate(as_completed(futures), start=1):
-            results[futures[future]] = future.result()
-            if progress is not None:
-                progress(done, len(runs))
+        waiting, done = set(futures), 0
+        try:
+            while waiting:
+                finished, waiting = wait_any(waiting)  # a safe point for a flagged Ctrl-C
+                for future in finished:
+                    results[futures[future]] = future.result()
+                    done += 1
+                    if progress is not None:
+                        progress(done, len(runs))
+        except BaseException:
+            for future in waiting:
+                future.cancel()  # the runs already in a thread finish (a compiled call cannot be stopped)
+            raise
     return results
 
 

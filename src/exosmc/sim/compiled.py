@@ -16,6 +16,7 @@ from exosmc.sim.actuators import actuate_kernel
 from exosmc.sim.monitors import state_within, torque_finite
 from exosmc.sim.safety import safety_step
 from exosmc.sim.sensors import measure_kernel
+from exosmc.sim.torque_sensor import sense_torque_kernel
 
 #: Codes of the first entry :func:`closed_loop` returns.
 GOING, TORQUE_NOT_FINITE, STATE_DIVERGED = 0, 1, 2
@@ -23,7 +24,7 @@ GOING, TORQUE_NOT_FINITE, STATE_DIVERGED = 0, 1, 2
 
 def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_applied,
                 model, friction, stops, amplitude, omega, phase, step_time, step_amplitude, scale,
-                sensor, noise, sensor_faults, sensor_state, dt, actuator, jitter, actuator_faults, actuator_state,
+                sensor, noise, sensor_faults, sensor_state, dt, torque_sensor, torque_noise, torque_state, actuator, jitter, actuator_faults, actuator_state,
                 stage_tau,
                 safety_on, safety, safety_flags, bound, safety_state,
                 times, q_d, dq_d, ddq_d, first, last, substeps, h, limit, saturated, max_speed,
@@ -35,10 +36,11 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
     (:func:`~exosmc.sim.sensors.measure_kernel`); the law's command at t_k from it; the torque
     test (code :data:`TORQUE_NOT_FINITE` at k, nothing recorded at k); the actuator
     (:func:`~exosmc.sim.actuators.actuate_kernel`: the torque at every stage of the sample); the
-    record of sample k; unless k is the last sample, ``substeps`` RK4 steps of the plant and the
+    record of sample k; the previous torque of a law that asks for it
+    (:func:`~exosmc.sim.torque_sensor.sense_torque_kernel`); unless k is the last sample, ``substeps`` RK4 steps of the plant and the
     state test at k + 1 (code :data:`STATE_DIVERGED`, the state at k + 1 left in q,
-    dq). q, dq (n,) carry the state between calls; ``applied`` the last applied torque (updated only
-    when ``track_applied``: the laws that ask for it).
+    dq). q, dq (n,) carry the state between calls; ``applied`` the previous torque a law is given
+    (updated only when ``track_applied``: the laws that ask for it).
     """
     steps = times.shape[0] - 1
     n = q.shape[0]
@@ -65,9 +67,8 @@ def closed_loop(law, nominal, gains, state, signals, applied, law_work, track_ap
         for r in range(signals.shape[0]):
             for i in range(n):
                 signals_rec[k, r, i] = signals[r, i]
-        if track_applied:
-            for i in range(n):
-                applied[i] = tau[i]
+        if track_applied:  # the previous torque of the laws that ask for it: their command, or a sensor's reading
+            sense_torque_kernel(torque_sensor, torque_noise, k, dt, command, tau, torque_state, applied)
         if k == steps:
             break
         if k // BLOCK != block:
@@ -92,7 +93,7 @@ if AVAILABLE:
     SIGNATURE = types.UniTuple(int64, 2)(
         types.FunctionType(LAW_SIGNATURE), _fixed2, _fixed2, _vector, _table, _vector, _vector, boolean,
         _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed2, _fixed1, _fixed2, float64,
-        _fixed2, _fixed2, _fixed2, _vector, float64, _fixed2, _fixed1, _fixed2, _table, _cube,
+        _fixed2, _fixed2, _fixed2, _vector, float64, _fixed2, _fixed2, _vector, _fixed2, _fixed1, _fixed2, _table, _cube,
         boolean, _fixed2, _fixed1, _fixed2, _vector,
         _fixed1, _fixed2, _fixed2, _fixed2, int64, int64, int64, float64, _fixed1, int64[::1], float64,
         _vector, _vector, _vector, _vector, _table, _table, _table, _table, _table, _table, _cube,

@@ -12,6 +12,7 @@ import numpy as np
 
 from exosmc.control.contract import NeedsAppliedTorque
 from exosmc.control.kernel import HasKernel
+from exosmc.interrupts import checkpoint
 from exosmc.jit import AVAILABLE, ready
 from exosmc.plant import kernels
 from exosmc.plant.parts.perturbation import BLOCK
@@ -20,6 +21,7 @@ from exosmc.sim.actuators import DeviceActuator, ideal_arrays
 from exosmc.sim.faults import no_faults
 from exosmc.sim.sensors import EncoderSensor, ideal_table
 from exosmc.sim.stages import IdealActuator, IdealSensor
+from exosmc.sim.torque_sensor import command_arrays
 
 #: Samples per call of the compiled loop: progress is reported and Ctrl-C is seen between calls
 #: (each call costs about 0.3 ms of dispatch, for the law passed as a function).
@@ -79,9 +81,11 @@ def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, sub
     q_m, dq_m = np.zeros(n), np.zeros(n)
     if isinstance(sensor, EncoderSensor):
         sensor_table, noise, sensor_faults, sensor_state = sensor.kernel_arrays()
-    else:  # the ideal sensor: the true state
+        torque_arrays = sensor.torque_arrays()
+    else:  # the ideal sensor: the true state, and no torque sensor
         sensor_table, noise, sensor_faults, sensor_state = (ideal_table(n), np.zeros((1, n)), no_faults(),
                                                             np.zeros(2 * n + 1))
+        torque_arrays = command_arrays(n)
     dt = float(times[1] - times[0]) if m > 1 else 1.0
     signals = np.full((m, len(law.signal_names), n), np.nan)
     stages = np.zeros((BLOCK * substeps, 3, n))
@@ -94,7 +98,7 @@ def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, sub
         last = min(k + CHUNK, steps + 1)
         code, k = loop(law.function, law.model, law.gains, law.state, law.signals, law.applied, law.work, track,
                        pk.model, pk.friction, pk.stops, *pk.perturbation,
-                       sensor_table, noise, sensor_faults, sensor_state, dt,
+                       sensor_table, noise, sensor_faults, sensor_state, dt, *torque_arrays,
                        actuator_table, jitter, actuator_faults, actuator_state, stage_tau,
                        safety is not None, safety_table, safety_flags, bound, safety_state,
                        *contiguous, k, last, substeps, h, limit, actuator.saturated, max_speed,
@@ -102,6 +106,7 @@ def run(controller, plant, sensor, actuator, times, q_d, dq_d, ddq_d, q, dq, sub
                        recorder.tau_cmd, recorder.tau, signals, command, stages, plant_work)
         if code != GOING:
             break
+        checkpoint()
         if progress is not None:
             progress(min(k, steps), steps)
     if law.signal_names:

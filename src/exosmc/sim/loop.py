@@ -12,6 +12,7 @@ from typing import Callable, Protocol, runtime_checkable
 import numpy as np
 
 from exosmc.control.contract import HasCounters, HasFunnel, HasSignals, NeedsAppliedTorque
+from exosmc.interrupts import checkpoint
 from exosmc.plant.stepper import PlainStepper
 from exosmc.schema import OptionError, plain, to_table
 from exosmc.sim import compiled, fast_path
@@ -24,6 +25,11 @@ from exosmc.sim.result import DIVERGED, OK, Result, RunInfo
 from exosmc.sim.safety import PROTECTIVE_STOP
 from exosmc.sim.sensors import EncoderSensor
 from exosmc.sim.stages import IdealActuator, IdealSensor
+from exosmc.sim.torque_sensor import command_arrays, sense_torque_kernel
+
+#: Samples of the reference loop between two safe points for a flagged Ctrl-C (a fraction of a
+#: second at the reference loop's speed).
+CHECK_EVERY = 256
 
 
 class SimulationDiverged(RuntimeError):
@@ -207,6 +213,8 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     measure, apply, advance, record = sensor.measure, actuator.apply, stepper.advance, recorder.record
     signals = controller.signals if isinstance(controller, HasSignals) else None
     applied = np.zeros(n) if isinstance(controller, NeedsAppliedTorque) else None
+    torque_table, torque_noise, torque_state = (sensor.torque_arrays() if isinstance(sensor, EncoderSensor)
+                                                else command_arrays(n))
     shape = (n,)
     for k in range(steps + 1):
         q_m, dq_m = measure(times[k], q, dq)
@@ -226,8 +234,8 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
                 return stopped(k, stop)
         tau = apply(times[k], command)
         record(k, q, dq, tau, None if signals is None else signals(), q_m, dq_m, command)
-        if applied is not None:
-            applied = tau
+        if applied is not None:  # what the law is given as the previous torque
+            sense_torque_kernel(torque_table, torque_noise, k, dt, command, tau, torque_state, applied)
         if k == steps:
             break
         q, dq = advance(k, q, dq, tau) if stage_torques is None else advance(k, q, dq, tau, stage_torques())
@@ -235,6 +243,8 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
             stop = monitor.check_state(times[k + 1], q, dq)
             if stop is not None:
                 return stopped(k + 1, stop)
+        if not k % CHECK_EVERY:
+            checkpoint()
         if progress is not None:
             progress(k + 1, steps)
     return finish(steps + 1, None)

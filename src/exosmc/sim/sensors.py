@@ -1,8 +1,11 @@
-"""Joint sensors of the real device: encoder quantisation, measurement noise, and the velocity the
-controller gets (the true one, or a filtered backward difference of the measured position).
+"""Joint sensors of the real device: encoder quantisation, measurement noise, the velocity the
+controller gets (the true one, or a filtered backward difference of the measured position), and an
+optional joint torque sensor (:mod:`exosmc.sim.torque_sensor`: what a law that asks for the previous
+torque is given).
 
-One kernel, :func:`measure_kernel`, is the sensor of both loops: :class:`EncoderSensor.measure`
-(the reference loop) and the compiled loop call it with the same table, noise and state.
+One kernel, :func:`measure_kernel`, is the encoder of both loops: :class:`EncoderSensor.measure`
+(the reference loop) and the compiled loop call it with the same table, noise and state; likewise
+:func:`~exosmc.sim.torque_sensor.sense_torque_kernel` for the torque.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import numpy as np
 from exosmc.jit import compile_kernel
 from exosmc.schema import option, validate_options
 from exosmc.sim.faults import DROPOUT, STUCK, encoder_fault, no_faults
+from exosmc.sim.torque_sensor import command_arrays
 
 VELOCITIES = ("true", "difference")
 #: Rows of the sensor table.
@@ -92,6 +96,15 @@ class EncoderSensor:
         The true joint velocity, or the backward difference of the measured position.
     velocity_cutoff : float
         Hz, first-order low-pass of the difference, in [0, 1e4]; 0: none.
+    torque_sensor : bool
+        A joint torque sensor on every joint: a law that asks for the previous torque gets its
+        reading of the torque applied over the sample; without one (the default) it gets the
+        command it sent (:mod:`exosmc.sim.torque_sensor`).
+    torque_noise_std : float
+        The torque sensor's Gaussian noise, N m, in [0, 10] (drawn from the run's Generator, after
+        the encoders' noise).
+    torque_cutoff : float
+        Hz, the torque sensor's first-order bandwidth, in [0, 1e4]; 0: none.
     """
 
     kind: ClassVar[str] = "encoder"
@@ -102,17 +115,26 @@ class EncoderSensor:
                            doc='"true", or "difference" of the measured position')
     velocity_cutoff: float = option(0.0, "number", low=0.0, high=1e4, unit="Hz",
                                     doc="low-pass of the velocity by difference (0: none)")
+    torque_sensor: bool = option(False, "bool", doc="a joint torque sensor: a law asking for the previous torque "
+                                                    "reads it (false: it gets its own command)")
+    torque_noise_std: float = option(0.0, "number", low=0.0, high=10.0, unit="N m",
+                                     doc="Gaussian noise of the torque sensor")
+    torque_cutoff: float = option(0.0, "number", low=0.0, high=1e4, unit="Hz",
+                                  doc="first-order bandwidth of the torque sensor (0: none)")
 
     def __post_init__(self):
         validate_options(self, "sensors")
         self._n, self._rng, self._k, self._noise, self._dt = 0, None, 0, np.zeros((1, 0)), 1.0
         self._state = np.zeros(1)
         self._table, self._faults = ideal_table(0), no_faults()
+        self._torque = command_arrays(0)
 
     @property
     def ideal(self) -> bool:
-        """Whether it measures the true state (no quantisation, no noise, the true velocity)."""
-        return self.encoder_counts == 0 and self.noise_std == 0.0 and self.velocity == "true"
+        """Whether it measures the true state (no quantisation, no noise, the true velocity) and
+        has no torque sensor."""
+        return (self.encoder_counts == 0 and self.noise_std == 0.0 and self.velocity == "true"
+                and not self.torque_sensor)
 
     @property
     def step(self) -> float:
@@ -129,23 +151,36 @@ class EncoderSensor:
     def reset(self, n: int, rng: np.random.Generator | None = None, faults: np.ndarray | None = None) -> None:
         """Forget the past samples; the noise will be drawn from ``rng`` (needed when noise_std > 0);
         ``faults``: the (F, 5) encoder-fault table of the run (None: none)."""
-        if self.noise_std > 0.0 and rng is None:
-            raise ValueError("sensors.noise_std > 0 needs a numpy.random.Generator (simulate(..., rng=))")
+        for name in ("noise_std", "torque_noise_std"):
+            if getattr(self, name) > 0.0 and rng is None:
+                raise ValueError(f"sensors.{name} > 0 needs a numpy.random.Generator (simulate(..., rng=))")
         self._n, self._rng, self._k = n, rng, 0
         self._faults = no_faults() if faults is None else np.ascontiguousarray(faults, dtype=float)
         self._state = np.zeros(2 * n + 1)
         self._table = self.table(n)
         self._noise = np.zeros((1, n))
+        table, noise, state = command_arrays(n)
+        if self.torque_sensor:
+            table[0], table[1], table[2] = 1.0, self.torque_noise_std, self.torque_cutoff
+        self._torque = (table, noise, state)
 
     def prepare(self, samples: int, dt: float) -> None:
         """Draw the noise of a run of ``samples`` samples at ``dt`` s (after :meth:`reset`)."""
         self._dt = float(dt)
         if self.noise_std > 0.0:
             self._noise = self._rng.standard_normal((samples, self._n))
+        if self.torque_sensor and self.torque_noise_std > 0.0:  # drawn after the encoders': theirs stay as they were
+            table, _, state = self._torque
+            self._torque = (table, self._rng.standard_normal((samples, self._n)), state)
 
     def kernel_arrays(self) -> tuple:
         """(table, noise, faults, state): what the compiled loop hands to :func:`measure_kernel`."""
         return self._table, self._noise, self._faults, self._state
+
+    def torque_arrays(self) -> tuple:
+        """(table, noise, state): what both loops hand to
+        :func:`~exosmc.sim.torque_sensor.sense_torque_kernel` (after :meth:`reset`)."""
+        return self._torque
 
     def measure(self, t: float, q: np.ndarray, dq: np.ndarray):
         """(q_measured rad, dq_measured rad/s), each (n,), at the next sample."""
@@ -158,4 +193,6 @@ class EncoderSensor:
     def describe(self) -> dict:
         """Plain data for reports."""
         return {"kind": self.kind, "encoder_counts": self.encoder_counts, "step_rad": self.step,
-                "noise_std": self.noise_std, "velocity": self.velocity, "velocity_cutoff": self.velocity_cutoff}
+                "noise_std": self.noise_std, "velocity": self.velocity, "velocity_cutoff": self.velocity_cutoff,
+                "torque_sensor": self.torque_sensor, "torque_noise_std": self.torque_noise_std,
+                "torque_cutoff": self.torque_cutoff}

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
+from exosmc.interrupts import checkpoint
 from exosmc.model.robot import Robot
 from exosmc.task.ik import IKError, PositionIK
 from exosmc.task.options import DEFAULT_POSTURE_DEG, TaskOptions
@@ -139,6 +140,7 @@ class RectangleTask:
             q_nodes = np.empty((len(nodes), self.robot.n))
             for i, x in enumerate(self.position(nodes)):
                 done += 1
+                checkpoint()  # a few ms a node; many with a fine node_spacing
                 if progress is not None:
                     progress(done, total)
                 try:

@@ -16,9 +16,12 @@ w unchanged.
 
 Points the spec leaves to the implementation
 --------------------------------------------
-1. tau_{k-1} is the torque *applied* over the previous sample (after saturation): the closed loop
-   hands it over through :meth:`STATDE.applied_torque` (the :class:`~exosmc.control.contract.
-   NeedsAppliedTorque` capability) before each ``torque`` call, zeros before the first.
+1. tau_{k-1} is what a device controller can know of the previous torque: the command it sent
+   (before the drive's saturation, delay, lag and faults), or, with a joint torque sensor
+   configured (``[sensors] torque_sensor = true``), that sensor's reading of the torque the plant
+   got (:mod:`exosmc.sim.torque_sensor`). The closed loop hands it over through
+   :meth:`STATDE.applied_torque` (the :class:`~exosmc.control.contract.NeedsAppliedTorque`
+   capability) before each ``torque`` call, zeros before the first.
 2. Until two previous samples exist (k = 0, 1), H_hat_k = G0(q_k), the nominal gravity
    (rnea(q_k, 0, 0)); the applied torque is not used then.
 3. The period is not a gain: Ts_k is the difference of the times the law is called at, and the w
@@ -205,8 +208,8 @@ class STATDE(CompiledLaw):
     accel_cutoff : float or (n,) array
         Hz, >= 0: cut-off of the low-pass on the double-differenced acceleration (default 0: off).
 
-    The law needs the torque applied over the previous sample: :meth:`applied_torque` (the closed
-    loop calls it before each ``torque`` call). It assumes uniform sampling; a call at the same time
+    The law needs the previous torque: :meth:`applied_torque` (the closed loop calls it before each
+    ``torque`` call with the previous command, or a torque sensor's reading). It assumes uniform sampling; a call at the same time
     or earlier than the previous one is unspecified: call :meth:`reset` before a new run.
 
     Raises
@@ -236,7 +239,8 @@ class STATDE(CompiledLaw):
         return np.zeros(4 * n + 2)
 
     def applied_torque(self, tau: np.ndarray) -> None:
-        """The torque applied over the previous sample, (n,) N m (zeros before the first)."""
+        """The previous torque, (n,) N m: the command of the previous sample, or a torque sensor's
+        reading of what the plant got (zeros before the first)."""
         self.law_kernel.applied[:] = tau
 
     @property

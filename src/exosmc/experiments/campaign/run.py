@@ -16,7 +16,6 @@ import math
 import os
 import time
 import warnings
-from concurrent.futures import FIRST_COMPLETED, wait
 from pathlib import Path
 
 from exosmc.experiments.campaign.definition import MAX_RUNS, Campaign
@@ -25,6 +24,7 @@ from exosmc.experiments.campaign.export import export_campaign
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore
 from exosmc.experiments.campaign.worker import run_share
 from exosmc.experiments.versions import versions
+from exosmc.interrupts import wait_any
 from exosmc.files import INCOMPLETE, OutputBusy, OutputRefused, clear_marker, write_text
 
 #: Most runs in one share.
@@ -252,7 +252,7 @@ def _drive(executor, record: dict, batches: list, store: CampaignStore, workers:
         while pending or running:
             while pending and len(running) < window:
                 running.add(executor.submit(run_share, record, pending.pop()))
-            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            finished, running = wait_any(running)  # a safe point for a flagged Ctrl-C
             for future in finished:
                 try:
                     share = future.result()

@@ -1,0 +1,119 @@
+"""Ctrl-C and SIGTERM taken at safe points.
+
+Python raises ``KeyboardInterrupt`` wherever the main thread happens to be when a signal comes:
+inside a finaliser or a weakref callback (where the exception is printed and dropped), or inside
+a C extension calling back into Python (matplotlib turns it into ``ValueError: Invalid affine
+transformation matrix``). Within :func:`deferred` (the command line runs every command in it) a
+signal only sets a flag, and the interrupt is raised by the next :func:`checkpoint`: between two
+calls of the compiled loop, every few hundred samples of the reference loop, after an inverse-
+kinematics node, before a file is written, and in every wait for workers. A second signal before
+the first was taken is raised at once (an impatient user still stops the process).
+
+Outside :func:`deferred` nothing changes: Ctrl-C raises where it lands, and :func:`checkpoint` costs
+one comparison.
+
+Forked children (the sweep's and the campaign's worker processes) start with the default
+handlers and no pending interrupt: the driver stops them, they do not defer.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, wait
+
+#: How long a wait for workers blocks before it looks at the flag again, s.
+POLL = 0.2
+
+_DEFERRED = (signal.SIGINT, signal.SIGTERM)
+_pending: int | None = None  # the signal number to raise at the next checkpoint
+_installed = False
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``with`` block cleans up as for Ctrl-C."""
+
+
+def _exception(signum: int) -> BaseException:
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
+
+
+def _handler(signum, frame) -> None:
+    global _pending
+    if _pending is not None:  # a second signal before a safe point: stop now
+        _pending = None
+        raise _exception(signum)
+    _pending = signum
+
+
+def request(signum: int) -> None:
+    """Flag ``signum`` (SIGINT or SIGTERM) to be raised at the next checkpoint of the main thread."""
+    global _pending
+    _pending = signum
+
+
+def pending() -> int | None:
+    """The signal waiting for a checkpoint, or None."""
+    return _pending
+
+
+def checkpoint() -> None:
+    """Raise the flagged interrupt (``KeyboardInterrupt`` for SIGINT, :class:`Terminated` for
+    SIGTERM) if there is one; a safe point. Only the main thread raises: a worker thread's
+    checkpoint does nothing (its run is stopped by the main thread, which waits for it)."""
+    global _pending
+    if _pending is None or threading.current_thread() is not threading.main_thread():
+        return
+    signum, _pending = _pending, None
+    raise _exception(signum)
+
+
+@contextlib.contextmanager
+def deferred():
+    """Within the block, SIGINT and SIGTERM set a flag that :func:`checkpoint` raises; on leaving
+    it, the previous handlers are back and a flag never taken is dropped (the work it would have
+    stopped was finished). Outside the main thread the block changes nothing."""
+    global _installed, _pending
+    if threading.current_thread() is not threading.main_thread() or _installed:
+        yield
+        return
+    previous = {signum: signal.signal(signum, _handler) for signum in _DEFERRED}
+    _installed, _pending = True, None
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        _installed, _pending = False, None
+
+
+def wait_any(futures, timeout: float | None = None):
+    """:func:`concurrent.futures.wait` for the first of ``futures``, at a checkpoint every
+    :data:`POLL` s (a blocked wait would otherwise hold a flagged interrupt back until a worker
+    finishes). Returns ``(done, not_done)``; ``done`` is empty only after ``timeout``."""
+    deadline = None if timeout is None else time.monotonic() + timeout
+    futures = set(futures)
+    while True:
+        checkpoint()
+        left = POLL if deadline is None else min(POLL, max(deadline - time.monotonic(), 0.0))
+        done, not_done = wait(futures, timeout=left, return_when=FIRST_COMPLETED)
+        if done or not futures or (deadline is not None and time.monotonic() >= deadline):
+            return done, not_done
+
+
+def _after_fork_in_child() -> None:
+    global _installed, _pending
+    if not _installed:
+        return
+    _installed, _pending = False, None
+    with contextlib.suppress(ValueError):  # not the main thread: nothing of ours to undo there
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
+
+__all__ = ["POLL", "Terminated", "checkpoint", "deferred", "pending", "request", "wait_any"]

@@ -11,19 +11,23 @@ from exosmc.experiments import Config, build
 from exosmc.jit import AVAILABLE
 from exosmc.schema import OptionError
 from exosmc.sim.actuators import DeviceActuator
+from exosmc.sim.slots import RunFacts
 
 
 def _drive(actuator, commands, substeps=1, dt=1e-3, rng=None, limit=None):
-    """Feed the commands (m, n) sample by sample; (applied (m, n), stage torques (m, S, 3, n)); the
-    drives fed are ``_drive.last``."""
-    actuator = _drive.last = actuator.with_limit(limit)
+    """Feed the commands (m, n) sample by sample through the actuator's slot kernel; (applied (m, n),
+    stage torques (m, S, 3, n)); the counters of the run are ``_drive.counters``."""
+    actuator = actuator.with_limit(limit)
     n = commands.shape[1]
-    actuator.reset(n, rng)
-    actuator.prepare(len(commands), dt, substeps)
+    kernel, params, state = actuator.slot(RunFacts(n=n, samples=len(commands), dt=dt, substeps=substeps, rng=rng))
     applied, stages = [], []
+    stage = np.zeros((substeps, 3, n))
     for k, command in enumerate(commands):
-        applied.append(actuator.apply(k * dt, command))
-        stages.append(actuator.stage_torques().copy())
+        out = np.empty(n)
+        kernel(params, state, k, k * dt, dt, np.ascontiguousarray(command, dtype=float), stage, out)
+        applied.append(out)
+        stages.append(stage.copy())
+    _drive.counters = actuator.counters_of(state, n)
     return np.array(applied), np.array(stages)
 
 
@@ -67,7 +71,7 @@ def test_the_target_is_saturated_and_each_clipped_sample_counted():
     commands[5:] = 10.0
     applied, _ = _drive(DeviceActuator(delay_samples=1), commands, limit=np.array([20.0]))
     np.testing.assert_array_equal(applied[:, 0], [20.0] * 6 + [10.0] * 4)  # the 10 N m arrive a sample late
-    assert _drive.last.counters() == {"saturated_samples": [6]}
+    assert _drive.counters == {"saturated_samples": [6]}
 
 
 def test_jitter_lands_each_update_late_by_whole_substeps_from_the_seeded_generator():
@@ -88,7 +92,7 @@ def test_jitter_lands_each_update_late_by_whole_substeps_from_the_seeded_generat
     again, _ = _drive(actuator, commands, substeps=substeps, dt=dt, rng=np.random.default_rng(4))
     np.testing.assert_array_equal(applied, again)
     with pytest.raises(ValueError, match="needs a numpy.random.Generator"):
-        DeviceActuator(jitter=1e-4).reset(7, None)
+        DeviceActuator(jitter=1e-4).slot(RunFacts(n=7, samples=10, dt=1e-3, substeps=1))
 
 
 @pytest.mark.skipif(not AVAILABLE, reason="numba not installed")

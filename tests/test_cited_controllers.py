@@ -19,7 +19,7 @@ import pytest
 import exosmc
 from exosmc.control import builtin_names, controller_class, default_gains
 from exosmc.control.laws import ppf_ftsmc
-from exosmc.jit import AVAILABLE, plain_function
+from exosmc.jit import AVAILABLE, python_function
 from exosmc.model import rbd_kernels
 from conftest import random_dq, random_q
 
@@ -422,10 +422,10 @@ def test_plain_python_law_matches_the_compiled_one(robot, rng, name, monkeypatch
     """The law as it runs without numba (its Python function, calling plain rigid-body kernels)."""
     controller = exosmc.make_controller(name, robot)
     k = controller.law_kernel
-    law = plain_function(type(controller).law)
+    law = python_function(type(controller).law)
     for attr, value in list(vars(rbd_kernels).items()):
         if hasattr(value, "py_func"):
-            monkeypatch.setattr(rbd_kernels, attr, plain_function(value))
+            monkeypatch.setattr(rbd_kernels, attr, python_function(value))
     for _ in range(5):
         state = random_state(robot, rng)
         tau = np.empty(7)

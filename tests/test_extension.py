@@ -391,7 +391,9 @@ def test_the_merged_config_loads_back_to_the_same_run(tmp_path):
 def test_stages_are_protocols_the_loop_checks(robot, task):
     from exosmc.sim import Actuator, IdealActuator, IdealSensor, Sensor
 
-    assert isinstance(IdealSensor(), Sensor) and isinstance(IdealActuator(), Actuator)
+    # the built-in stages pack their slots; the Python contracts are what an outside stage implements
+    assert callable(IdealSensor().slots) and callable(IdealActuator().slot)
+    assert not isinstance(IdealSensor(), Sensor) and not isinstance(IdealActuator(), Actuator)
     assert isinstance(exosmc.PPFTSMC(robot), exosmc.control.HasFunnel)
     assert not isinstance(exosmc.ConventionalSMC(robot), exosmc.control.HasFunnel)
     assert isinstance(exosmc.PPFTSMC(robot), exosmc.control.Controller)

@@ -12,8 +12,10 @@ import pytest
 import exosmc
 from exosmc.control import builtin_names, controller_class
 from exosmc.control.kernel import CompiledLaw, HasKernel, compile_law
-from exosmc.jit import AVAILABLE
+from exosmc.jit import AVAILABLE, compile_kernel, ready
+from exosmc.packing import pack
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_at, perturbation_block
+from exosmc.plant.slots import TORQUE_PART_SIGNATURE
 from exosmc.schema import OptionError
 from exosmc.sim import ReferenceLoopWarning, rk4_step
 
@@ -217,15 +219,18 @@ def test_a_python_plant_part_takes_the_reference_loop(robot, task):
     with pytest.warns(ReferenceLoopWarning, match="plant part 'spring'"):
         result = exosmc.simulate(plant, exosmc.ComputedTorquePD(robot), task, duration=0.2)
     assert result.status == "ok" and result.info.loop == "reference"
-    with pytest.raises(ValueError, match="no compiled kernel"):
-        plant.kernel()
+    # the oracle: RK4 on plant.acceleration (the spring's joint_torque included), the same torques
+    q, dq = result.q[0], result.dq[0]
+    for k in range(len(result.t) - 1):
+        q, dq = rk4_step(plant.acceleration, result.t[k], q, dq, result.tau[k], 1e-3)
+    np.testing.assert_allclose(q, result.q[-1], rtol=0, atol=1e-12)
 
 
 def test_tau_p_by_rotation_equals_the_exact_sum_of_sinusoids(robot):
     """Every stage of a whole 8-s run at 3 substeps, block by block, against perturbation_at at the
     same stage times: within 1e-12 of the signal's size (measured: about 1e-13)."""
     plant = exosmc.make_plant(robot, "paper", rng=3)
-    tables = plant.kernel().perturbation
+    tables = plant.part("perturbation").tables()
     substeps, dt = 3, 1e-3
     h = dt / substeps
     times = np.arange(8001) * dt
@@ -303,27 +308,36 @@ def test_rk4_step_is_the_classical_method_on_an_oscillator():
     assert dq[0] + w * np.sin(w * h) == pytest.approx(w * (w * h) ** 5 / 120, rel=0.01)
 
 
-@pytest.mark.parametrize("substeps", [1, 2])
-def test_generic_stepper_blocks_join_bit_for_bit(robot, task, substeps, monkeypatch):
-    """A plant with a Python part takes the generic Stepper, tau_p sampled a block at a time;
-    across block edges the run equals the plain loop's."""
-    from exosmc.plant.stepper import Stepper
+def _spring_kernel(params, state, t, q, dq, out):
+    for i in range(q.shape[0]):
+        out[i] = -0.5 * q[i]
 
-    monkeypatch.setattr(Stepper, "BLOCK", 37)  # many edges in a short run, one not on a round number
+
+_spring_kernel = compile_kernel(_spring_kernel, TORQUE_PART_SIGNATURE)
+
+
+class KernelSpring(Spring):
+    """The same spring with a kernel of the torque-part signature."""
+
+    def kernel_slot(self, n):
+        return ready(_spring_kernel), pack(0.0), 1
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_a_python_part_in_the_interpreted_plant_step_equals_its_kernel_in_the_compiled_one(robot, task, substeps):
+    """The plant step's own code, interpreted, with a Python part's adapter, against the compiled step
+    with the same part as a kernel: bit for bit, across many tau_p blocks (0.6 s at 1 kHz, 256 a block)."""
     paper = exosmc.make_plant(robot, "paper", rng=5)
-    plant = exosmc.Plant.from_parts(robot, {**paper.parts, "spring": Spring()})
-    with pytest.warns(ReferenceLoopWarning):
-        fast = exosmc.simulate(plant, exosmc.ConventionalSMC(robot), task, dt=2e-3, substeps=substeps, duration=0.5)
-        plain = exosmc.simulate(_PlainPlant(plant), exosmc.ConventionalSMC(robot), task, dt=2e-3, substeps=substeps,
-                                duration=0.5)
-    np.testing.assert_array_equal(fast.q, plain.q)
-    stepper = plant.stepper(np.arange(251) * 2e-3, substeps)
-    assert isinstance(stepper, Stepper)
-    q, dq = fast.q[0], fast.dq[0]
-    for k in range(250):
-        q, dq = stepper.advance(k, q, dq, fast.tau[k])
-        assert len(stepper._stage[0]) <= 37 * substeps  # the memory held is one block, not the run
-    np.testing.assert_array_equal(q, fast.q[-1])
+    python = exosmc.Plant.from_parts(robot, {**paper.parts, "spring": Spring()})
+    kernel = exosmc.Plant.from_parts(robot, {**paper.parts, "spring": KernelSpring()})
+    assert kernel.kernel_blocker() is None
+    with pytest.warns(ReferenceLoopWarning, match="plant part 'spring'"):
+        slow = exosmc.simulate(python, exosmc.ConventionalSMC(robot), task, substeps=substeps, duration=0.6)
+    fast = exosmc.simulate(kernel, exosmc.ConventionalSMC(robot), task, substeps=substeps, duration=0.6)
+    assert (slow.info.loop, fast.info.loop) == ("reference", "compiled")
+    np.testing.assert_array_equal(slow.q, fast.q)
+    assert np.abs(slow.q - exosmc.simulate(paper, exosmc.ConventionalSMC(robot), task, substeps=substeps,
+                                           duration=0.6).q).max() > 1e-4  # the spring does act
 
 
 @needs_numba

@@ -58,8 +58,13 @@ def test_a_flag_never_taken_is_dropped_when_the_block_ends():
 
 
 def test_outside_the_block_ctrl_c_raises_where_it_lands():
-    with pytest.raises(KeyboardInterrupt):
-        _signal_self(signal.SIGINT)
+    # Python's own handler (a process started in the background of a shell has SIGINT ignored)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _signal_self(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_a_worker_threads_checkpoint_does_not_raise():

@@ -408,17 +408,11 @@ def test_a_run_too_large_for_memory_is_refused_before_it_starts(capsys, tmp_path
 
 # -- import anywhere ------------------------------------------------------------------------------------------
 @pytest.mark.slow
-@pytest.mark.parametrize("prelude, loop", [
-    # numba present but no cache directory it can use (an unwritable HOME and site-packages)
-    ("import numba.core.caching as c; c.CacheImpl._locator_classes = []", "compiled"),
-    ("import sys; sys.modules['numba'] = None", "reference"),  # numba not installed
-])
-def test_import_and_runs_work_without_a_cache_and_without_numba(tmp_path, prelude, loop):
-    """Without a cache everything compiles at first use; without numba the same laws run as Python
-    on the reference loop, with one line saying so, and give the compiled run's numbers."""
-    if loop == "compiled":
-        pytest.importorskip("numba")
-    code = (f"{prelude}\nimport numpy as np, exosmc\nr = exosmc.load_robot()\nc = exosmc.PPFTSMC(r)\n"
+def test_import_and_runs_work_without_a_cache(tmp_path):
+    """Numba present but no cache directory it can use (an unwritable HOME and site-packages):
+    everything compiles at first use, and gives the numbers of this process's run."""
+    code = ("import numba.core.caching as c; c.CacheImpl._locator_classes = []\n"
+            "import numpy as np, exosmc\nr = exosmc.load_robot()\nc = exosmc.PPFTSMC(r)\n"
             "z = np.zeros(7)\nassert np.isfinite(c.torque(0.1, z + 0.01, z, z, z, z)).all()\n"
             "x = exosmc.simulate(exosmc.make_plant(r, 'paper'), c, exosmc.RectangleTask(r), dt=0.01, duration=0.3)\n"
             "print(x.info.loop, repr(float(x.q[-1, 0])))\n")
@@ -426,14 +420,11 @@ def test_import_and_runs_work_without_a_cache_and_without_numba(tmp_path, prelud
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr
     ran, q_end = done.stdout.split()
-    assert ran == loop
-    if loop == "reference":
-        assert done.stderr.count("\n") <= 2 and "numba is not installed" in done.stderr  # one warning
+    assert ran == "compiled"
     robot = exosmc.load_robot()
     here = exosmc.simulate(exosmc.make_plant(robot, "paper"), exosmc.PPFTSMC(robot), exosmc.RectangleTask(robot),
                            dt=0.01, duration=0.3)
-    # Pinocchio (no numba) and our kernels agree to rounding; a 0.3-s run keeps it below 1e-12 rad
-    assert abs(float(q_end) - here.q[-1, 0]) <= 1e-12
+    assert float(q_end) == here.q[-1, 0]  # the same kernels, compiled afresh: the same bits
 
 
 def test_devices_and_huge_files_are_refused_before_they_are_read(capsys, tmp_path):

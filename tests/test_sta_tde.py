@@ -13,7 +13,7 @@ import exosmc
 from exosmc.control import NeedsAppliedTorque, make_controller
 from exosmc.control.kernel import HasKernel
 from exosmc.control.laws.sta_tde import M_BAR_DEFAULT, STATDE, m_bar_rule, sta_tde_law
-from exosmc.jit import AVAILABLE, plain_function
+from exosmc.jit import AVAILABLE, python_function
 from exosmc.schema import OptionError
 
 needs_numba = pytest.mark.skipif(not AVAILABLE, reason="numba not installed")
@@ -152,7 +152,7 @@ def test_plain_python_form_gives_the_compiled_numbers(robot):
     sequence = _sequence(robot, 6)
     compiled = _driven(STATDE(robot, accel_cutoff=40.0), *sequence)
     python = STATDE(robot, accel_cutoff=40.0)
-    python.law_kernel.function = plain_function(sta_tde_law)
+    python.law_kernel.function = python_function(sta_tde_law)
     _assert_close(_driven(python, *sequence), compiled, rtol=1e-14)
 
 

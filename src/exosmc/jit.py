@@ -1,5 +1,5 @@
-"""Numba, when it is installed: one way to compile a kernel, and the finiteness check that guards
-every compiled call. Without numba everything here falls back to NumPy."""
+"""Numba (a core dependency): one way to compile a kernel, the finiteness check that guards every
+compiled call, and :func:`interpreted`, a kernel's own code run by the Python interpreter."""
 
 from __future__ import annotations
 
@@ -11,12 +11,14 @@ import threading
 import time
 from pathlib import Path
 
-try:  # numba is an optional extra
-    import numba
-except ImportError:  # pragma: no cover - exercised where numba is absent
-    numba = None
+import types
+import warnings
 
-AVAILABLE = numba is not None
+import numba
+from numba.core.errors import NumbaExperimentalFeatureWarning
+
+#: Numba is a core dependency; kept for the callers that once asked.
+AVAILABLE = True
 
 #: A cache directory of another version of the sources is removed when unused for this long, s.
 STALE_CACHE_AGE = 7 * 86400
@@ -87,16 +89,30 @@ def ready(kernel):
     without one or without numba."""
     signature = getattr(kernel, "_exosmc_signature", None)
     if signature is not None and not kernel.signatures:
-        with _READY:
+        with _READY, warnings.catch_warnings():
+            warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
             if not kernel.signatures:
                 kernel.compile(signature)
                 kernel.disable_compile()
     return kernel
 
 
-def plain_function(kernel):
+def python_function(kernel):
     """The Python function a compiled kernel was made from (``kernel`` itself without numba)."""
     return getattr(kernel, "py_func", kernel)
+
+
+def interpreted(kernel, **callees):
+    """``kernel``'s own code (the same code object, not a copy of its source) run by the Python
+    interpreter, with the compiled functions it calls by name replaced by ``callees`` (their
+    interpreted versions, say): so a kernel that calls Python callables, such as the adapters of
+    components without kernels, runs unchanged."""
+    function = python_function(kernel)
+    scope = {**function.__globals__, **callees}
+    twin = types.FunctionType(function.__code__, scope, function.__name__, function.__defaults__,
+                              function.__closure__)
+    twin.__doc__, twin.__qualname__ = function.__doc__, function.__qualname__
+    return twin
 
 
 def _all_finite(arrays) -> bool:

@@ -98,6 +98,13 @@ class LawKernel:
         """Whether ``function`` is compiled (so the compiled loop can take it)."""
         return AVAILABLE and hasattr(self.function, "py_func")
 
+    def run_arrays(self, state: np.ndarray) -> tuple:
+        """Fresh (state, signals, applied, work) for one run, ``state`` the law's initial state: a
+        run on any thread works on arrays of its own, the model and gains shared read-only."""
+        n = self.model.shape[0] - 1
+        return (np.array(state, dtype=float), np.full((len(self.signal_names), n), np.nan), np.zeros(n),
+                np.zeros_like(self.work))
+
 
 @runtime_checkable
 class HasKernel(Protocol):
@@ -142,6 +149,10 @@ class CompiledLaw:
         tau = np.empty(self.robot.n)
         k.function(k.model, t, q, dq, q_d, dq_d, ddq_d, k.applied, k.gains, k.state, k.signals, tau, k.work)
         return tau
+
+    def counters_of(self, state: np.ndarray) -> dict:
+        """End-of-run counters of a run whose final law state is ``state`` (none by default)."""
+        return {}
 
     def clone(self):
         """A controller of the same law and gains with arrays of its own (for a run on another

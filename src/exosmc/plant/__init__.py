@@ -10,10 +10,9 @@ from exosmc.plant.parts.wearer import WearerArm
 from exosmc.plant.plant import Plant
 from exosmc.plant.registry import part_types
 from exosmc.plant.scenarios import make_plant, scenario_defaults
-from exosmc.plant.stepper import PlainStepper, Stepper
 
 __all__ = [
     "DEFAULT_SEED", "SCENARIOS", "ExternalPerturbation", "JointFriction", "ParameterPart", "ParameterUncertainty",
-    "PlainStepper", "Plant", "Stepper", "TimeTorquePart", "TorquePart", "WearerArm", "make_plant", "part_types",
+    "Plant", "TimeTorquePart", "TorquePart", "WearerArm", "make_plant", "part_types",
     "register_part", "scenario_defaults",
 ]

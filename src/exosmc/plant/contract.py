@@ -4,8 +4,8 @@ The true plant is the nominal robot plus a list of parts of two kinds:
 
 - :class:`ParameterPart`: changes the rigid-body parameters (parameter error, the wearer's arm);
 - :class:`TorquePart`: adds a joint torque (friction, the external perturbation tau_p). A part
-  whose torque depends on time only is also a :class:`TimeTorquePart`, which the plant's stepper
-  samples once per run instead of at every Runge-Kutta stage.
+  whose torque depends on time only is also a :class:`TimeTorquePart`, which the plant step
+  forms a block of samples at a time instead of at every Runge-Kutta stage.
 
 A part is a frozen dataclass whose options are :func:`exosmc.schema.option` fields (that gives the
 TOML table ``[plant.<part_name>]``), with the class attributes ``part_name`` and ``rank`` (its

@@ -3,7 +3,7 @@ Runge-Kutta method, its tableau written once, as two kernels over plain arrays.
 
 :func:`rk4_stage` forms a stage's state and :func:`rk4_combine` the step's result. The compiled
 plant step (:func:`exosmc.plant.kernels.rk4_plant_step`) and :func:`rk4_step` /
-:func:`rk4_step_forced` (for plants seen only as Python callables) both call them, so every path
+:func:`rk4_step_staged` (for plants seen only as Python callables) both call them, so every path
 performs the same floating-point operations in the same order.
 """
 
@@ -84,20 +84,10 @@ def rk4_step(acceleration: Acceleration, t: float, q: np.ndarray, dq: np.ndarray
                  lambda x, v: acceleration(t + h, x, v, tau)), q, dq, h)
 
 
-def rk4_step_forced(forced_acceleration, q: np.ndarray, dq: np.ndarray, u_start: np.ndarray,
-                    u_mid: np.ndarray, u_end: np.ndarray, h: float):
-    """:func:`rk4_step` for a plant whose only explicit time dependence is a known input u(t).
-
-    Parameters
-    ----------
-    forced_acceleration : callable
-        (q, dq, u) -> ddq, with u the total joint torque (n,) N m.
-    u_start, u_mid, u_end : (n,)
-        u at the step's start, middle and end (the held torque plus tau_p at those times).
-
-    Returns
-    -------
-    q, dq : (n,) after the step; the same arithmetic as :func:`rk4_step`.
-    """
-    return _rk4((lambda x, v: forced_acceleration(x, v, u_start), lambda x, v: forced_acceleration(x, v, u_mid),
-                 lambda x, v: forced_acceleration(x, v, u_end)), q, dq, h)
+def rk4_step_staged(acceleration: Acceleration, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
+                    h: float):
+    """:func:`rk4_step` with the torque given at the step's start, middle and end: ``tau`` (3, n)
+    N m (an actuator whose torque moves within the step); the same arithmetic."""
+    half = 0.5 * h
+    return _rk4((lambda x, v: acceleration(t, x, v, tau[0]), lambda x, v: acceleration(t + half, x, v, tau[1]),
+                 lambda x, v: acceleration(t + h, x, v, tau[2])), q, dq, h)

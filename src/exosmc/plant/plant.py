@@ -15,12 +15,12 @@ import numpy as np
 from exosmc.checks import finite_time, joint_vectors
 from exosmc.model.robot import Robot
 from exosmc.plant.contract import ParameterPart, TimeTorquePart, TorquePart
-from exosmc.plant.kernels import PlantKernel, no_perturbation
-from exosmc.plant.parts.friction import JointFriction, no_friction
-from exosmc.plant.parts.hard_stops import JointHardStops, no_hard_stops
+from exosmc.packing import pack
+from exosmc.plant.adapters import torque_part_adapter
+from exosmc.plant.kernels import PlantKernel, no_perturbation, pack_perturbation
 from exosmc.plant.parts.perturbation import ExternalPerturbation
 from exosmc.plant.registry import part_types
-from exosmc.plant.stepper import KernelStepper, Stepper
+from exosmc.plant.slots import TORQUE_PARTS
 
 
 @dataclass(frozen=True)
@@ -100,7 +100,7 @@ class Plant:
         return self.forced_acceleration_unchecked(*joint_vectors(self.n, q=q, dq=dq, tau_total=tau_total))
 
     def forced_acceleration_unchecked(self, q: np.ndarray, dq: np.ndarray, tau_total: np.ndarray) -> np.ndarray:
-        """:meth:`forced_acceleration` for arrays already checked (the stepper's Runge-Kutta stages,
+        """:meth:`forced_acceleration` for arrays already checked (the Runge-Kutta stages of a plant step,
         whose state the loop's divergence monitor checks after every sample)."""
         for joint_torque in self._state_torques:
             tau_total = tau_total + joint_torque(0.0, q, dq)
@@ -120,36 +120,34 @@ class Plant:
             tau_p = tau_p.with_steps(times, amplitudes)
         return dataclasses.replace(self, parts={**self.parts, "perturbation": tau_p})
 
+    def _torque_parts(self) -> list:
+        """The torque parts of the plant's slot: every torque part but tau_p (a block of the plant
+        step), in the plant's order."""
+        return [(name, part) for name, part in self.parts.items()
+                if isinstance(part, TorquePart) and not isinstance(part, ExternalPerturbation)]
+
     def kernel_blocker(self) -> str | None:
-        """Why this plant has no :class:`~exosmc.plant.kernels.PlantKernel` (a torque part without a
-        compiled kernel), or None when it has one."""
-        for name, part in self.parts.items():
-            if isinstance(part, TorquePart) and not isinstance(part, (JointFriction, JointHardStops,
-                                                                       ExternalPerturbation)):
+        """Why this plant cannot run in the compiled loop (a torque part without a kernel, or more
+        than the loop's places for them), or None when it can."""
+        parts = self._torque_parts()
+        for name, part in parts:
+            if not callable(getattr(part, "kernel_slot", None)):
                 return f"plant part {name!r} ({type(part).__name__}) has no compiled kernel"
+        if len(parts) > TORQUE_PARTS:
+            return f"the plant has {len(parts)} torque parts; the compiled loop takes at most {TORQUE_PARTS}"
         return None
 
     def kernel(self) -> PlantKernel:
-        """The arrays of the compiled plant step (ValueError when :meth:`kernel_blocker` says why not)."""
-        blocker = self.kernel_blocker()
-        if blocker is not None:
-            raise ValueError(blocker)
+        """The plant's slot of the closed loop: the true rigid body, its torque parts (a part without
+        a kernel through its Python adapter, for the reference mode) and tau_p's tables."""
         n = self.n
-        friction = next((p for p in self.parts.values() if isinstance(p, JointFriction)), None)
-        stops = next((p for p in self.parts.values() if isinstance(p, JointHardStops)), None)
+        parts = []
+        for _, part in self._torque_parts():
+            slot = getattr(part, "kernel_slot", None)
+            parts.append(slot(n) if callable(slot) else (torque_part_adapter(part, n), pack(0.0), 1))
         tau_p = next((p for p in self.parts.values() if isinstance(p, ExternalPerturbation)), None)
-        return PlantKernel(model=self.robot.tables,
-                           friction=no_friction(n) if friction is None else friction.table(n),
-                           stops=no_hard_stops(n) if stops is None else stops.table(n),
-                           perturbation=no_perturbation(n) if tau_p is None else tau_p.tables())
-
-    def stepper(self, times: np.ndarray, substeps: int):
-        """Integrates this plant over the sample grid ``times`` s, torque held: a
-        :class:`~exosmc.plant.stepper.KernelStepper` when every part has a kernel, else a
-        :class:`~exosmc.plant.stepper.Stepper`."""
-        if self.kernel_blocker() is None:
-            return KernelStepper(self.kernel(), times, substeps)
-        return Stepper(self, times, substeps)
+        tables = no_perturbation(n) if tau_p is None else tau_p.tables()
+        return PlantKernel(model=self.robot.tables, parts=tuple(parts), perturbation=pack_perturbation(*tables))
 
     def lumped_uncertainty(self, nominal: Robot, t: float, q, dq, tau) -> np.ndarray:
         """N of spec eq. (2): ddq_true - D0^-1 (tau - F0), (n,) rad/s^2, as the controller sees it."""

@@ -14,9 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from exosmc.jit import compile_kernel
+from exosmc.jit import compile_kernel, ready
+from exosmc.packing import pack, table
 from exosmc.schema import option, validate_options
-from exosmc.sim.faults import drive_fault, no_faults
+from exosmc.sim.faults import drive_fault
+from exosmc.sim.slots import ACTUATOR_SIGNATURE
 
 #: Rows of the actuator table.
 TABLE_ROWS = ("rate_limit", "time_constant", "jitter")
@@ -32,7 +34,7 @@ def actuate_kernel(table, jitter, faults, k, t, state, command, limit, saturated
     (0: none). jitter : (m,) uniform draws in [0, 1) (a single 0 when off). faults : (F, 5) the
     drive faults (:func:`exosmc.sim.faults.fault_table`). state : (d + 3, n): a ring of the last
     d + 1 commands (d = the delay in samples), the last target, the loop's torque at the start of
-    the sample. limit : (n,) N m (inf: none); saturated : (n,) int64 clip counts.
+    the sample. limit : (n,) N m (inf: none); saturated : (n,) clip counts (floats).
 
     The command of sample k - d (the first command before d samples) is rate-limited to +-rate dt
     from the last target and saturated; the update lands round(u_k jitter / h) substeps late
@@ -63,10 +65,10 @@ def actuate_kernel(table, jitter, faults, k, t, state, command, limit, saturated
             value = min(max(value, previous - step), previous + step)
         if value > limit[i]:
             value = limit[i]
-            saturated[i] += 1
+            saturated[i] += 1.0
         elif value < -limit[i]:
             value = -limit[i]
-            saturated[i] += 1
+            saturated[i] += 1.0
         constant = table[1, i]
         lagging = constant > 0.0 and k > 0
         torque = state[delay + 2, i] if lagging else value
@@ -96,9 +98,29 @@ def actuate_kernel(table, jitter, faults, k, t, state, command, limit, saturated
 actuate_kernel = compile_kernel(actuate_kernel)
 
 
-def ideal_arrays(n: int) -> tuple:
-    """(table, jitter, faults, state) of an actuator that applies the saturated command at once."""
-    return np.zeros((len(TABLE_ROWS), n)), np.zeros(1), no_faults(), np.zeros((3, n))
+def drive_slot_kernel(params, state, k, t, dt, command, stage_out, applied_out):
+    """The actuator-slot kernel (:data:`~exosmc.sim.slots.ACTUATOR_SIGNATURE`): :func:`actuate_kernel`
+    with ``params`` the packed (table, jitter, faults, limit) and ``state`` its ring of commands
+    ((d + 3) n floats) followed by the n clip counts."""
+    n = command.shape[0]
+    ring = state.shape[0] // n - 1
+    actuate_kernel(table(params, 0), table(params, 1)[0], table(params, 2), k, t, state[:ring * n].reshape((ring, n)),
+                   command, table(params, 3)[0], state[ring * n:], dt, stage_out.shape[0], stage_out, applied_out)
+
+
+drive_slot_kernel = compile_kernel(drive_slot_kernel, ACTUATOR_SIGNATURE)
+
+
+def drive_slot(table_: np.ndarray, jitter: np.ndarray, faults: np.ndarray, limit, n: int, delay: int) -> tuple:
+    """(kernel, params, state) of the actuator slot: the actuator table (3, n), jitter draws,
+    drive faults (F, 5), the saturation (n,) N m or None, and a delay of ``delay`` samples."""
+    limit = np.full(n, np.inf) if limit is None else np.broadcast_to(np.asarray(limit, dtype=float), (n,))
+    return (ready(drive_slot_kernel), pack(table_, jitter, faults, limit), np.zeros((delay + 4) * n))
+
+
+def saturation_counts(state: np.ndarray, n: int) -> dict:
+    """``saturated_samples`` per joint from an actuator slot's final state."""
+    return {"saturated_samples": state[-n:].astype(np.int64).tolist()}
 
 
 @dataclass
@@ -131,9 +153,6 @@ class DeviceActuator:
     def __post_init__(self):
         validate_options(self, "actuators")
         self.limit = None
-        self.saturated = np.zeros(0, dtype=np.int64)
-        self._k, self._rng, self._dt, self._substeps, self._n = 0, None, 1e-3, 1, 0
-        self._jitter, self._faults = np.zeros(1), no_faults()
 
     @property
     def ideal(self) -> bool:
@@ -153,47 +172,18 @@ class DeviceActuator:
         out[0], out[1], out[2] = self.rate_limit, self.time_constant, self.jitter
         return out
 
-    def reset(self, n: int, rng: np.random.Generator | None = None, faults: np.ndarray | None = None) -> None:
-        """Zero the counts and the past commands; jitter is drawn from ``rng`` (needed for it);
-        ``faults``: the (F, 5) drive-fault table of the run (None: none)."""
-        if self.jitter > 0.0 and rng is None:
+    def slot(self, run) -> tuple:
+        """(kernel, params, state) of the actuator slot for a run (:class:`~exosmc.sim.slots.RunFacts`):
+        the jitter is drawn here from the run's generator, the drive faults packed."""
+        if self.jitter > 0.0 and run.rng is None:
             raise ValueError("actuators.jitter > 0 needs a numpy.random.Generator (simulate(..., rng=))")
-        self._n, self._rng, self._k = n, rng, 0
-        self._faults = no_faults() if faults is None else np.ascontiguousarray(faults, dtype=float)
-        self.saturated = np.zeros(n, dtype=np.int64)
-        self._table = self.table(n)
-        self._state = np.zeros((self.delay_samples + 3, n))
-        self._jitter = np.zeros(1)
-        self._limits = np.full(n, np.inf) if self.limit is None else self.limit
+        jitter = run.rng.random(run.samples) if self.jitter > 0.0 else np.zeros(1)
+        return drive_slot(self.table(run.n), jitter, run.fault_table("drive"), self.limit, run.n, self.delay_samples)
 
-    def prepare(self, samples: int, dt: float, substeps: int) -> None:
-        """Draw the jitter of a run of ``samples`` samples (after :meth:`reset`)."""
-        self._dt, self._substeps = float(dt), int(substeps)
-        self._stages = np.zeros((self._substeps, 3, self._n))
-        if self.jitter > 0.0:
-            self._jitter = self._rng.random(samples)
-
-    def kernel_arrays(self) -> tuple:
-        """(table, jitter, faults, state, limit): what the compiled loop hands to :func:`actuate_kernel`."""
-        return self._table, self._jitter, self._faults, self._state, self._limits
-
-    def apply(self, t: float, tau: np.ndarray) -> np.ndarray:
-        """The torque applied over the next sample on average, (n,) N m; :meth:`stage_torques`
-        holds it at every Runge-Kutta stage."""
-        applied = np.empty(self._n)
-        actuate_kernel(self._table, self._jitter, self._faults, self._k, float(t), self._state,
-                       np.ascontiguousarray(tau, dtype=float),
-                       self._limits, self.saturated, self._dt, self._substeps, self._stages, applied)
-        self._k += 1
-        return applied
-
-    def stage_torques(self) -> np.ndarray:
-        """(substeps, 3, n) N m: the torque at each stage of the last sample applied."""
-        return self._stages
-
-    def counters(self) -> dict:
-        """``saturated_samples``: per joint, the samples whose target was clipped."""
-        return {"saturated_samples": self.saturated.tolist()}
+    def counters_of(self, state: np.ndarray, n: int) -> dict:
+        """``saturated_samples``: per joint, the samples whose target was clipped in the run whose
+        final actuator state is ``state``."""
+        return saturation_counts(state, n)
 
     def describe(self) -> dict:
         """Plain data for reports."""

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import copy
 import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Sequence
 
 from exosmc.interrupts import wait_any
-from exosmc.sim import fast_path
+from exosmc.sim.assembly import why_not_compiled
 from exosmc.sim.loop import resolve_options, sample_times, simulate
 from exosmc.sim.result import Result
 from exosmc.sim.stages import IdealActuator, IdealSensor
@@ -31,8 +30,8 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
         True plants (they may differ in every part and seed; all with the controller's n joints).
     controller : Controller
         Reset before each run. With one worker it holds the last run's state after the call; with
-        more, each run has a clone of it (:meth:`~exosmc.control.kernel.CompiledLaw.clone`) and
-        the sensor and actuator are copied per run.
+        more, the runs share it, each on fresh arrays for every slot (the components hold no
+        per-run state).
     task : RectangleTask
     rngs : sequence of numpy.random.Generator or None
         One per plant, for the stages (``simulate``'s ``rng``).
@@ -40,7 +39,7 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
         progress(done, total) after each run.
     workers : int or None
         Runs at once, in [1, 64]; None: one per core. More than one needs every run on the
-        compiled loop and a controller with ``clone()``; otherwise the runs go one by one.
+        compiled loop; otherwise the runs go one by one.
     per_run : sequence of dict or None
         One per plant: keywords of :data:`PER_RUN_KEYS` that replace the shared ones for that run
         (its own sensor, actuator, safety monitor, faults or ``options=``; a run's ``options`` must
@@ -103,21 +102,21 @@ def _runs(plants, rngs, stages, opts, per_run) -> list[tuple]:
 
 
 def _parallel(runs, controller) -> bool:
-    """Whether every run takes the compiled loop and each can have its own controller."""
-    if not callable(getattr(controller, "clone", None)):
-        return False
+    """Whether every run takes the compiled body (so runs can share the controller, each on arrays
+    of its own, on several threads)."""
     for plant, _, opts, stages in runs:
         sensor, actuator = stages.get("sensor") or IdealSensor(), stages.get("actuator") or IdealActuator()
-        if opts.loop == "reference" or fast_path.blocker(plant, controller, sensor, actuator,
-                                                         stages.get("monitors", ())) is not None:
+        if opts.loop == "reference" or why_not_compiled(plant, controller, {
+                "sensor": sensor, "actuator": actuator, "monitors": stages.get("monitors", ())}) is not None:
             return False
     return True
 
 
 def _in_threads(runs, controller, task, reference, workers, progress) -> list[Result]:
     def one(plant, rng, opts, stages):
-        own = {k: v if k == "monitors" else copy.deepcopy(v) for k, v in stages.items()}
-        return simulate(plant, controller.clone(), task, options=opts, rng=rng, reference=reference, **own)
+        # the components hold no per-run state: each run packs fresh arrays for its slots
+        return simulate(plant, controller, task, options=opts, rng=rng, reference=reference, own_law_arrays=False,
+                        **stages)
 
     results: list = [None] * len(runs)
     with ThreadPoolExecutor(max_workers=workers) as pool:

@@ -1,35 +1,37 @@
 """The sampled-data closed loop: controller at a fixed rate, torque held, plant integrated by RK4.
 
     true plant -> sensor -> controller -> actuator -> plant, monitors after every sample
+
+:func:`simulate` checks the options, sets the stages' defaults and routes the faults, packs every
+component into its slot (:mod:`exosmc.sim.assembly`), runs the one loop body
+(:mod:`exosmc.sim.closed_loop`) compiled or interpreted, and makes the :class:`Result`.
 """
 
 from __future__ import annotations
 
 import os
 import warnings
-from typing import Callable, Protocol, runtime_checkable
+from typing import Callable
 
 import numpy as np
 
-from exosmc.control.contract import HasCounters, HasFunnel, HasSignals, NeedsAppliedTorque
-from exosmc.interrupts import checkpoint
-from exosmc.plant.stepper import PlainStepper
+from exosmc.control.contract import HasCounters, HasFunnel
+from exosmc.control.kernel import HasKernel
 from exosmc.schema import OptionError, plain, to_table
-from exosmc.sim import compiled, fast_path
+from exosmc.sim import closed_loop
 from exosmc.sim.actuators import DeviceActuator
+from exosmc.sim.adapters import MonitorAdapter
+from exosmc.sim.assembly import assemble
+from exosmc.sim.assembly import run as run_loop
 from exosmc.sim.faults import DRIVE_KINDS, ENCODER_KINDS, check_faults, fault_events, fault_table, load_steps
 from exosmc.sim.monitors import DivergenceMonitor, Stop
 from exosmc.sim.options import SimOptions
 from exosmc.sim.recorder import Recorder
 from exosmc.sim.result import DIVERGED, OK, Result, RunInfo
-from exosmc.sim.safety import PROTECTIVE_STOP
+from exosmc.sim.safety import PROTECTIVE_STOP, SafetyMonitor
 from exosmc.sim.sensors import EncoderSensor
+from exosmc.sim.slots import RunFacts
 from exosmc.sim.stages import IdealActuator, IdealSensor
-from exosmc.sim.torque_sensor import command_arrays, sense_torque_kernel
-
-#: Samples of the reference loop between two safe points for a flagged Ctrl-C (a fraction of a
-#: second at the reference loop's speed).
-CHECK_EVERY = 256
 
 
 class SimulationDiverged(RuntimeError):
@@ -55,19 +57,12 @@ class ReferenceLoopWarning(UserWarning):
     names it); the numbers are the same, the run is slower."""
 
 
-@runtime_checkable
-class ProvidesStepper(Protocol):
-    """A plant that integrates itself over a run (the :class:`exosmc.plant.Plant` fast path)."""
-
-    def stepper(self, times: np.ndarray, substeps: int):
-        """An object with ``advance(k, q, dq, tau) -> (q, dq)``."""
-
-
 def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torque_limit=None, *,
              initial_error=None, duration: float | None = None, max_speed: float = 100.0,
              on_divergence: str = "raise", loop: str = "auto", options: SimOptions | None = None, sensor=None,
              actuator=None, monitors=(), safety=None, faults=(), rng: np.random.Generator | None = None,
-             progress: Callable[[int, int], None] | None = None, reference=None) -> Result:
+             progress: Callable[[int, int], None] | None = None, reference=None,
+             own_law_arrays: bool = True) -> Result:
     """Run ``controller`` on ``plant`` along ``task`` and record everything.
 
     Parameters
@@ -103,6 +98,9 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     reference : tuple or None
         (q_d, dq_d, ddq_d), each (m, n), the task's reference on the run's sample grid, when the
         caller has it already (:func:`simulate_batch`); None: asked from ``task``.
+    own_law_arrays : bool
+        A controller with a law kernel runs on its own arrays (so it reads the run back: its
+        counters and last signals), or, False, on fresh ones (runs on several threads at once).
 
     Returns
     -------
@@ -145,109 +143,79 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         actuator = DeviceActuator().with_limit(limit) if len(drive_faults) else IdealActuator(limit)
     elif isinstance(actuator, DeviceActuator) and actuator.limit is None and limit is not None:
         actuator = actuator.with_limit(limit)  # the drives saturate at sim.torque_limit
-    watch = (DivergenceMonitor(options.max_speed, controller.name), *monitors)
+    _check_fault_stage(sensor, EncoderSensor, "encoder", encoder_faults)
+    _check_fault_stage(actuator, DeviceActuator, "drive", drive_faults)
+    divergence = DivergenceMonitor(options.max_speed, controller.name)
     controller.reset()
-    _reset_stage(sensor, EncoderSensor, "encoder", n, rng, encoder_faults)
-    _reset_stage(actuator, DeviceActuator, "drive", n, rng, drive_faults)
-    for monitor in watch:
-        monitor.reset()
-    prepare = getattr(sensor, "prepare", None)
-    if callable(prepare):  # a sensor that draws its noise for the run
-        prepare(len(t), dt)
-    prepare = getattr(actuator, "prepare", None)
-    if callable(prepare):  # an actuator that draws its jitter, and holds a torque per stage
-        prepare(len(t), dt, substeps)
-    stage_torques = getattr(actuator, "stage_torques", None)
     # the funnel at every sample, once: the safety monitor checks against it, the Result records it
     funnel = controller.funnel_bound(t) if isinstance(controller, HasFunnel) else None
-    if safety is not None:
-        safety.reset(getattr(controller, "robot", None) or plant.robot, funnel, len(t))
-    recorder = Recorder(t, q_d, dq_d, ddq_d)
-    why_not = fast_path.blocker(plant, controller, sensor, actuator, monitors) if options.loop != "reference" else None
+    facts = RunFacts(n=n, samples=len(t), dt=dt, substeps=substeps, rng=rng,
+                     faults={"encoder": encoder_faults, "drive": drive_faults},
+                     nominal=getattr(controller, "robot", None), funnel=funnel)
+    stages = {"sensor": sensor, "actuator": actuator, "safety": safety, "monitors": tuple(monitors)}
+    loop = assemble(plant, controller, stages, facts, (t, q_d, dq_d, ddq_d), (q, dq), options,
+                    own_law_arrays=own_law_arrays)
+    why_not = loop.why_not if options.loop != "reference" else None
     if options.loop == "compiled" and why_not is not None:
         raise OptionError(f"loop = 'compiled' is not possible: {why_not}")
-    use_compiled = options.loop != "reference" and why_not is None
+    loop.compiled = options.loop != "reference" and why_not is None
     if why_not is not None:
         warnings.warn(f"the reference loop runs: {why_not}", ReferenceLoopWarning, stacklevel=2)
-    info = RunInfo(controller=controller.name, loop="compiled" if use_compiled else "reference",
+    info = RunInfo(controller=controller.name, loop="compiled" if loop.compiled else "reference",
                    loop_reason="" if why_not is None else why_not,
                    gains={k: np.asarray(v).tolist() for k, v in getattr(controller, "gains", {}).items()},
                    plant=_describe(plant), dt=dt, substeps=substeps,
                    duration=float(duration), torque_limit=None if limit is None else limit.tolist(),
                    sensor=_describe(sensor), actuator=_describe(actuator),
                    safety=None if safety is None else safety.describe(), faults=[to_table(f) for f in faults])
+    code, k = run_loop(loop, progress)
+    q, dq, _, _, command, _ = loop.buffers
+    stop = None
+    if code == closed_loop.TORQUE_NOT_FINITE:
+        stop = divergence.check_torque(float(t[k]), command)
+    elif code == closed_loop.STATE_DIVERGED:
+        stop = divergence.check_state(float(t[k]), q, dq)
+    elif code == closed_loop.MONITOR_STOPPED:
+        stop = _monitor_stop(loop, float(t[k]))
+    upto = steps + 1 if stop is None else k
+    event = None if safety is None else SafetyMonitor.event_of(loop.safety_state)
+    if stop is None and event is not None:
+        stop = Stop(PROTECTIVE_STOP, f"protective stop at t = {event['t']:.4f} s: joint {event['joint']} "
+                    f"{event['kind']} ({event['detail']:.4g})", event["t"], (event["joint"],))
+    result = _result(loop, controller, actuator, plant, task, info, funnel, upto, stop,
+                     fault_events(faults, float(t[upto - 1]) if upto else -1.0) + ([] if event is None else [event]))
+    if stop is not None and stop.status == DIVERGED and options.on_divergence == "raise":
+        raise SimulationDiverged(stop.message, stop.time, list(stop.joints), result)
+    return result
 
-    def finish(upto: int, stop: Stop | None) -> Result:
-        event = None if safety is None else safety.event()
-        if stop is None and event is not None:
-            stop = Stop(PROTECTIVE_STOP, f"protective stop at t = {event['t']:.4f} s: joint {event['joint']} "
-                        f"{event['kind']} ({event['detail']:.4g})", event["t"], (event["joint"],))
+
+def _monitor_stop(loop, t: float) -> Stop:
+    """The Stop of the monitor that stopped the run."""
+    j, code = int(loop.loop_state[1]), int(loop.loop_state[2])
+    monitor = loop.monitor_kernels[j]
+    if isinstance(monitor, MonitorAdapter):
+        return monitor.stop
+    return monitor.stop_of(loop.states[12][j], code, t)
+
+
+def _result(loop, controller, actuator, plant, task, info, funnel, upto: int, stop, events) -> Result:
+    """The run's Result from the loop's record and final states."""
+    n = loop.buffers[0].shape[0]
+    if isinstance(controller, HasKernel) and controller.law_kernel.compiled:
+        counters = dict(controller.counters_of(loop.law_state)) if hasattr(controller, "counters_of") else {}
+        names = controller.law_kernel.signal_names
+        signals = {name: loop.record[6][:, r, :] for r, name in enumerate(names)}
+    else:
         counters = dict(controller.counters()) if isinstance(controller, HasCounters) else {}
-        counters |= actuator.counters()
-        events = fault_events(faults, float(t[upto - 1]) if upto else -1.0) + ([] if event is None else [event])
-        return recorder.result(upto, robot=plant.robot, task=task, info=info, counters=counters,
-                               funnel_bound=funnel, status=OK if stop is None else stop.status,
-                               message="" if stop is None else stop.message,
-                               stop_time=None if stop is None else stop.time,
-                               events=sorted(events, key=lambda e: e["t"]))
-
-    def stopped(upto: int, stop: Stop) -> Result:
-        partial = finish(upto, stop)
-        if stop.status == DIVERGED and options.on_divergence == "raise":
-            raise SimulationDiverged(stop.message, stop.time, list(stop.joints), partial)
-        return partial
-
-    if use_compiled:
-        code, k, q, dq, command = fast_path.run(controller, plant, sensor, actuator, t, q_d, dq_d, ddq_d, q, dq,
-                                                substeps, options.max_speed, recorder, progress, safety)
-        if code == compiled.TORQUE_NOT_FINITE:
-            return stopped(k, watch[0].check_torque(float(t[k]), command))
-        if code == compiled.STATE_DIVERGED:
-            return stopped(k, watch[0].check_state(float(t[k]), q, dq))
-        return finish(steps + 1, None)
-
-    stepper = (plant.stepper(t, substeps) if isinstance(plant, ProvidesStepper)
-               else PlainStepper(plant, t, substeps))
-    # Python floats and per-sample row views, made once: indexing them in the loop is cheaper.
-    times, ref_q, ref_dq, ref_ddq = t.tolist(), list(q_d), list(dq_d), list(ddq_d)
-    measure, apply, advance, record = sensor.measure, actuator.apply, stepper.advance, recorder.record
-    signals = controller.signals if isinstance(controller, HasSignals) else None
-    applied = np.zeros(n) if isinstance(controller, NeedsAppliedTorque) else None
-    torque_table, torque_noise, torque_state = (sensor.torque_arrays() if isinstance(sensor, EncoderSensor)
-                                                else command_arrays(n))
-    shape = (n,)
-    for k in range(steps + 1):
-        q_m, dq_m = measure(times[k], q, dq)
-        if applied is not None:
-            controller.applied_torque(applied)
-        if safety is not None and safety.stopped:  # after a protective stop the controller is off
-            command = np.zeros(n)
-        else:
-            command = controller.torque(times[k], q_m, dq_m, ref_q[k], ref_dq[k], ref_ddq[k])
-            if type(command) is not np.ndarray or command.shape != shape or command.dtype is not F64:
-                command = _as_torque(controller, command, n, times[k])
-        if safety is not None:
-            command = safety.step(times[k], q_m, dq_m, ref_q[k], command)
-        for monitor in watch:
-            stop = monitor.check_torque(times[k], command)
-            if stop is not None:
-                return stopped(k, stop)
-        tau = apply(times[k], command)
-        record(k, q, dq, tau, None if signals is None else signals(), q_m, dq_m, command)
-        if applied is not None:  # what the law is given as the previous torque
-            sense_torque_kernel(torque_table, torque_noise, k, dt, command, tau, torque_state, applied)
-        if k == steps:
-            break
-        q, dq = advance(k, q, dq, tau) if stage_torques is None else advance(k, q, dq, tau, stage_torques())
-        for monitor in watch:
-            stop = monitor.check_state(times[k + 1], q, dq)
-            if stop is not None:
-                return stopped(k + 1, stop)
-        if not k % CHECK_EVERY:
-            checkpoint()
-        if progress is not None:
-            progress(k + 1, steps)
-    return finish(steps + 1, None)
+        signals = loop.law_adapter.signals or {}
+    counters |= (actuator.counters_of(loop.actuator_state, n) if callable(getattr(actuator, "counters_of", None))
+                 else actuator.counters())
+    q_rec, dq_rec, q_m, dq_m, command, tau, _ = loop.record
+    recorder = Recorder(*loop.reference, q=q_rec, dq=dq_rec, tau=tau, q_meas=q_m, dq_meas=dq_m, tau_cmd=command,
+                        signals=signals)
+    return recorder.result(upto, robot=plant.robot, task=task, info=info, counters=counters, funnel_bound=funnel,
+                           status=OK if stop is None else stop.status, message="" if stop is None else stop.message,
+                           stop_time=None if stop is None else stop.time, events=sorted(events, key=lambda e: e["t"]))
 
 
 def resolve_options(options: SimOptions | None, **given) -> SimOptions:
@@ -279,7 +247,7 @@ def sample_times(options: SimOptions, task, n: int) -> np.ndarray:
 
 
 #: Bytes a run holds per sample (recorded state, torque and signals, the reference and its row
-#: views, the end-effector path) for 7 joints, and fixed (the stepper's block of pre-sampled tau_p,
+#: views, the end-effector path) for 7 joints, and fixed (the plant step's block of pre-sampled tau_p,
 #: whatever the run's length). Measured with tracemalloc on CPython 3.11 / NumPy 2 (970 B a
 #: sample; 4 MB for a block at 4 substeps), rounded up.
 BYTES_PER_SAMPLE = 1200
@@ -329,24 +297,6 @@ def funnel_violation(controller, initial_error: np.ndarray) -> str | None:
             f"|e(0)| < delta phi_0 = {bound[j - 1]:g} rad")
 
 
-F64 = np.dtype(np.float64)
-
-
-def _as_torque(controller, command, n: int, t: float) -> np.ndarray:
-    """A controller's torque as a float64 (n,) array, or ValueError saying what it returned (a
-    scalar or a wrong length would otherwise be broadcast over the joints without a word)."""
-    try:
-        if command is None:  # asarray would make it a NaN
-            raise TypeError
-        tau = np.asarray(command, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{controller.name}.torque returned {type(command).__name__} at t = {t:.4f} s; "
-                         f"expected {n} numbers (N m)") from None
-    if tau.shape != (n,):
-        raise ValueError(f"{controller.name}.torque returned shape {tau.shape} at t = {t:.4f} s; expected ({n},)")
-    return tau
-
-
 def _with_loads(plant, faults):
     """``plant`` with the sudden loads among ``faults`` added to its tau_p."""
     times, amplitudes = load_steps(faults, plant.n)
@@ -358,13 +308,9 @@ def _with_loads(plant, faults):
     return plant.with_load(times, amplitudes)
 
 
-def _reset_stage(stage, kind: type, what: str, n: int, rng, faults: np.ndarray) -> None:
-    """Reset a sensor or actuator before a run, handing it its faults (only ``kind`` takes them)."""
-    if not len(faults):
-        stage.reset(n, rng)
-    elif isinstance(stage, kind):
-        stage.reset(n, rng, faults=faults)
-    else:
+def _check_fault_stage(stage, kind: type, what: str, faults: np.ndarray) -> None:
+    """Faults of a sensor or an actuator act inside ``kind``'s kernel: another stage cannot take them."""
+    if len(faults) and not isinstance(stage, kind):
         raise TypeError(f"{what} faults need an exosmc.sim.{kind.__name__}, not {type(stage).__name__}")
 
 
@@ -373,5 +319,5 @@ def _describe(stage) -> dict:
     return describe() if callable(describe) else {"kind": type(stage).__name__}
 
 
-__all__ = ["ProvidesStepper", "ReferenceLoopWarning", "SimulationDiverged", "funnel_violation", "resolve_options",
+__all__ = ["ReferenceLoopWarning", "SimulationDiverged", "funnel_violation", "resolve_options",
            "sample_times", "simulate"]

@@ -21,9 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from exosmc.jit import compile_kernel
+from exosmc.jit import compile_kernel, ready
 from exosmc.model import rbd_kernels
+from exosmc.packing import pack, table
 from exosmc.schema import check_length, option, validate_options
+from exosmc.sim.slots import SAFETY_SIGNATURE
 
 #: Status of a run that the monitor stopped.
 PROTECTIVE_STOP = "protective-stop"
@@ -98,6 +100,17 @@ def safety_step(table, flags, bound, state, model, t, q_m, dq_m, q_d, command, w
 safety_step = compile_kernel(safety_step)
 
 
+def safety_slot(params, state, model, k, t, q_m, dq_m, q_d, command, work):
+    """The safety-slot kernel (:data:`~exosmc.sim.slots.SAFETY_SIGNATURE`): :func:`safety_step` with
+    ``params`` the packed (limits, flags, funnel bound (m or 1, n)), at sample k."""
+    bound = table(params, 2)
+    return safety_step(table(params, 0), table(params, 1)[0], bound[k if bound.shape[0] > 1 else 0], state, model, t,
+                       q_m, dq_m, q_d, command, work)
+
+
+safety_slot = compile_kernel(safety_slot, SAFETY_SIGNATURE)
+
+
 def _limit(value) -> float:
     return math.inf if value is None else float(value)
 
@@ -145,7 +158,6 @@ class SafetyMonitor:
         if isinstance(self.hold_damping, (tuple, np.ndarray)):
             self.hold_damping = np.asarray(self.hold_damping, dtype=float).tolist()
         validate_options(self, "safety")
-        self._state = np.zeros(1)
 
     @property
     def active(self) -> bool:
@@ -153,53 +165,38 @@ class SafetyMonitor:
         return self.funnel_exit or any(v is not None for v in (self.position_margin, self.max_speed,
                                                                  self.max_torque, self.max_error, self.max_jump))
 
-    def reset(self, robot, funnel: np.ndarray | None, samples: int) -> None:
-        """Arm the monitor for a run of ``samples`` samples on ``robot`` (the nominal model: its
-        limits and, for the hold, its gravity), with the controller's funnel bound (samples, n) rad
-        or None."""
+    def slot(self, run) -> tuple:
+        """(kernel, params, state) of the safety slot for a run (:class:`~exosmc.sim.slots.RunFacts`):
+        the limits of the nominal model ``run.nominal`` (the hold uses its gravity: the monitor never
+        sees the true plant) and, with ``funnel_exit``, the controller's funnel bound at every sample."""
+        robot = run.nominal
+        if robot is None:
+            raise ValueError("the safety monitor needs the controller's nominal model (its limits, and its gravity for "
+                             "the hold): a controller without a .robot cannot run under it")
         n = robot.n
         lower, upper = robot.joint_limits
         margin = self.position_margin
-        table = np.full((6, n), np.inf)
+        limits = np.full((6, n), np.inf)
         if margin is not None:
-            table[0], table[1] = lower + margin, upper - margin
+            limits[0], limits[1] = lower + margin, upper - margin
         else:
-            table[0] = -np.inf
-        table[2], table[3], table[4], table[5] = (_limit(self.max_speed), _limit(self.max_torque),
-                                                  _limit(self.max_error), _limit(self.max_jump))
-        self._table, self._model = table, robot.tables
+            limits[0] = -np.inf
+        limits[2], limits[3], limits[4], limits[5] = (_limit(self.max_speed), _limit(self.max_torque),
+                                                      _limit(self.max_error), _limit(self.max_jump))
         check_length("safety.hold_damping", self.hold_damping, n)
-        self._flags = np.concatenate([[ON_STOP.index(self.on_stop)], np.broadcast_to(self.hold_damping, (n,))])
-        self._bound = (np.ascontiguousarray(funnel, dtype=float) if (self.funnel_exit and funnel is not None)
-                       else np.full((1, n), np.inf))
-        self._state = np.zeros(n + 6)
-        self._work = np.zeros(n + rbd_kernels.workspace_size(n))
-        self._k = 0
+        flags = np.concatenate([[ON_STOP.index(self.on_stop)], np.broadcast_to(self.hold_damping, (n,))])
+        bound = (run.funnel if (self.funnel_exit and run.funnel is not None) else np.full((1, n), np.inf))
+        return ready(safety_slot), pack(limits, flags, bound), np.zeros(n + 6)
 
-    def kernel_arrays(self) -> tuple:
-        """(table, flags, funnel bound (m or 1, n), state, model): what the compiled loop takes."""
-        return self._table, self._flags, self._bound, self._state, self._model
+    @staticmethod
+    def work_size(n: int) -> int:
+        """Floats of scratch the safety slot needs (the hold's inverse dynamics)."""
+        return n + rbd_kernels.workspace_size(n)
 
-    def step(self, t: float, q_m, dq_m, q_d, command: np.ndarray) -> np.ndarray:
-        """The command after the monitor at the next sample (a new array when it stopped)."""
-        n = q_m.shape[0]
-        bound = self._bound[self._k if self._bound.shape[0] > 1 else 0]
-        self._k += 1
-        out = np.array(command, dtype=float)
-        safety_step(self._table, self._flags, bound, self._state, self._model, float(t),
-                    np.ascontiguousarray(q_m, dtype=float), np.ascontiguousarray(dq_m, dtype=float),
-                    np.ascontiguousarray(q_d, dtype=float), out, self._work)
-        return out if self._state[n + 1] > 0.0 else command
-
-    @property
-    def stopped(self) -> bool:
-        """Whether the protective stop is on."""
-        n = len(self._state) - 6
-        return n >= 0 and self._state[n + 1] > 0.0
-
-    def event(self) -> dict | None:
-        """The protective stop as plain data (time s, 1-based joint, condition, value), or None."""
-        state = self._state
+    @staticmethod
+    def event_of(state: np.ndarray) -> dict | None:
+        """The protective stop of the run whose final safety state is ``state``, as plain data (time s,
+        1-based joint, condition, value), or None."""
         n = len(state) - 6
         if n < 0 or state[n + 1] == 0.0:
             return None

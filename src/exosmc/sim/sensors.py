@@ -16,10 +16,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from exosmc.jit import compile_kernel
+from exosmc.jit import compile_kernel, ready
+from exosmc.packing import pack, table
 from exosmc.schema import option, validate_options
 from exosmc.sim.faults import DROPOUT, STUCK, encoder_fault, no_faults
-from exosmc.sim.torque_sensor import command_arrays
+from exosmc.sim.slots import SENSOR_SIGNATURE
+from exosmc.sim.torque_sensor import feedback_slot_of, torque_table
 
 VELOCITIES = ("true", "difference")
 #: Rows of the sensor table.
@@ -77,9 +79,25 @@ def measure_kernel(table, noise, faults, k, t, state, dt, q, dq, q_out, dq_out):
 measure_kernel = compile_kernel(measure_kernel)
 
 
+def encoder_slot(params, state, k, t, dt, q, dq, q_out, dq_out):
+    """The sensor-slot kernel (:data:`~exosmc.sim.slots.SENSOR_SIGNATURE`) of the encoders:
+    :func:`measure_kernel` with ``params`` the packed (table, noise, faults)."""
+    measure_kernel(table(params, 0), table(params, 1), table(params, 2), k, t, state, dt, q, dq, q_out, dq_out)
+
+
+encoder_slot = compile_kernel(encoder_slot, SENSOR_SIGNATURE)
+
+
 def ideal_table(n: int) -> np.ndarray:
     """The sensor table of a sensor that measures the true state."""
     return np.zeros((len(TABLE_ROWS), n))
+
+
+def ideal_slots(n: int) -> tuple:
+    """The sensor and torque-feedback slots of the ideal sensor: the true state, the law's own
+    command (the encoder kernel with an exact table, no noise and no faults)."""
+    sensor = (ready(encoder_slot), pack(ideal_table(n), np.zeros((1, n)), no_faults()), np.zeros(2 * n + 1))
+    return sensor, feedback_slot_of(torque_table(n), np.zeros((1, n)), n)
 
 
 @dataclass
@@ -124,10 +142,6 @@ class EncoderSensor:
 
     def __post_init__(self):
         validate_options(self, "sensors")
-        self._n, self._rng, self._k, self._noise, self._dt = 0, None, 0, np.zeros((1, 0)), 1.0
-        self._state = np.zeros(1)
-        self._table, self._faults = ideal_table(0), no_faults()
-        self._torque = command_arrays(0)
 
     @property
     def ideal(self) -> bool:
@@ -148,47 +162,22 @@ class EncoderSensor:
         out[2], out[3] = (1.0 if self.velocity == "difference" else 0.0), self.velocity_cutoff
         return out
 
-    def reset(self, n: int, rng: np.random.Generator | None = None, faults: np.ndarray | None = None) -> None:
-        """Forget the past samples; the noise will be drawn from ``rng`` (needed when noise_std > 0);
-        ``faults``: the (F, 5) encoder-fault table of the run (None: none)."""
+    def slots(self, run) -> tuple:
+        """The sensor slot and the torque-feedback slot of a run (:class:`~exosmc.sim.slots.RunFacts`:
+        its joints, samples, generator and encoder faults), each (kernel, params, state): the noise
+        is drawn here, the encoders' first, then the torque sensor's."""
         for name in ("noise_std", "torque_noise_std"):
-            if getattr(self, name) > 0.0 and rng is None:
+            if getattr(self, name) > 0.0 and run.rng is None:
                 raise ValueError(f"sensors.{name} > 0 needs a numpy.random.Generator (simulate(..., rng=))")
-        self._n, self._rng, self._k = n, rng, 0
-        self._faults = no_faults() if faults is None else np.ascontiguousarray(faults, dtype=float)
-        self._state = np.zeros(2 * n + 1)
-        self._table = self.table(n)
-        self._noise = np.zeros((1, n))
-        table, noise, state = command_arrays(n)
+        n = run.n
+        noise = run.rng.standard_normal((run.samples, n)) if self.noise_std > 0.0 else np.zeros((1, n))
+        sensor = (ready(encoder_slot), pack(self.table(n), noise, run.fault_table("encoder")), np.zeros(2 * n + 1))
+        torque = torque_table(n)
         if self.torque_sensor:
-            table[0], table[1], table[2] = 1.0, self.torque_noise_std, self.torque_cutoff
-        self._torque = (table, noise, state)
-
-    def prepare(self, samples: int, dt: float) -> None:
-        """Draw the noise of a run of ``samples`` samples at ``dt`` s (after :meth:`reset`)."""
-        self._dt = float(dt)
-        if self.noise_std > 0.0:
-            self._noise = self._rng.standard_normal((samples, self._n))
-        if self.torque_sensor and self.torque_noise_std > 0.0:  # drawn after the encoders': theirs stay as they were
-            table, _, state = self._torque
-            self._torque = (table, self._rng.standard_normal((samples, self._n)), state)
-
-    def kernel_arrays(self) -> tuple:
-        """(table, noise, faults, state): what the compiled loop hands to :func:`measure_kernel`."""
-        return self._table, self._noise, self._faults, self._state
-
-    def torque_arrays(self) -> tuple:
-        """(table, noise, state): what both loops hand to
-        :func:`~exosmc.sim.torque_sensor.sense_torque_kernel` (after :meth:`reset`)."""
-        return self._torque
-
-    def measure(self, t: float, q: np.ndarray, dq: np.ndarray):
-        """(q_measured rad, dq_measured rad/s), each (n,), at the next sample."""
-        q_out, dq_out = np.empty(self._n), np.empty(self._n)
-        measure_kernel(self._table, self._noise, self._faults, self._k, float(t), self._state, self._dt, q, dq, q_out,
-                       dq_out)
-        self._k += 1
-        return q_out, dq_out
+            torque[0], torque[1], torque[2] = 1.0, self.torque_noise_std, self.torque_cutoff
+        torque_noise = (run.rng.standard_normal((run.samples, n)) if self.torque_sensor and self.torque_noise_std > 0.0
+                        else np.zeros((1, n)))
+        return sensor, feedback_slot_of(torque, torque_noise, n)
 
     def describe(self) -> dict:
         """Plain data for reports."""

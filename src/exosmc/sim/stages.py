@@ -1,8 +1,12 @@
 """The stages between the true plant and the controller: sensors (what the controller measures)
-and actuators (what the plant receives). Each is a small object with its own state and ``reset``;
-its numerical core is a function over plain arrays, so a compiled loop can call the same code.
+and actuators (what the plant receives).
 
-    true plant -> Sensor.measure -> controller.torque -> Actuator.apply -> true plant
+A built-in stage packs its slot of the closed loop (a kernel, its parameters and a fresh state,
+:mod:`exosmc.sim.slots`); an outside one may instead implement the Python contracts below
+(:class:`Sensor`, :class:`Actuator`), and then runs through an adapter in the loop's reference
+mode (:mod:`exosmc.sim.adapters`).
+
+    true plant -> sensor -> controller -> actuator -> true plant
 """
 
 from __future__ import annotations
@@ -11,7 +15,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from exosmc.sim.actuators import actuate_kernel, ideal_arrays
+from exosmc.sim.actuators import TABLE_ROWS, drive_slot, saturation_counts
+from exosmc.sim.faults import no_faults
+from exosmc.sim.sensors import ideal_slots
 
 
 @runtime_checkable
@@ -40,14 +46,11 @@ class Actuator(Protocol):
 
 
 class IdealSensor:
-    """The controller sees the true q and dq."""
+    """The controller sees the true q and dq (and, asking for the previous torque, its command)."""
 
-    def reset(self, n: int, rng=None) -> None:
-        """Stateless."""
-
-    def measure(self, t: float, q: np.ndarray, dq: np.ndarray):
-        """The true state, unchanged."""
-        return q, dq
+    def slots(self, run) -> tuple:
+        """The sensor and torque-feedback slots (see :meth:`exosmc.sim.EncoderSensor.slots`)."""
+        return ideal_slots(run.n)
 
     def describe(self) -> dict:
         """Plain data for reports."""
@@ -61,36 +64,20 @@ class IdealActuator:
     ----------
     limit : None or (n,) array
         Saturation, N m; None for none.
-
-    Attributes
-    ----------
-    saturated : (n,) int64
-        Per joint, the samples whose command was clipped since :meth:`reset`.
     """
 
     def __init__(self, limit: np.ndarray | None = None):
         self.limit = None if limit is None else np.ascontiguousarray(limit, dtype=float)
-        self.saturated = np.zeros(0, dtype=np.int64)
 
-    def reset(self, n: int, rng=None) -> None:
-        """Zero the saturation counts."""
-        self.saturated = np.zeros(n, dtype=np.int64)
-        self._arrays, self._stages = ideal_arrays(n), np.zeros((1, 3, n))
+    def slot(self, run) -> tuple:
+        """(kernel, params, state) of the actuator slot: the device actuator's kernel with nothing
+        but the saturation."""
+        n = run.n
+        return drive_slot(np.zeros((len(TABLE_ROWS), n)), np.zeros(1), no_faults(), self.limit, n, 0)
 
-    def apply(self, t: float, tau: np.ndarray) -> np.ndarray:
-        """The command, clipped to the limit if there is one (the device actuator's kernel with
-        nothing but the saturation, as the compiled loop runs it)."""
-        if self.limit is None:
-            return tau
-        table, jitter, faults, state = self._arrays
-        out = np.empty(tau.shape[0])
-        actuate_kernel(table, jitter, faults, 0, float(t), state, np.ascontiguousarray(tau, dtype=float), self.limit,
-                       self.saturated, 1.0, 1, self._stages, out)
-        return out
-
-    def counters(self) -> dict:
+    def counters_of(self, state: np.ndarray, n: int) -> dict:
         """``saturated_samples``: per joint, the samples whose command was clipped."""
-        return {"saturated_samples": self.saturated.tolist()}
+        return saturation_counts(state, n)
 
     def describe(self) -> dict:
         """Plain data for reports."""

@@ -21,7 +21,9 @@ import math
 
 import numpy as np
 
-from exosmc.jit import compile_kernel
+from exosmc.jit import compile_kernel, ready
+from exosmc.packing import pack, table
+from exosmc.sim.slots import FEEDBACK_SIGNATURE
 
 #: Rows of the torque-sensor table.
 TABLE_ROWS = ("on", "noise_std", "cutoff")
@@ -56,9 +58,23 @@ def sense_torque_kernel(table, noise, k, dt, command, tau, state, out):
 sense_torque_kernel = compile_kernel(sense_torque_kernel)
 
 
-def command_arrays(n: int) -> tuple:
-    """(table, noise, state) of no torque sensor: the law is given its own command."""
-    return np.zeros((len(TABLE_ROWS), n)), np.zeros((1, n)), np.zeros(n + 1)
+def feedback_slot(params, state, k, dt, command, tau, out):
+    """The feedback-slot kernel (:data:`~exosmc.sim.slots.FEEDBACK_SIGNATURE`):
+    :func:`sense_torque_kernel` with ``params`` the packed (table, noise)."""
+    sense_torque_kernel(table(params, 0), table(params, 1), k, dt, command, tau, state, out)
 
 
-__all__ = ["TABLE_ROWS", "command_arrays", "sense_torque_kernel"]
+feedback_slot = compile_kernel(feedback_slot, FEEDBACK_SIGNATURE)
+
+
+def torque_table(n: int) -> np.ndarray:
+    """The (3, n) table of no torque sensor: the law is given its own command."""
+    return np.zeros((len(TABLE_ROWS), n))
+
+
+def feedback_slot_of(torque: np.ndarray, noise: np.ndarray, n: int) -> tuple:
+    """(kernel, params, state) of the feedback slot for a torque table (3, n) and noise (m or 1, n)."""
+    return ready(feedback_slot), pack(torque, noise), np.zeros(n + 1)
+
+
+__all__ = ["TABLE_ROWS", "feedback_slot", "feedback_slot_of", "sense_torque_kernel", "torque_table"]

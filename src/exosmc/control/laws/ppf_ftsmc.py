@@ -219,7 +219,11 @@ class PPFTSMC(CompiledLaw):
     # -- bookkeeping -------------------------------------------------------------------------------
     def counters(self) -> dict:
         """Funnel exits in all and per joint, and the time of the first (s, or None)."""
-        n, state = self.robot.n, self.law_kernel.state
+        return self.counters_of(self.law_kernel.state)
+
+    def counters_of(self, state: np.ndarray) -> dict:
+        """:meth:`counters` of a run whose final law state is ``state``."""
+        n = self.robot.n
         exits = state[n:2 * n].astype(int)
         first = float(state[2 * n])
         return {

@@ -8,8 +8,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from exosmc.jit import compile_kernel
+from exosmc.jit import compile_kernel, ready
+from exosmc.packing import pack, table
 from exosmc.plant.contract import PAPER_PLANT, paper_sized, register_part
+from exosmc.plant.slots import TORQUE_PART_SIGNATURE
 from exosmc.schema import check_length, validate_options, option
 
 
@@ -23,6 +25,17 @@ def friction_torque(friction, dq, out):
 
 
 friction_torque = compile_kernel(friction_torque, inline="always")
+
+
+def friction_part(params, state, t, q, dq, out):
+    """The torque-part kernel (:data:`~exosmc.plant.slots.TORQUE_PART_SIGNATURE`): -tau_f(dq), with
+    ``params`` the packed table of :meth:`JointFriction.table`."""
+    friction_torque(table(params, 0), dq, out)
+    for i in range(out.shape[0]):
+        out[i] = -out[i]
+
+
+friction_part = compile_kernel(friction_part, TORQUE_PART_SIGNATURE)
 
 
 def no_friction(n: int) -> np.ndarray:
@@ -88,6 +101,10 @@ class JointFriction:
             table.setflags(write=False)
             self._tables[n] = table
         return table
+
+    def kernel_slot(self, n: int) -> tuple:
+        """(kernel, params, state size): this part in the plant's slot of the closed loop."""
+        return ready(friction_part), pack(self.table(n)), 1
 
     def torque(self, dq: np.ndarray) -> np.ndarray:
         """Friction torque opposing the motion, (n,) N m (subtracted from the actuator torque)."""

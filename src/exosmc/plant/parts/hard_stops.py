@@ -31,8 +31,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from exosmc.jit import compile_kernel
+from exosmc.jit import compile_kernel, ready
+from exosmc.packing import pack, table
 from exosmc.plant.contract import register_part
+from exosmc.plant.slots import TORQUE_PART_SIGNATURE
 from exosmc.schema import check_length, option, validate_options
 
 
@@ -57,6 +59,15 @@ def hard_stop_torque(stops, q, dq, out):
 
 
 hard_stop_torque = compile_kernel(hard_stop_torque, inline="always")
+
+
+def hard_stop_part(params, state, t, q, dq, out):
+    """The torque-part kernel (:data:`~exosmc.plant.slots.TORQUE_PART_SIGNATURE`) of the end stops,
+    with ``params`` the packed table of :meth:`JointHardStops.table`."""
+    hard_stop_torque(table(params, 0), q, dq, out)
+
+
+hard_stop_part = compile_kernel(hard_stop_part, TORQUE_PART_SIGNATURE)
 
 
 def no_hard_stops(n: int) -> np.ndarray:
@@ -126,6 +137,10 @@ class JointHardStops:
             raise ValueError("hard_stops: the limits are not set (a plant binds them to the robot's)")
         return np.ascontiguousarray(np.array([np.broadcast_to(v, (n,)) for v in
                                               (self.lower, self.upper, self.stiffness, self.damping)]))
+
+    def kernel_slot(self, n: int) -> tuple:
+        """(kernel, params, state size): these stops in the plant's slot of the closed loop."""
+        return ready(hard_stop_part), pack(self.table(n)), 1
 
     def joint_torque(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """The stops' torque, (n,) N m (what they add to the actuator torque)."""

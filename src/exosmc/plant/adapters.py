@@ -1,0 +1,54 @@
+"""Plants and torque parts without kernels, in the reference mode of the closed loop.
+
+The loop's reference mode runs its own body, and the plant step's own code
+(:func:`exosmc.plant.kernels.plant_step`), in the Python interpreter (:func:`exosmc.jit.interpreted`);
+what has no kernel joins it through an adapter of the slot's signature:
+
+- :func:`torque_part_adapter`: a torque part with only ``joint_torque(t, q, dq)``;
+- :func:`plant_step_adapter`: a plant that is only ``acceleration(t, q, dq, tau)``, stepped by the
+  classical Runge-Kutta method (:func:`exosmc.plant.integrators.rk4_step_staged`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exosmc.jit import interpreted
+from exosmc.plant import kernels
+from exosmc.plant.integrators import rk4_step_staged
+
+#: :func:`~exosmc.plant.kernels.plant_step` run by the interpreter, torque parts and all.
+interpreted_plant_step = interpreted(
+    kernels.plant_step, rk4_plant_step=interpreted(
+        kernels.rk4_plant_step, plant_acceleration=interpreted(kernels.plant_acceleration)))
+
+
+def torque_part_adapter(part, n: int):
+    """A torque-part kernel, in Python, for ``part`` with only ``joint_torque(t, q, dq)``."""
+    name = type(part).__name__
+
+    def joint_torque(params, state, t, q, dq, out):
+        value = np.asarray(part.joint_torque(float(t), np.array(q), np.array(dq)), dtype=float)
+        if value.shape != (n,):
+            raise ValueError(f"plant part {name}.joint_torque returned shape {value.shape} at t = {t:.4f} s; "
+                             f"expected ({n},)")
+        out[:] = value
+
+    return joint_torque
+
+
+def plant_step_adapter(plant):
+    """A plant-step kernel, in Python, for ``plant`` seen only through ``acceleration(t, q, dq, tau)``."""
+    acceleration = plant.acceleration
+
+    def step(model, parts, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, work):
+        substeps = stage_tau.shape[0]
+        h = (times[1] - times[0]) / substeps
+        for j in range(substeps):
+            q_next, dq_next = rk4_step_staged(acceleration, times[k] + j * h, q, dq, stage_tau[j], h)
+            q[:], dq[:] = q_next, dq_next
+
+    return step
+
+
+__all__ = ["interpreted_plant_step", "plant_step_adapter", "torque_part_adapter"]

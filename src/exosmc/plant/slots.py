@@ -1,0 +1,70 @@
+"""The plant's slot in the closed loop: the signatures of a torque part's kernel and of the plant
+step, and the padding of a plant's torque parts to a fixed count.
+
+A torque part with a kernel (friction, the end stops, one of your own) is a function of
+:data:`TORQUE_PART_SIGNATURE`::
+
+    part(params, state, t, q, dq, out) -> None
+        params  (P,)  read-only, the part's tables packed by :func:`exosmc.packing.pack`
+        state   (S,)  the part's memory during a run (fresh for each run)
+        t       s, the Runge-Kutta stage's time
+        q, dq   (n,) rad, rad/s, the stage's state
+        out     (n,) N m, written: the joint torque the part adds (friction: minus its torque)
+
+The plant step (:func:`exosmc.plant.kernels.plant_step`) calls every part at every stage; a plant
+has at most :data:`TORQUE_PARTS` of them with kernels (the rest of the tuple is
+:func:`no_torque`), so one compiled loop serves every plant.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import float64, int64, types
+
+from exosmc.jit import compile_kernel
+
+#: Torque parts with kernels a plant may have (the loop's tuple of parts has this length).
+TORQUE_PARTS = 4
+
+_input = types.Array(float64, 1, "C", readonly=True)
+_model = types.Array(float64, 2, "C", readonly=True)
+_vector = float64[::1]
+
+#: The signature of a torque part's kernel (see the module docstring).
+TORQUE_PART_SIGNATURE = types.void(_input, _vector, float64, _input, _input, _vector)
+TORQUE_PART = types.FunctionType(TORQUE_PART_SIGNATURE)
+#: The tuples of the plant step: the parts' kernels, their parameters and their states.
+PART_KERNELS = types.UniTuple(TORQUE_PART, TORQUE_PARTS)
+PART_ARRAYS = types.UniTuple(_input, TORQUE_PARTS)
+PART_STATES = types.UniTuple(_vector, TORQUE_PARTS)
+
+#: plant_step(model, parts, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, work)
+PLANT_STEP_SIGNATURE = types.void(_model, PART_KERNELS, PART_ARRAYS, PART_STATES, _input, _vector, int64, _input,
+                                  _vector, _vector, float64[:, :, ::1], _vector)
+PLANT_STEP = types.FunctionType(PLANT_STEP_SIGNATURE)
+
+
+def no_torque(params, state, t, q, dq, out):
+    """The part in an unused place of the tuple: no torque."""
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+
+
+no_torque = compile_kernel(no_torque, TORQUE_PART_SIGNATURE)
+
+_EMPTY = np.zeros(1)
+_EMPTY.setflags(write=False)
+
+
+def padded_parts(parts: list) -> tuple:
+    """(kernels, params, states): ``parts`` [(kernel, params, state), ...] padded with
+    :func:`no_torque` to :data:`TORQUE_PARTS` places (ValueError beyond)."""
+    if len(parts) > TORQUE_PARTS:
+        raise ValueError(f"a plant has at most {TORQUE_PARTS} torque parts with kernels, not {len(parts)}")
+    filler = [(no_torque, _EMPTY, np.zeros(1))] * (TORQUE_PARTS - len(parts))
+    kernels, params, states = zip(*(list(parts) + filler))
+    return tuple(kernels), tuple(params), tuple(states)
+
+
+__all__ = ["PART_ARRAYS", "PART_KERNELS", "PART_STATES", "PLANT_STEP", "PLANT_STEP_SIGNATURE", "TORQUE_PART",
+           "TORQUE_PARTS", "TORQUE_PART_SIGNATURE", "no_torque", "padded_parts"]

@@ -228,8 +228,13 @@ def run(assembly: Assembly, progress=None) -> tuple[int, int]:
     """The body over the whole run, a chunk at a time: (code, k) as the body returns them (code
     :data:`~exosmc.sim.closed_loop.GOING` with k the number of samples when it went to its end)."""
     function = body.closed_loop if assembly.compiled else body.interpreted_body
+    slots = assembly.slots
     if assembly.compiled:
         ready(body.closed_loop)
+    elif slots[5] is plant_kernels.plant_step:
+        # interpreted, the plant step too: a compiled call from Python would type its tuple of part
+        # kernels at every sample (about 1 ms); its own code interpreted calls the same kernels
+        slots = slots[:5] + (interpreted_plant_step,) + slots[6:]
     chunk = COMPILED_CHUNK if assembly.compiled else REFERENCE_CHUNK
     steps = assembly.grid[0].shape[0] - 1
     a = assembly
@@ -238,7 +243,7 @@ def run(assembly: Assembly, progress=None) -> tuple[int, int]:
         last = min(k + chunk, steps + 1)
         with warnings.catch_warnings():  # typing the slots: first-class functions are "experimental" (known)
             warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
-            code, k = function(a.slots, a.params, a.states, a.grid, a.record, a.buffers, a.dt, a.max_speed, k, last)
+            code, k = function(slots, a.params, a.states, a.grid, a.record, a.buffers, a.dt, a.max_speed, k, last)
         if code != GOING:
             break
         checkpoint()

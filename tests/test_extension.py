@@ -392,7 +392,7 @@ def test_stages_are_protocols_the_loop_checks(robot, task):
     from exosmc.sim import Actuator, IdealActuator, IdealSensor, Sensor
 
     # the built-in stages pack their slots; the Python contracts are what an outside stage implements
-    assert callable(IdealSensor().slots) and callable(IdealActuator().slot)
+    assert callable(IdealSensor().slot) and callable(IdealActuator().slot)
     assert not isinstance(IdealSensor(), Sensor) and not isinstance(IdealActuator(), Actuator)
     assert isinstance(exosmc.PPFTSMC(robot), exosmc.control.HasFunnel)
     assert not isinstance(exosmc.ConventionalSMC(robot), exosmc.control.HasFunnel)

@@ -92,7 +92,7 @@ def why_not_compiled(plant, controller, stages: dict) -> str | None:
     reason = plant.kernel_blocker()
     if reason is not None:
         return reason
-    if not callable(getattr(stages["sensor"], "slots", None)):
+    if not callable(getattr(stages["sensor"], "slot", None)):
         return f"sensor {type(stages['sensor']).__name__} has no compiled kernel"
     if not callable(getattr(stages["actuator"], "slot", None)):
         return f"actuator {type(stages['actuator']).__name__} has no compiled kernel"
@@ -128,12 +128,16 @@ def _frozen(array: np.ndarray) -> np.ndarray:
 
 
 def _sensor(sensor, run):
-    """(sensor slot, feedback slot)."""
-    if callable(getattr(sensor, "slots", None)):
-        return sensor.slots(run)
-    sensor.reset(run.n, run.rng)
-    feedback = feedback_slot_of(torque_table(run.n), np.zeros((1, run.n)), run.n)  # the law's own command
-    return (sensor_adapter(sensor), _NOTHING, np.zeros(1)), feedback
+    """(sensor slot, feedback slot): the sensor's (its kernel, or its adapter after ``reset``), then
+    its feedback slot if it has one, else the law's own command."""
+    if callable(getattr(sensor, "slot", None)):
+        found = sensor.slot(run)
+    else:
+        sensor.reset(run.n, run.rng)
+        found = sensor_adapter(sensor), _NOTHING, np.zeros(1)
+    if callable(getattr(sensor, "feedback_slot", None)):
+        return found, sensor.feedback_slot(run)
+    return found, feedback_slot_of(torque_table(run.n), np.zeros((1, run.n)), run.n)
 
 
 def _actuator(actuator, run):

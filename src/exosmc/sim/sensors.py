@@ -93,11 +93,10 @@ def ideal_table(n: int) -> np.ndarray:
     return np.zeros((len(TABLE_ROWS), n))
 
 
-def ideal_slots(n: int) -> tuple:
-    """The sensor and torque-feedback slots of the ideal sensor: the true state, the law's own
-    command (the encoder kernel with an exact table, no noise and no faults)."""
-    sensor = (ready(encoder_slot), pack(ideal_table(n), np.zeros((1, n)), no_faults()), np.zeros(2 * n + 1))
-    return sensor, feedback_slot_of(torque_table(n), np.zeros((1, n)), n)
+def ideal_slot(n: int) -> tuple:
+    """The sensor slot of the ideal sensor: the true state (the encoder kernel with an exact table,
+    no noise and no faults)."""
+    return ready(encoder_slot), pack(ideal_table(n), np.zeros((1, n)), no_faults()), np.zeros(2 * n + 1)
 
 
 @dataclass
@@ -162,22 +161,28 @@ class EncoderSensor:
         out[2], out[3] = (1.0 if self.velocity == "difference" else 0.0), self.velocity_cutoff
         return out
 
-    def slots(self, run) -> tuple:
-        """The sensor slot and the torque-feedback slot of a run (:class:`~exosmc.sim.slots.RunFacts`:
-        its joints, samples, generator and encoder faults), each (kernel, params, state): the noise
-        is drawn here, the encoders' first, then the torque sensor's."""
-        for name in ("noise_std", "torque_noise_std"):
-            if getattr(self, name) > 0.0 and run.rng is None:
-                raise ValueError(f"sensors.{name} > 0 needs a numpy.random.Generator (simulate(..., rng=))")
+    def slot(self, run) -> tuple:
+        """(kernel, params, state) of the sensor slot for a run (:class:`~exosmc.sim.slots.RunFacts`:
+        its joints, samples, generator and encoder faults); the encoders' noise is drawn here."""
+        if self.noise_std > 0.0 and run.rng is None:
+            raise ValueError("sensors.noise_std > 0 needs a numpy.random.Generator (simulate(..., rng=))")
         n = run.n
         noise = run.rng.standard_normal((run.samples, n)) if self.noise_std > 0.0 else np.zeros((1, n))
-        sensor = (ready(encoder_slot), pack(self.table(n), noise, run.fault_table("encoder")), np.zeros(2 * n + 1))
+        return ready(encoder_slot), pack(self.table(n), noise, run.fault_table("encoder")), np.zeros(2 * n + 1)
+
+    def feedback_slot(self, run) -> tuple:
+        """(kernel, params, state) of the torque-feedback slot: the torque sensor, or the law's own
+        command without one; its noise is drawn here (the loop asks after :meth:`slot`, so the
+        encoders' draws come first)."""
+        if self.torque_sensor and self.torque_noise_std > 0.0 and run.rng is None:
+            raise ValueError("sensors.torque_noise_std > 0 needs a numpy.random.Generator (simulate(..., rng=))")
+        n = run.n
         torque = torque_table(n)
         if self.torque_sensor:
             torque[0], torque[1], torque[2] = 1.0, self.torque_noise_std, self.torque_cutoff
-        torque_noise = (run.rng.standard_normal((run.samples, n)) if self.torque_sensor and self.torque_noise_std > 0.0
-                        else np.zeros((1, n)))
-        return sensor, feedback_slot_of(torque, torque_noise, n)
+        noise = (run.rng.standard_normal((run.samples, n)) if self.torque_sensor and self.torque_noise_std > 0.0
+                 else np.zeros((1, n)))
+        return feedback_slot_of(torque, noise, n)
 
     def describe(self) -> dict:
         """Plain data for reports."""

@@ -17,7 +17,7 @@ import numpy as np
 
 from exosmc.sim.actuators import TABLE_ROWS, drive_slot, saturation_counts
 from exosmc.sim.faults import no_faults
-from exosmc.sim.sensors import ideal_slots
+from exosmc.sim.sensors import ideal_slot
 
 
 @runtime_checkable
@@ -48,9 +48,9 @@ class Actuator(Protocol):
 class IdealSensor:
     """The controller sees the true q and dq (and, asking for the previous torque, its command)."""
 
-    def slots(self, run) -> tuple:
-        """The sensor and torque-feedback slots (see :meth:`exosmc.sim.EncoderSensor.slots`)."""
-        return ideal_slots(run.n)
+    def slot(self, run) -> tuple:
+        """(kernel, params, state) of the sensor slot (see :meth:`exosmc.sim.EncoderSensor.slot`)."""
+        return ideal_slot(run.n)
 
     def describe(self) -> dict:
         """Plain data for reports."""

@@ -1,0 +1,190 @@
+"""Outside components, one file each dropped into a temporary directory: a plant torque part, a
+sensor, an actuator and a monitor, each with a kernel of its slot's signature (the run takes the
+compiled loop) and each also written with only its Python contract (the run takes the reference
+mode through the adapters). Every run equals an oracle written here: the components' equations in
+NumPy, the controller called sample by sample, the nominal-plus-part dynamics stepped by a plain
+RK4 on Pinocchio (to 1e-9 rad)."""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import textwrap
+
+import numpy as np
+import pytest
+
+import exosmc
+from exosmc.plant.integrators import rk4_step
+
+#: The components, as a user writes them: the equations, a kernel of each slot kind, the Python contract.
+PLUGINS = textwrap.dedent('''
+    import numpy as np
+    from exosmc.jit import compile_kernel, ready
+    from exosmc.packing import pack, table
+    from exosmc.plant.slots import TORQUE_PART_SIGNATURE
+    from exosmc.sim.monitors import Stop
+    from exosmc.sim.slots import ACTUATOR_SIGNATURE, MONITOR_SIGNATURE, SENSOR_SIGNATURE
+
+    STIFFNESS, BIAS, GAIN, LIMIT = 3.0, 0.004, 0.8, 0.05
+
+    def spring(params, state, t, q, dq, out):          # a torque part: -k q, k per joint
+        k = table(params, 0)
+        for i in range(q.shape[0]):
+            out[i] = -k[0, i] * q[i]
+
+    def biased(params, state, k, t, dt, q, dq, q_out, dq_out):   # a sensor: q + b, the true dq
+        bias = table(params, 0)
+        for i in range(q.shape[0]):
+            q_out[i] = q[i] + bias[0, i]
+            dq_out[i] = dq[i]
+
+    def weak(params, state, k, t, dt, command, stage_out, applied_out):   # an actuator: g u, held
+        g = table(params, 0)[0, 0]
+        for i in range(command.shape[0]):
+            applied_out[i] = g * command[i]
+            for j in range(stage_out.shape[0]):
+                for m in range(3):
+                    stage_out[j, m, i] = applied_out[i]
+
+    def elbow_watch(params, state, phase, t, q, dq, tau):   # a monitor: stop when |q4| > limit
+        if phase == 1 and abs(q[3]) > table(params, 0)[0, 0]:
+            state[0] = t
+            return 7
+        return 0
+
+    spring = compile_kernel(spring, TORQUE_PART_SIGNATURE)
+    biased = compile_kernel(biased, SENSOR_SIGNATURE)
+    weak = compile_kernel(weak, ACTUATOR_SIGNATURE)
+    elbow_watch = compile_kernel(elbow_watch, MONITOR_SIGNATURE)
+
+    class KernelSpring:
+        part_name = "spring"
+        def joint_torque(self, t, q, dq):
+            return -STIFFNESS * np.asarray(q)
+        def kernel_slot(self, n):
+            return ready(spring), pack(np.full(n, STIFFNESS)), 1
+        def describe(self):
+            return {"stiffness": STIFFNESS}
+
+    class PythonSpring:
+        part_name = "spring"
+        def joint_torque(self, t, q, dq):
+            return -STIFFNESS * np.asarray(q)
+        def describe(self):
+            return {"stiffness": STIFFNESS}
+
+    class KernelSensor:
+        def slot(self, run):
+            return ready(biased), pack(np.full(run.n, BIAS)), np.zeros(1)
+
+    class PythonSensor:
+        def reset(self, n, rng):
+            pass
+        def measure(self, t, q, dq):
+            return q + BIAS, dq
+
+    class KernelActuator:
+        def slot(self, run):
+            return ready(weak), pack(GAIN), np.zeros(1)
+        def counters_of(self, state, n):
+            return {}
+
+    class PythonActuator:
+        def reset(self, n, rng):
+            pass
+        def apply(self, t, tau):
+            return GAIN * tau
+        def counters(self):
+            return {}
+
+    class KernelMonitor:
+        def slot(self, run):
+            return ready(elbow_watch), pack(LIMIT), np.zeros(1)
+        def stop_of(self, state, code, t):
+            return Stop("elbow", f"joint 4 beyond {LIMIT} rad at t = {t:.4f} s (code {code})", t, (4,))
+
+    class PythonMonitor:
+        def reset(self):
+            pass
+        def check_torque(self, t, tau):
+            return None
+        def check_state(self, t, q, dq):
+            if abs(q[3]) > LIMIT:
+                return Stop("elbow", f"joint 4 beyond {LIMIT} rad at t = {t:.4f} s", t, (4,))
+            return None
+''')
+
+
+@pytest.fixture(scope="module")
+def plugins(tmp_path_factory):
+    path = tmp_path_factory.mktemp("plugins") / "my_components.py"
+    path.write_text(PLUGINS)
+    spec = importlib.util.spec_from_file_location("my_components_under_test", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _oracle(plugins, robot, controller, task, duration, dt=1e-3, limit=None):
+    """The loop written here: q_m = q + b, tau = g u, the plant D ddq + C dq + G = tau - k q by a
+    plain RK4 on Pinocchio; the first sample where |q4| > limit stops it. Returns (q (m, n), stop index)."""
+    BIAS, GAIN, STIFFNESS = plugins.BIAS, plugins.GAIN, plugins.STIFFNESS
+    t = np.arange(int(round(duration / dt)) + 1) * dt
+    q_d, dq_d, ddq_d = task.reference(t)
+    q, dq = q_d[0].copy(), dq_d[0].copy()
+    out = [q]
+    controller.reset()
+
+    def acceleration(t, q, dq, tau):
+        return robot.forward_dynamics(q, dq, tau - STIFFNESS * q)
+
+    for k in range(len(t) - 1):
+        u = controller.torque(float(t[k]), q + BIAS, dq, q_d[k], dq_d[k], ddq_d[k])
+        q, dq = rk4_step(acceleration, t[k], q, dq, GAIN * u, dt)
+        if limit is not None and abs(q[3]) > limit:
+            return np.array(out), k + 1
+        out.append(q)
+    return np.array(out), None
+
+
+@pytest.mark.parametrize("kind", ["Kernel", "Python"])
+def test_a_torque_part_a_sensor_and_an_actuator_from_a_file_equal_the_oracle(robot, task, plugins, kind):
+    plant = exosmc.Plant.from_parts(robot, {"spring": getattr(plugins, f"{kind}Spring")()})
+    controller = exosmc.ComputedTorquePD(robot)
+    stages = {"sensor": getattr(plugins, f"{kind}Sensor")(), "actuator": getattr(plugins, f"{kind}Actuator")()}
+    if kind == "Python":
+        with pytest.warns(exosmc.sim.ReferenceLoopWarning):
+            result = exosmc.simulate(plant, controller, task, duration=0.4, **stages)
+    else:
+        result = exosmc.simulate(plant, controller, task, duration=0.4, **stages)
+    assert result.info.loop == ("compiled" if kind == "Kernel" else "reference")
+    np.testing.assert_array_equal(result.q_meas, result.q + plugins.BIAS)
+    np.testing.assert_allclose(result.tau, plugins.GAIN * result.tau_cmd, rtol=1e-15, atol=0)
+    want, _ = _oracle(plugins, robot, exosmc.ComputedTorquePD(robot), task, 0.4)
+    np.testing.assert_allclose(result.q, want, rtol=0, atol=1e-9)
+    assert np.abs(result.q - result.q_d).max() > 1e-4  # the components do act
+
+
+@pytest.mark.parametrize("kind", ["Kernel", "Python"])
+def test_a_monitor_from_a_file_stops_where_the_oracle_does(robot, task, plugins, kind):
+    plant = exosmc.Plant.from_parts(robot, {"spring": plugins.KernelSpring()})
+    monitor = getattr(plugins, f"{kind}Monitor")()
+    stages = {"sensor": plugins.KernelSensor(), "actuator": plugins.KernelActuator(), "monitors": [monitor]}
+    with pytest.warns(exosmc.sim.ReferenceLoopWarning) if kind == "Python" else contextlib.nullcontext():
+        result = exosmc.simulate(plant, exosmc.ComputedTorquePD(robot), task, duration=2.0, **stages)
+    want, stop = _oracle(plugins, robot, exosmc.ComputedTorquePD(robot), task, 2.0, limit=plugins.LIMIT)
+    assert stop is not None and result.status == "elbow" and result.stop_time == pytest.approx(stop * 1e-3)
+    assert result.info.loop == ("compiled" if kind == "Kernel" else "reference")
+    assert len(result.t) == stop and "joint 4 beyond" in result.message
+    np.testing.assert_allclose(result.q, want, rtol=0, atol=1e-9)
+
+
+def test_the_two_modes_of_the_kernel_components_are_the_same_bits(robot, task, plugins):
+    plant = exosmc.Plant.from_parts(robot, {"spring": plugins.KernelSpring()})
+    stages = {"sensor": plugins.KernelSensor(), "actuator": plugins.KernelActuator()}
+    runs = [exosmc.simulate(plant, exosmc.PPFTSMC(robot), task, duration=0.5, loop=loop, **stages)
+            for loop in ("compiled", "reference")]
+    for name in ("q", "dq", "tau", "tau_cmd", "q_meas"):
+        np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name), err_msg=name)
+

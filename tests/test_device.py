@@ -10,7 +10,7 @@ import pytest
 from exosmc.experiments import Config, build, run_compare, run_paper
 from exosmc.experiments.runs import run_controller
 from exosmc.sim import DeviceActuator, EncoderSensor, SimOptions
-from exosmc.sim.device import DEVICE_STAGES
+from exosmc.plant.device_scenario import DEVICE_STAGES
 from exosmc.sim.safety import PROTECTIVE_STOP, SafetyMonitor
 
 
@@ -105,7 +105,7 @@ def test_the_reports_list_the_device_and_every_event(device_compare, tmp_path):
     assert written["events"] == summary["events"]
     page = (out / "report.html").read_text()
     for text in ("The device", "encoder_counts = 200000", "delay_samples = 1", "max_error = 0.200", "Events",
-                 "exosmc.sim.device", "none: a law asking for the previous torque gets its own command"):
+                 "exosmc.plant.device_scenario", "none: a law asking for the previous torque gets its own command"):
         assert text in page, text
 
     setup = build(Config().replace(scenario="device", duration=1.0))

@@ -36,7 +36,7 @@ from exosmc.robots import DEFAULT_ROBOT_FILE
 from exosmc.schema import OptionError, Spec, check_table, from_table, option, plain, specs, to_table
 from exosmc.sim import SimOptions
 from exosmc.sim.actuators import DeviceActuator
-from exosmc.sim.device import STAGE_TABLES, scenario_stages
+from exosmc.plant.device_scenario import STAGE_TABLES, scenario_stages
 from exosmc.sim.faults import Fault, check_faults
 from exosmc.sim.safety import SafetyMonitor
 from exosmc.sim.sensors import EncoderSensor
@@ -159,7 +159,7 @@ class Config:
     safety: SafetyMonitor = field(default_factory=SafetyMonitor)
     faults: tuple = ()
     #: The [sim], [sensors], [actuators] and [safety] tables as given in the document (None: built
-    #: field by field); the scenario's stage defaults (exosmc.sim.device) lie under them.
+    #: field by field); the scenario's stage defaults (exosmc.plant.device_scenario) lie under them.
     tables: dict | None = field(default=None, compare=False, repr=False)
 
     @classmethod

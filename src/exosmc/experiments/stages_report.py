@@ -56,7 +56,7 @@ def device_sections(summary: dict) -> list:
         sections.append(Paragraph(
             "The device scenario: the paper's plant with end stops, motor-side encoders behind 100:1 harmonic "
             "drives, a field-bus delay, a torque loop, a rate limit, jitter and the safety monitor. Each "
-            "number and its reasoning is in exosmc.sim.device (sensors, drives, monitor) and "
+            "number and its reasoning is in exosmc.plant.device_scenario (sensors, drives, monitor) and "
             "exosmc.plant.parts.hard_stops (the stops); none is in the paper."))
     faults = stages["faults"]
     if faults:

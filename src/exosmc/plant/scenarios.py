@@ -20,7 +20,8 @@ Each part states its own share in its ``scenario_fields``:
 Shoulder to wrist, every part tapers by joint as 1, 1, 0.6, 0.6, 0.25, 0.1, 0.1.
 
 ``"device"``: the paper's plant with end stops at Table I's limits (:mod:`exosmc.plant.parts.hard_stops`);
-its encoders, drives and safety monitor are sim stages (:mod:`exosmc.sim.device`).
+its encoders, drives and safety monitor are in :mod:`exosmc.plant.device_scenario` (tables for the
+sim components, no code).
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The "device" scenario's stages: what a controller meets on a harmonic-drive exoskeleton joint.
+"""The "device" scenario's sensors, drives and safety monitor (plain tables, beside the scenarios'
+plant parts): what a controller meets on a harmonic-drive exoskeleton joint.
 
 The plant is the paper's, with end stops at Table I's limits (:mod:`exosmc.plant.scenarios`). Around
 it, per joint (assumptions for the ETS-MARSE class of device: brushless motors behind harmonic

@@ -233,3 +233,21 @@ def test_the_cycle_finder_finds_cycles():
 def test_import_resolution_of_this_checker(source, expected):
     node = ast.parse(source).body[0]
     assert _imported(node, "exosmc.control.smc", is_package=False) == expected
+
+
+#: Functions of sim/ allowed more than 12 parameters: the public entry point (its keywords are the
+#: API) and the law slot's adapter (the law kernel's documented signature, 13, plus self).
+WIDE = {("exosmc.sim.loop", "simulate"), ("exosmc.sim.adapters", "__call__")}
+
+
+def test_no_function_of_the_loop_takes_more_than_12_parameters():
+    wide = []
+    for module, path in MODULES.items():
+        if not module.startswith("exosmc.sim"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef):
+                count = len(node.args.posonlyargs) + len(node.args.args) + len(node.args.kwonlyargs)
+                if count > 12 and (module, node.name) not in WIDE:
+                    wide.append(f"{module}.{node.name}: {count}")
+    assert wide == []

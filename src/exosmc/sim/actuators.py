@@ -24,8 +24,7 @@ from exosmc.sim.slots import ACTUATOR_SIGNATURE
 TABLE_ROWS = ("rate_limit", "time_constant", "jitter")
 
 
-def actuate_kernel(table, jitter, faults, k, t, state, command, limit, saturated, dt, substeps, stage_out,
-                   applied_out):
+def actuate_kernel(table, jitter, faults, k, t, state, command, limit, saturated, dt, stage_out, applied_out):
     """Sample k's actuator (time t s): ``stage_out`` (substeps, 3, n) N m at each substep's start,
     middle and end, and ``applied_out`` (n,) N m, their average over the sample (Simpson's weights
     per substep; exactly the target when the torque is held).
@@ -45,6 +44,7 @@ def actuate_kernel(table, jitter, faults, k, t, state, command, limit, saturated
     spike (:func:`exosmc.sim.faults.drive_fault`); the loop itself goes on unaware.
     """
     n = command.shape[0]
+    substeps = stage_out.shape[0]
     delay = state.shape[0] - 3
     slot = k % (delay + 1)
     for i in range(n):
@@ -105,7 +105,7 @@ def drive_slot_kernel(params, state, k, t, dt, command, stage_out, applied_out):
     n = command.shape[0]
     ring = state.shape[0] // n - 1
     actuate_kernel(table(params, 0), table(params, 1)[0], table(params, 2), k, t, state[:ring * n].reshape((ring, n)),
-                   command, table(params, 3)[0], state[ring * n:], dt, stage_out.shape[0], stage_out, applied_out)
+                   command, table(params, 3)[0], state[ring * n:], dt, stage_out, applied_out)
 
 
 drive_slot_kernel = compile_kernel(drive_slot_kernel, ACTUATOR_SIGNATURE)

@@ -451,3 +451,35 @@ def test_a_controller_asking_for_the_previous_torque_gets_its_command_or_the_tor
     sensed = exosmc.simulate(exosmc.make_plant(robot, "nominal"), controller, task, duration=0.01,
                              torque_limit=20.0, sensor=exosmc.sim.EncoderSensor(torque_sensor=True))
     np.testing.assert_array_equal(np.array(controller.seen[1:]), sensed.tau[:-1])
+
+
+def test_nothing_a_controller_does_to_its_arguments_reaches_the_plant_the_reference_or_another_run(robot, task):
+    """A Python controller is handed copies: writing into q, dq or q_d inside torque changes its own
+    view only (the true plant, the reference and the next run of a batch are untouched)."""
+
+    class Meddling:
+        name = "meddling"
+
+        def __init__(self, robot):
+            self.law = exosmc.ComputedTorquePD(robot)
+
+        def reset(self):
+            self.law.reset()
+
+        def torque(self, t, q, dq, q_d, dq_d, ddq_d):
+            tau = self.law.torque(t, q, dq, q_d, dq_d, ddq_d)
+            for array in (q, dq, q_d, dq_d, ddq_d):
+                array += 0.01
+            return tau
+
+    plant = exosmc.make_plant(robot, "nominal")
+    clean = exosmc.simulate(plant, exosmc.ComputedTorquePD(robot), task, duration=0.2, loop="reference")
+    reference = task.reference(clean.t)
+    with pytest.warns(exosmc.sim.ReferenceLoopWarning):
+        meddled = exosmc.simulate(plant, Meddling(robot), task, duration=0.2)
+        batch = exosmc.simulate_batch([plant] * 3, Meddling(robot), task, duration=0.2)
+    np.testing.assert_array_equal(meddled.q, clean.q)
+    np.testing.assert_array_equal(meddled.q_d, clean.q_d)
+    for run in batch:  # no shift builds up over the runs
+        np.testing.assert_array_equal(run.q, clean.q)
+    np.testing.assert_array_equal(task.reference(clean.t)[0], reference[0])

@@ -188,3 +188,74 @@ def test_the_two_modes_of_the_kernel_components_are_the_same_bits(robot, task, p
     for name in ("q", "dq", "tau", "tau_cmd", "q_meas"):
         np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name), err_msg=name)
 
+
+
+def _toml(path, plugins_file, scenario="nominal", monitor=False) -> str:
+    ref = f"{plugins_file}:"
+    text = (f'[plant]\nscenario = "{scenario}"\n\n[plant.spring]\nkind = "{ref}KernelSpring"\n\n'
+            f'[sensors]\nkind = "{ref}KernelSensor"\n\n[actuators]\nkind = "{ref}KernelActuator"\n')
+    if monitor:
+        text += f'\n[[monitors]]\nkind = "{ref}KernelMonitor"\n'
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def plugins_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("named") / "my_components.py"
+    path.write_text(PLUGINS)
+    return path
+
+
+def test_components_named_in_the_toml_run_compiled_and_equal_the_oracle(robot, task, plugins, plugins_file,
+                                                                          tmp_path):
+    from conftest import each_task_solved_once
+
+    from exosmc.experiments import Config, build
+    from exosmc.experiments.runs import run_controller
+
+    with each_task_solved_once():
+        config = Config.from_toml(_toml(tmp_path / "c.toml", plugins_file))
+        setup = build(config, controllers=["computed-torque"])
+        result = run_controller(setup, "computed-torque", duration=0.4)
+        assert result.info.loop == "compiled"
+        want, _ = _oracle(plugins, robot, exosmc.ComputedTorquePD(robot), setup.task, 0.4)
+        np.testing.assert_allclose(result.q, want, rtol=0, atol=1e-9)
+        # the merged configuration names them, and builds the same run again
+        again = tmp_path / "merged.toml"
+        again.write_text(config.to_toml())
+        rerun = run_controller(build(Config.from_toml(again), controllers=["computed-torque"]), "computed-torque",
+                               duration=0.4)
+        np.testing.assert_array_equal(rerun.q, result.q)
+
+        monitored = build(Config.from_toml(_toml(tmp_path / "m.toml", plugins_file, monitor=True)),
+                          controllers=["computed-torque"])
+        stopped = run_controller(monitored, "computed-torque", duration=2.0)
+        _, stop = _oracle(plugins, robot, exosmc.ComputedTorquePD(robot), monitored.task, 2.0, limit=plugins.LIMIT)
+        assert stopped.status == "elbow" and len(stopped.t) == stop and stopped.info.loop == "compiled"
+
+
+@pytest.mark.parametrize("table, words", [
+    ('[sensors]\nkind = "laser"\n', ["sensors.kind = 'laser' is unknown", "allowed: encoder"]),
+    ('[actuators]\nkind = "nowhere.py:Drive"\n', ["actuators.kind", "nowhere.py not found"]),
+    ('[[monitors]]\nlimit = 1\n', ["monitors[0].kind: missing"]),
+    ('[plant.spring]\nkind = "spring"\n', ["plant.spring.kind = 'spring'", "path/to/file.py:ClassName"]),
+])
+def test_a_kind_that_cannot_be_had_is_refused_in_one_line_naming_the_key(capsys, tmp_path, table, words):
+    from conftest import one_line_error, run_cli
+
+    config = tmp_path / "c.toml"
+    config.write_text(table)
+    code, _, err = run_cli(capsys, "simulate", "--controller", "computed-torque", "--config", config,
+                           "--no-progress", "--out", tmp_path / "o")
+    one_line_error(code, err, *words)
+
+
+def test_an_option_the_named_class_does_not_declare_is_refused(capsys, tmp_path, plugins_file):
+    from conftest import one_line_error, run_cli
+
+    config = tmp_path / "c.toml"
+    config.write_text(f'[sensors]\nkind = "{plugins_file}:KernelSensor"\nnoise_std = 0.1\n')
+    code, _, err = run_cli(capsys, "simulate", "--controller", "computed-torque", "--config", config,
+                           "--no-progress", "--out", tmp_path / "o")
+    one_line_error(code, err, "sensors.noise_std", "unknown")

@@ -10,17 +10,15 @@ styles and the experiments' controller lists all come from here.
 from __future__ import annotations
 
 import importlib
-import importlib.util
 import pkgutil
-import sys
 import warnings
 import zlib
 from importlib import metadata
-from pathlib import Path
 
 from exosmc.control import laws
 from exosmc.control.contract import REGISTERED
 from exosmc.control.gains import GainError, gain_defaults
+from exosmc.plugins import PluginError, load_reference
 
 #: Entry-point group of pip-installed controller plugins: ``name = "package.module:Class"``.
 ENTRY_POINT_GROUP = "exosmc.controllers"
@@ -104,32 +102,10 @@ def _check_class(cls, where: str) -> type:
 
 
 def _load_reference(ref: str) -> type:
-    source, _, attr = ref.rpartition(":")
-    if not source or not attr.isidentifier():
-        raise ControllerError(f"controller {ref!r}: expected path/to/file.py:ClassName or package.module:ClassName")
-    if source.endswith(".py") or "/" in source or "\\" in source:
-        path = Path(source).expanduser()
-        if not path.is_file():
-            raise ControllerError(f"controller {ref!r}: file {source} not found")
-        module_name = f"exosmc_user_{zlib.crc32(str(path.resolve()).encode()):08x}"  # the same in every process
-        try:
-            spec = importlib.util.spec_from_file_location(module_name, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[module_name] = module  # dataclasses and pickling look the module up
-            spec.loader.exec_module(module)
-        except Exception as error:
-            sys.modules.pop(module_name, None)
-            raise ControllerError(f"controller {ref!r}: {source} does not load "
-                                  f"({type(error).__name__}: {error})") from None
-    else:
-        try:
-            module = importlib.import_module(source)
-        except Exception as error:
-            raise ControllerError(f"controller {ref!r}: module {source} does not load "
-                                  f"({type(error).__name__}: {error})") from None
-    cls = getattr(module, attr, None)
-    if cls is None:
-        raise ControllerError(f"controller {ref!r}: {source} has no {attr}")
+    try:
+        cls = load_reference(ref, "controller")
+    except PluginError as error:
+        raise ControllerError(str(error)) from None
     return _check_class(cls, f"controller {ref!r}")
 
 

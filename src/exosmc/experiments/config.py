@@ -31,7 +31,8 @@ from exosmc.control import registry
 from exosmc.control.gains import GainError
 from exosmc.experiments.toml_writer import dumps
 from exosmc.model import RobotFileError, load_robot
-from exosmc.plant import DEFAULT_SEED, SCENARIOS, make_plant, part_types, scenario_defaults
+from exosmc.plant import DEFAULT_SEED, SCENARIOS, Plant, make_plant, part_types, scenario_defaults
+from exosmc.plugins import PluginError, is_reference, load_reference
 from exosmc.robots import DEFAULT_ROBOT_FILE
 from exosmc.schema import OptionError, Spec, check_table, from_table, option, plain, specs, to_table
 from exosmc.sim import SimOptions
@@ -39,6 +40,7 @@ from exosmc.sim.actuators import DeviceActuator
 from exosmc.plant.device_scenario import STAGE_TABLES, scenario_stages
 from exosmc.sim.faults import Fault, check_faults
 from exosmc.sim.safety import SafetyMonitor
+from exosmc.sim.registry import component_class, default_kind
 from exosmc.sim.sensors import EncoderSensor
 from exosmc.task import RectangleTask
 from exosmc.task.options import TaskOptions
@@ -72,7 +74,8 @@ class PlantConfig:
         _check_seed("plant.seed", self.seed)
 
     def merged_parts(self, n: int) -> dict:
-        """Each registered part as ``{"enabled": bool, **fields}``, the scenario's defaults merged in."""
+        """Each registered part as ``{"enabled": bool, **fields}``, the scenario's defaults merged in;
+        then each part from outside the package as given (its ``kind`` and fields)."""
         defaults = scenario_defaults(self.scenario, n)
         out = {}
         for name in part_types():
@@ -82,12 +85,31 @@ class PlantConfig:
                 out[name] = {"enabled": False}
             else:
                 out[name] = {"enabled": True, **(defaults[name] or {}), **given}
-        return out
+        return out | _outside_parts(self.parts)
 
 
 def _check_seed(key: str, seed) -> None:
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ConfigError(f"{key} = {seed!r} is out of range; allowed: integers >= 0")
+
+
+def _outside_parts(plant: dict) -> dict:
+    """The ``[plant.<name>]`` tables of parts from outside the package (each names its class in
+    ``kind``: path/to/file.py:ClassName or package.module:ClassName)."""
+    return {name: table for name, table in plant.items()
+            if name not in part_types() and isinstance(table, dict) and "kind" in table}
+
+
+def outside_part_class(name: str, kind) -> type:
+    """The class of the outside part ``[plant.<name>]`` (ConfigError naming the key)."""
+    where = f"plant.{name}.kind"
+    if not is_reference(kind):
+        raise ConfigError(f"{where} = {kind!r}: a part from outside the package is named as path/to/file.py:ClassName "
+                          "or package.module:ClassName (the built-in parts are the [plant.<part>] tables)")
+    try:
+        return load_reference(kind, where)
+    except PluginError as error:
+        raise ConfigError(str(error)) from None
 
 
 def _check_parts(plant: dict) -> dict:
@@ -97,22 +119,68 @@ def _check_parts(plant: dict) -> dict:
         if name in plant:
             check_table(f"plant.{name}", plant[name], specs(cls) | {"enabled": Spec("bool")})
             parts[name] = dict(plant[name])
+    for name, table in _outside_parts(plant).items():
+        cls = outside_part_class(name, table["kind"])
+        check_table(f"plant.{name}", {k: v for k, v in table.items() if k != "kind"}, component_options(cls))
+        parts[name] = dict(table)
     return parts
 
 
-#: The class of each stage table.
+#: The class of each stage table (of the sensors and actuators: their default kind's).
 STAGE_CLASSES = {"sim": SimOptions, "sensors": EncoderSensor, "actuators": DeviceActuator, "safety": SafetyMonitor}
+#: The tables whose component is chosen by its ``kind`` (:mod:`exosmc.sim.registry`).
+COMPONENT_TABLES = ("sensors", "actuators")
+
+
+def component_options(cls) -> dict:
+    """The options of a component class (none for a class that is not a dataclass)."""
+    return specs(cls) if dataclasses.is_dataclass(cls) else {}
+
+
+def _component(table_name: str, table: dict, defaults: dict, where: str | None = None):
+    """(component, kind) of a ``[sensors]``, ``[actuators]`` or ``[[monitors]]`` table: its ``kind``
+    (the default kind's scenario defaults lie under the table), its options checked."""
+    where = where or table_name
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: expected a table")
+    table = dict(table)
+    kind = table.pop("kind", default_kind(table_name))
+    if kind is None:
+        raise ConfigError(f"{where}.kind: missing; name a kind, path/to/file.py:ClassName or package.module:ClassName")
+    try:
+        cls = component_class(table_name, kind)
+    except ValueError as error:
+        raise ConfigError(str(error).replace(f"{table_name}.kind", f"{where}.kind", 1)) from None
+    options = component_options(cls)
+    check_table(where, table, options)
+    fields = {**(defaults if kind == default_kind(table_name) else {}), **table}
+    try:
+        return (from_table(cls, fields, where) if options else cls()), kind
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"{where}: {kind} cannot be built ({error})") from None
 
 
 def _stages(scenario: str, given: dict) -> dict:
-    """The sim options and stages of ``scenario``, each table given laid over the scenario's."""
+    """The sim options and stages of ``scenario``, each table given laid over the scenario's; the
+    sensors' and actuators' kinds in ``kinds``."""
     defaults = scenario_stages(scenario)
-    out = {}
+    out, kinds = {}, {}
     for name in STAGE_TABLES:
         table = given.get(name, {})
+        if name in COMPONENT_TABLES:
+            out[name], kinds[name] = _component(name, table, defaults[name])
+            continue
         check_table(name, table, specs(STAGE_CLASSES[name]))
         out[name] = from_table(STAGE_CLASSES[name], {**defaults[name], **table}, name)
+    out["kinds"] = kinds
     return out
+
+
+def _monitors(rows) -> tuple:
+    """The ``[[monitors]]`` tables as (monitor, kind) pairs."""
+    if not isinstance(rows, list):
+        raise ConfigError("monitors: expected an array of tables ([[monitors]])")
+    return tuple(_component("monitors", row, {}, where=f"monitors[{i}]") for i, row in enumerate(rows))
 
 
 def _read_faults(rows) -> tuple:
@@ -158,6 +226,10 @@ class Config:
     actuators: DeviceActuator = field(default_factory=DeviceActuator)
     safety: SafetyMonitor = field(default_factory=SafetyMonitor)
     faults: tuple = ()
+    #: The kinds of the sensors and actuators (:mod:`exosmc.sim.registry`).
+    kinds: dict = field(default_factory=lambda: {name: default_kind(name) for name in COMPONENT_TABLES})
+    #: ``[[monitors]]``: (monitor, kind) pairs.
+    monitors: tuple = ()
     #: The [sim], [sensors], [actuators] and [safety] tables as given in the document (None: built
     #: field by field); the scenario's stage defaults (exosmc.plant.device_scenario) lie under them.
     tables: dict | None = field(default=None, compare=False, repr=False)
@@ -171,7 +243,7 @@ class Config:
         """
         tables = {"robot": RobotConfig, "sim": SimOptions, "task": TaskOptions, "plant": PlantConfig,
                   "controller": dict, "sensors": EncoderSensor, "actuators": DeviceActuator,
-                  "safety": SafetyMonitor, "faults": list}
+                  "safety": SafetyMonitor, "faults": list, "monitors": list}
         try:
             check_table("", document, {}, extra=tuple(tables))
         except OptionError as error:
@@ -184,18 +256,21 @@ class Config:
                 robot = RobotConfig(str((Path(base_dir) / robot.file).resolve()))
             task = from_table(TaskOptions, document.get("task", {}), "task")
             plant_table = document.get("plant", {})
-            check_table("plant", plant_table, specs(PlantConfig), extra=tuple(part_types()))
+            check_table("plant", plant_table, specs(PlantConfig),
+                        extra=tuple(part_types()) + tuple(_outside_parts(plant_table)))
             plant = PlantConfig(**{k: v for k, v in plant_table.items() if k in specs(PlantConfig)},
                                 parts=_check_parts(plant_table))
             controller = _check_controllers(document.get("controller", {}))
             given = {name: document.get(name, {}) for name in STAGE_TABLES}
             stages = _stages(plant.scenario, given)
             faults = _read_faults(document.get("faults", []))
+            monitors = _monitors(document.get("monitors", []))
         except ConfigError:
             raise
         except (OptionError, TypeError, ValueError) as error:
             raise ConfigError(str(error)) from None
-        return cls(robot=robot, task=task, plant=plant, controller=controller, faults=faults, tables=given, **stages)
+        return cls(robot=robot, task=task, plant=plant, controller=controller, faults=faults, tables=given,
+                   monitors=monitors, **stages)
 
     @classmethod
     def from_toml(cls, path: str | Path | None) -> "Config":
@@ -245,8 +320,12 @@ class Config:
         if self.tables is not None:
             return self.tables
         objects = {"sim": self.sim, "sensors": self.sensors, "actuators": self.actuators, "safety": self.safety}
-        return {name: {k: v for k, v in to_table(obj).items() if plain(v) != plain(getattr(type(obj)(), k))}
-                for name, obj in objects.items()}
+        tables = {name: {k: v for k, v in _options_of(obj).items() if plain(v) != plain(getattr(type(obj)(), k))}
+                  for name, obj in objects.items()}
+        for name in COMPONENT_TABLES:
+            if self.kinds[name] != default_kind(name):
+                tables[name] = {"kind": self.kinds[name], **tables[name]}
+        return tables
 
     def controller_gains(self, name: str) -> dict:
         """The gains given for controller ``name`` ({} for its defaults)."""
@@ -266,10 +345,12 @@ class Config:
                       **self.plant.merged_parts(n)},
             "controller": {name: {**registry.default_gains(registry.controller_class(name)),
                                   **self.controller_gains(name)} for name in names},
-            "sensors": to_table(self.sensors),
-            "actuators": to_table(self.actuators),
+            **{name: {**({} if self.kinds[name] == default_kind(name) else {"kind": self.kinds[name]}),
+                      **_options_of(getattr(self, name))} for name in COMPONENT_TABLES},
             "safety": {k: v for k, v in to_table(self.safety).items() if v is not None},
             "faults": [{k: v for k, v in to_table(f).items() if v is not None} for f in self.faults],
+            # written only when there are some: a configuration without them reads as before
+            **({"monitors": [{"kind": kind, **_options_of(m)} for m, kind in self.monitors]} if self.monitors else {}),
         })
 
     def to_toml(self, n: int = 7, controllers=()) -> str:
@@ -312,10 +393,12 @@ class Setup:
         Generator of their own, seeded from the plant's seed (every run of the setup, whichever
         controller, sees the same noise and jitter)."""
         out = {}
-        if not self.config.sensors.ideal:
+        if not getattr(self.config.sensors, "ideal", False):  # an outside sensor is always handed over
             out["sensor"] = self.config.sensors
-        if not self.config.actuators.ideal:
+        if not getattr(self.config.actuators, "ideal", False):
             out["actuator"] = self.config.actuators
+        if self.config.monitors:
+            out["monitors"] = tuple(monitor for monitor, _ in self.config.monitors)
         if self.config.safety.active:
             out["safety"] = self.config.safety
         if self.config.faults:
@@ -380,12 +463,27 @@ def build(config: Config, controllers=(), progress=None) -> Setup:
 def build_plant(config: Config, robot):
     """The true plant (:class:`exosmc.plant.Plant`) of ``config`` for the nominal ``robot``
     (ConfigError naming the key)."""
-    parts = {name: (False if not fields.pop("enabled") else fields)
-             for name, fields in config.plant.merged_parts(robot.n).items()}
+    merged = config.plant.merged_parts(robot.n)
+    outside = _outside_parts(merged)
+    parts = {name: (False if not fields.pop("enabled") else fields) for name, fields in merged.items()
+             if name not in outside}
     try:
-        return make_plant(robot, config.plant.scenario, rng=config.plant.seed, scale=config.plant.scale, **parts)
+        plant = make_plant(robot, config.plant.scenario, rng=config.plant.seed, scale=config.plant.scale, **parts)
+        if not outside:
+            return plant
+        extra = {}
+        for name, table in outside.items():
+            fields = {k: v for k, v in table.items() if k != "kind"}
+            cls = outside_part_class(name, table["kind"])
+            extra[name] = cls(**fields) if fields or dataclasses.is_dataclass(cls) else cls()
+        return Plant.from_parts(robot, {**plant.parts, **extra}, scenario=plant.scenario)
     except (TypeError, ValueError) as error:
         raise ConfigError(f"plant.{error}" if not str(error).startswith("plant.") else str(error)) from None
+
+
+def _options_of(obj) -> dict:
+    """A component's options as plain data ({} for one without declared options)."""
+    return to_table(obj) if dataclasses.is_dataclass(obj) else {}
 
 
 def read_config(path) -> Config:

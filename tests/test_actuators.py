@@ -122,7 +122,7 @@ def test_an_ideal_device_actuator_is_the_ideal_one_bit_for_bit(robot, task):
 
 def test_the_actuators_table_of_the_configuration():
     config = Config.from_dict({"actuators": {"time_constant": 0.001, "delay_samples": 2}})
-    stages = build(config).stages()
+    stages = build(config).components()
     assert stages["actuator"].delay_samples == 2 and "sensor" not in stages
     assert build(config).merged["actuators"] == {"rate_limit": 0.0, "time_constant": 0.001, "delay_samples": 2,
                                                  "jitter": 0.0}

@@ -10,7 +10,7 @@ import pytest
 from exosmc.experiments import Config, build, run_compare, run_paper
 from exosmc.experiments.runs import run_controller
 from exosmc.sim import DeviceActuator, EncoderSensor, SimOptions
-from exosmc.plant.device_scenario import DEVICE_STAGES
+from exosmc.plant.device_scenario import DEVICE_TABLES
 from exosmc.sim.safety import PROTECTIVE_STOP, SafetyMonitor
 
 
@@ -20,15 +20,15 @@ def test_the_paper_scenario_has_no_device():
     assert config.sim == SimOptions() and config.sensors.ideal and config.actuators.ideal
     assert not config.safety.active and config.faults == ()
     setup = build(config)
-    assert setup.plant.part("hard_stops") is None and setup.stages() == {}
+    assert setup.plant.part("hard_stops") is None and setup.components() == {}
 
 
 def test_the_device_scenario_is_the_paper_plant_with_the_documented_stages(robot):
     device, paper = build(Config().replace(scenario="device")), build(Config())
-    assert device.config.sim == SimOptions(**DEVICE_STAGES["sim"])
-    assert device.config.sensors == EncoderSensor(**DEVICE_STAGES["sensors"])
-    assert device.config.actuators == DeviceActuator(**DEVICE_STAGES["actuators"])
-    assert device.config.safety == SafetyMonitor(**DEVICE_STAGES["safety"])
+    assert device.config.sim == SimOptions(**DEVICE_TABLES["sim"])
+    assert device.config.sensors == EncoderSensor(**DEVICE_TABLES["sensors"])
+    assert device.config.actuators == DeviceActuator(**DEVICE_TABLES["actuators"])
+    assert device.config.safety == SafetyMonitor(**DEVICE_TABLES["safety"])
     stops = device.plant.part("hard_stops")
     lower, upper = robot.joint_limits
     np.testing.assert_array_equal(stops.lower, lower)
@@ -36,7 +36,7 @@ def test_the_device_scenario_is_the_paper_plant_with_the_documented_stages(robot
     for name in ("uncertainty", "wearer", "friction", "perturbation"):
         assert device.plant.describe()[name] == paper.plant.describe()[name]
     assert device.plant.robot.total_mass == paper.plant.robot.total_mass
-    assert set(device.stages()) == {"sensor", "actuator", "safety", "rng"}
+    assert set(device.components()) == {"sensor", "actuator", "safety", "rng"}
 
 
 def test_tables_given_lie_over_the_device_defaults_and_survive_a_change_of_scenario(tmp_path):
@@ -44,10 +44,10 @@ def test_tables_given_lie_over_the_device_defaults_and_survive_a_change_of_scena
     path.write_text('[plant]\nscenario = "device"\n\n[sim]\ndt = 0.002\n\n[sensors]\nencoder_counts = 4096\n\n'
                     '[safety]\nfunnel_exit = false\n')
     config = Config.from_toml(path)
-    assert config.sim.dt == 0.002 and config.sim.substeps == DEVICE_STAGES["sim"]["substeps"]
+    assert config.sim.dt == 0.002 and config.sim.substeps == DEVICE_TABLES["sim"]["substeps"]
     assert config.sensors.encoder_counts == 4096
-    assert config.sensors.velocity_cutoff == DEVICE_STAGES["sensors"]["velocity_cutoff"]
-    assert config.safety.funnel_exit is False and config.safety.max_speed == DEVICE_STAGES["safety"]["max_speed"]
+    assert config.sensors.velocity_cutoff == DEVICE_TABLES["sensors"]["velocity_cutoff"]
+    assert config.safety.funnel_exit is False and config.safety.max_speed == DEVICE_TABLES["safety"]["max_speed"]
     paper = config.replace(scenario="paper")  # the given tables stay, the device's defaults go
     assert paper.sim.dt == 0.002 and paper.sim.substeps == 1 and paper.sensors.encoder_counts == 4096
     assert paper.sensors.velocity == "true" and paper.safety.max_speed is None
@@ -98,7 +98,7 @@ def test_compare_keeps_a_protective_stop_apart_from_a_divergence(device_compare)
 
 def test_the_reports_list_the_device_and_every_event(device_compare, tmp_path):
     out, summary = device_compare
-    assert summary["stages"]["sensor"]["encoder_counts"] == DEVICE_STAGES["sensors"]["encoder_counts"]
+    assert summary["device"]["sensor"]["encoder_counts"] == DEVICE_TABLES["sensors"]["encoder_counts"]
     assert summary["events"]["conventional-smc"][0]["kind"] == "error"
     assert summary["events"]["ppf-ftsmc"] == []
     written = json.loads((out / "summary.json").read_text())
@@ -123,7 +123,7 @@ def test_faults_from_the_configuration_are_listed_with_their_events(tmp_path):
                     'duration = 0.1\nsize = 3.0\n')
     setup = build(Config.from_toml(path).replace(duration=0.5))
     summary = run_compare(setup, tmp_path / "out", controllers=["ppf-ftsmc"])
-    assert summary["stages"]["faults"] == [{"kind": "sudden-load", "joint": 1, "start": 0.3, "duration": 0.1,
+    assert summary["device"]["faults"] == [{"kind": "sudden-load", "joint": 1, "start": 0.3, "duration": 0.1,
                                             "size": 3.0}]
     assert summary["events"]["ppf-ftsmc"][0] == {"t": 0.3, "joint": 1, "kind": "fault sudden-load", "detail": 3.0}
     page = (tmp_path / "out" / "report.html").read_text()

@@ -175,7 +175,7 @@ def test_the_fault_tables_of_the_configuration(tmp_path):
     config = Config.from_toml(path)
     assert config.faults == (Fault("encoder-stuck", 3, 2.0, 0.5), Fault("sudden-load", 2, 4.0, 0.2, 8.0))
     setup = build(config)
-    assert setup.stages()["faults"] == config.faults
+    assert setup.components()["faults"] == config.faults
     merged = setup.merged["faults"]
     assert merged == [{"kind": "encoder-stuck", "joint": 3, "start": 2.0, "duration": 0.5, "size": 0.0},
                       {"kind": "sudden-load", "joint": 2, "start": 4.0, "duration": 0.2, "size": 8.0}]

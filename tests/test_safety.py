@@ -113,10 +113,10 @@ def test_the_safety_table_of_the_configuration():
     from exosmc.experiments import Config, build
 
     setup = build(Config.from_dict({"safety": {"max_error": 0.05, "on_stop": "torque-off"}}))
-    assert setup.stages()["safety"].max_error == 0.05 and "rng" not in setup.stages()
+    assert setup.components()["safety"].max_error == 0.05 and "rng" not in setup.components()
     assert setup.merged["safety"] == {"max_error": 0.05, "funnel_exit": False, "on_stop": "torque-off",
                                       "hold_damping": 2.0}
-    assert "safety" not in build(Config()).stages()  # every condition off: no monitor
+    assert "safety" not in build(Config()).components()  # every condition off: no monitor
     with pytest.raises(OptionError, match="safety.max_force: unknown"):
         Config.from_dict({"safety": {"max_force": 1.0}})
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from exosmc.control import registry
 from exosmc.plant import part_types
-from exosmc.experiments.stages_report import device_sections
+from exosmc.experiments.device_report import device_sections
 from exosmc.report import BulletList, Figure, Heading, Paragraph, Table, format_number, write_report
 
 AXES = ("x", "y", "z")

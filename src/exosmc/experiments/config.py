@@ -37,7 +37,7 @@ from exosmc.robots import DEFAULT_ROBOT_FILE
 from exosmc.schema import OptionError, Spec, check_table, from_table, option, plain, specs, to_table
 from exosmc.sim import SimOptions
 from exosmc.sim.actuators import DeviceActuator
-from exosmc.plant.device_scenario import STAGE_TABLES, scenario_stages
+from exosmc.plant.device_scenario import DEVICE_TABLE_NAMES, scenario_tables
 from exosmc.sim.faults import Fault, check_faults
 from exosmc.sim.safety import SafetyMonitor
 from exosmc.sim.registry import component_class, default_kind
@@ -126,8 +126,8 @@ def _check_parts(plant: dict) -> dict:
     return parts
 
 
-#: The class of each stage table (of the sensors and actuators: their default kind's).
-STAGE_CLASSES = {"sim": SimOptions, "sensors": EncoderSensor, "actuators": DeviceActuator, "safety": SafetyMonitor}
+#: The class of each component table (of the sensors and actuators: their default kind's).
+TABLE_CLASSES = {"sim": SimOptions, "sensors": EncoderSensor, "actuators": DeviceActuator, "safety": SafetyMonitor}
 #: The tables whose component is chosen by its ``kind`` (:mod:`exosmc.sim.registry`).
 COMPONENT_TABLES = ("sensors", "actuators")
 
@@ -160,18 +160,18 @@ def _component(table_name: str, table: dict, defaults: dict, where: str | None =
         raise ConfigError(f"{where}: {kind} cannot be built ({error})") from None
 
 
-def _stages(scenario: str, given: dict) -> dict:
-    """The sim options and stages of ``scenario``, each table given laid over the scenario's; the
+def _device_tables(scenario: str, given: dict) -> dict:
+    """The sim options and components of ``scenario``, each table given laid over the scenario's; the
     sensors' and actuators' kinds in ``kinds``."""
-    defaults = scenario_stages(scenario)
+    defaults = scenario_tables(scenario)
     out, kinds = {}, {}
-    for name in STAGE_TABLES:
+    for name in DEVICE_TABLE_NAMES:
         table = given.get(name, {})
         if name in COMPONENT_TABLES:
             out[name], kinds[name] = _component(name, table, defaults[name])
             continue
-        check_table(name, table, specs(STAGE_CLASSES[name]))
-        out[name] = from_table(STAGE_CLASSES[name], {**defaults[name], **table}, name)
+        check_table(name, table, specs(TABLE_CLASSES[name]))
+        out[name] = from_table(TABLE_CLASSES[name], {**defaults[name], **table}, name)
     out["kinds"] = kinds
     return out
 
@@ -231,7 +231,7 @@ class Config:
     #: ``[[monitors]]``: (monitor, kind) pairs.
     monitors: tuple = ()
     #: The [sim], [sensors], [actuators] and [safety] tables as given in the document (None: built
-    #: field by field); the scenario's stage defaults (exosmc.plant.device_scenario) lie under them.
+    #: field by field); the scenario's component defaults (exosmc.plant.device_scenario) lie under them.
     tables: dict | None = field(default=None, compare=False, repr=False)
 
     @classmethod
@@ -261,8 +261,8 @@ class Config:
             plant = PlantConfig(**{k: v for k, v in plant_table.items() if k in specs(PlantConfig)},
                                 parts=_check_parts(plant_table))
             controller = _check_controllers(document.get("controller", {}))
-            given = {name: document.get(name, {}) for name in STAGE_TABLES}
-            stages = _stages(plant.scenario, given)
+            given = {name: document.get(name, {}) for name in DEVICE_TABLE_NAMES}
+            components = _device_tables(plant.scenario, given)
             faults = _read_faults(document.get("faults", []))
             monitors = _monitors(document.get("monitors", []))
         except ConfigError:
@@ -270,7 +270,7 @@ class Config:
         except (OptionError, TypeError, ValueError) as error:
             raise ConfigError(str(error)) from None
         return cls(robot=robot, task=task, plant=plant, controller=controller, faults=faults, tables=given,
-                   monitors=monitors, **stages)
+                   monitors=monitors, **components)
 
     @classmethod
     def from_toml(cls, path: str | Path | None) -> "Config":
@@ -302,17 +302,17 @@ class Config:
         plant = dataclasses.replace(self.plant, **{k: v for k, v in
                                                    (("scenario", scenario), ("seed", seed), ("scale", scale))
                                                    if v is not None})
-        stages = {}
-        if plant.scenario != self.plant.scenario:  # the new scenario's stages, under the tables given
-            stages = _stages(plant.scenario, self.given_tables())
-        sim = stages.get("sim", self.sim)
+        components = {}
+        if plant.scenario != self.plant.scenario:  # the new scenario's components, under the tables given
+            components = _device_tables(plant.scenario, self.given_tables())
+        sim = components.get("sim", self.sim)
         try:
             if dt is not None or duration is not None:
                 sim = dataclasses.replace(sim, **{k: v for k, v in (("dt", dt), ("duration", duration))
                                                   if v is not None})
         except OptionError as error:
             raise ConfigError(str(error)) from None
-        return dataclasses.replace(self, plant=plant, **{**stages, "sim": sim})
+        return dataclasses.replace(self, plant=plant, **{**components, "sim": sim})
 
     def given_tables(self) -> dict:
         """The [sim], [sensors], [actuators] and [safety] tables given (for a config built field
@@ -387,11 +387,11 @@ class Setup:
         """Seed of the plant's generator."""
         return self.config.plant.seed
 
-    def stages(self) -> dict:
-        """The keywords of :func:`exosmc.simulate` for this setup's sensors, actuators and safety
-        monitor and faults: none for ideal ones, a monitor with every condition off and no faults; the stages come with a
-        Generator of their own, seeded from the plant's seed (every run of the setup, whichever
-        controller, sees the same noise and jitter)."""
+    def components(self) -> dict:
+        """The keywords of :func:`exosmc.simulate` for this setup's sensors, actuators, monitors,
+        safety monitor and faults: none for ideal ones, a safety monitor with every condition off
+        and no faults; the components come with a Generator of their own, seeded from the plant's
+        seed (every run of the setup, whichever controller, sees the same noise and jitter)."""
         out = {}
         if not getattr(self.config.sensors, "ideal", False):  # an outside sensor is always handed over
             out["sensor"] = self.config.sensors

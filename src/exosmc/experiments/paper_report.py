@@ -11,7 +11,7 @@ from exosmc.experiments.compare import compare_hint
 from exosmc.experiments.paper_reference import (CLAIMS_HEADER, PAPER_CONTROLLERS, PAPER_SMC_JOINT_ERROR,
                                                 PAPER_TABLE_II, TABLE2_HEADER, claims_rows, table2_rows)
 from exosmc.plant import DEFAULT_SEED, part_types
-from exosmc.experiments.stages_report import device_sections
+from exosmc.experiments.device_report import device_sections
 from exosmc.report import Figure, Heading, Paragraph, Table, format_number, write_report
 
 _FIGURES = (

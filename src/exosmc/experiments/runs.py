@@ -20,7 +20,7 @@ def run_controller(setup, ref: str, progress=None, **sim_overrides) -> Result:
     """
     options = dataclasses.replace(setup.sim, on_divergence="return", **sim_overrides)
     controller = check_initial_error(setup, ref, options.initial_error)
-    return simulate(setup.plant, controller, setup.task, options=options, progress=progress, **setup.stages())
+    return simulate(setup.plant, controller, setup.task, options=options, progress=progress, **setup.components())
 
 
 def run_batch(setup, ref: str, plants, progress=None, workers: int | None = None, **sim_overrides) -> list[Result]:
@@ -29,11 +29,11 @@ def run_batch(setup, ref: str, plants, progress=None, workers: int | None = None
     :func:`run_controller`."""
     options = dataclasses.replace(setup.sim, on_divergence="return", **sim_overrides)
     controller = check_initial_error(setup, ref, options.initial_error)
-    stages = setup.stages()
-    rng = stages.pop("rng", None)
+    components = setup.components()
+    rng = components.pop("rng", None)
     rngs = None if rng is None else [np.random.default_rng([setup.seed, SENSOR_STREAM]) for _ in plants]
     return simulate_batch(plants, controller, setup.task, options=options, progress=progress, rngs=rngs,
-                          workers=workers, **stages)
+                          workers=workers, **components)
 
 
 def check_initial_error(setup, ref: str, initial_error=None):

@@ -8,17 +8,17 @@ from pathlib import Path
 
 import numpy as np
 
-from exosmc.experiments.stages_report import run_events, stage_facts
+from exosmc.experiments.device_report import run_events, device_facts
 from exosmc.experiments.versions import versions
 from exosmc.files import COMPLETE, write_text
 
 
 def run_facts(setup, results: dict, merged: dict, sim_wall: float) -> dict:
-    """The scenario, the stages, every run's gains and events, the sim and task options, the seed,
+    """The scenario, the components, every run's gains and events, the sim and task options, the seed,
     the versions and the simulation wall time (s) of an experiment's runs (``results``: name -> Result)."""
     return {
         "scenario": setup.plant.describe(),
-        "stages": stage_facts(results),
+        "device": device_facts(results),
         "events": run_events(results),
         "gains": {name: result.info.gains for name, result in results.items()},
         "sim": dict(merged["sim"]),

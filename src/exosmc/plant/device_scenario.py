@@ -41,19 +41,19 @@ Safety monitor (``[safety]``), limits from a risk analysis of passive rehabilita
 
 from __future__ import annotations
 
-#: The stage tables of the "device" scenario, by configuration table (see the module docstring).
-DEVICE_STAGES = {
+#: The component tables of the "device" scenario, by configuration table (see the module docstring).
+DEVICE_TABLES = {
     "sim": {"substeps": 4, "torque_limit": "robot"},
     "sensors": {"encoder_counts": 200_000, "noise_std": 1e-5, "velocity": "difference", "velocity_cutoff": 50.0},
     "actuators": {"rate_limit": 2000.0, "time_constant": 0.001, "delay_samples": 1, "jitter": 0.00025},
     "safety": {"position_margin": 0.05, "max_speed": 3.0, "max_error": 0.2, "funnel_exit": True, "max_jump": 0.05,
                "on_stop": "hold", "hold_damping": [50.0, 50.0, 20.0, 20.0, 1.0, 1.0, 1.0]},
 }
-#: The tables the stages of a scenario set.
-STAGE_TABLES = tuple(DEVICE_STAGES)
+#: The tables the components of a scenario set.
+DEVICE_TABLE_NAMES = tuple(DEVICE_TABLES)
 
 
-def scenario_stages(scenario: str) -> dict:
-    """The stage tables (``sim``, ``sensors``, ``actuators``, ``safety``) of a named scenario:
-    those of :data:`DEVICE_STAGES` for "device", empty (the defaults: ideal) otherwise."""
-    return {name: dict(DEVICE_STAGES[name]) if scenario == "device" else {} for name in STAGE_TABLES}
+def scenario_tables(scenario: str) -> dict:
+    """The component tables (``sim``, ``sensors``, ``actuators``, ``safety``) of a named scenario:
+    those of :data:`DEVICE_TABLES` for "device", empty (the defaults: ideal) otherwise."""
+    return {name: dict(DEVICE_TABLES[name]) if scenario == "device" else {} for name in DEVICE_TABLE_NAMES}

@@ -9,7 +9,7 @@ from exosmc.sim.monitors import DivergenceMonitor, Monitor, Stop
 from exosmc.sim.options import SimOptions
 from exosmc.sim.result import Result, RunInfo
 from exosmc.sim.sensors import EncoderSensor
-from exosmc.sim.stages import Actuator, IdealActuator, IdealSensor, Sensor
+from exosmc.sim.components import Actuator, IdealActuator, IdealSensor, Sensor
 
 __all__ = [
     "Actuator", "DeviceActuator", "DivergenceMonitor", "EncoderSensor", "Fault", "IdealActuator", "IdealSensor", "Monitor",

@@ -81,7 +81,7 @@ class Assembly:
         return self.states[13]
 
 
-def why_not_compiled(plant, controller, stages: dict) -> str | None:
+def why_not_compiled(plant, controller, components: dict) -> str | None:
     """Why the run cannot take the compiled body (one line naming the first component without a
     kernel), or None."""
     if not (isinstance(controller, HasKernel) and controller.law_kernel.compiled):
@@ -92,11 +92,11 @@ def why_not_compiled(plant, controller, stages: dict) -> str | None:
     reason = plant.kernel_blocker()
     if reason is not None:
         return reason
-    if not callable(getattr(stages["sensor"], "slot", None)):
-        return f"sensor {type(stages['sensor']).__name__} has no compiled kernel"
-    if not callable(getattr(stages["actuator"], "slot", None)):
-        return f"actuator {type(stages['actuator']).__name__} has no compiled kernel"
-    monitors = stages.get("monitors", ())
+    if not callable(getattr(components["sensor"], "slot", None)):
+        return f"sensor {type(components['sensor']).__name__} has no compiled kernel"
+    if not callable(getattr(components["actuator"], "slot", None)):
+        return f"actuator {type(components['actuator']).__name__} has no compiled kernel"
+    monitors = components.get("monitors", ())
     for monitor in monitors:
         if not callable(getattr(monitor, "slot", None)):
             return f"monitor {type(monitor).__name__} has no compiled kernel"
@@ -154,18 +154,18 @@ def _safety(safety, run):
 
 
 def _monitors(monitors, run):
-    """(kernels, params, states, adapters, components), padded to MONITORS (in the reference mode
-    more may run)."""
-    kernels, params, states, adapters, components = [], [], [], [], []
+    """(kernels, params, states, adapters, objects), padded to MONITORS (in the reference mode more
+    may run); ``objects`` the monitor or its adapter, in order (which one stopped a run)."""
+    kernels, params, states, adapters, objects = [], [], [], [], []
     for monitor in monitors:
         if callable(getattr(monitor, "slot", None)):
             kernel, p, s = monitor.slot(run)
-            components.append(monitor)
+            objects.append(monitor)
         else:
             monitor.reset()
             kernel, p, s = MonitorAdapter(monitor), _NOTHING, np.zeros(1)
             adapters.append(kernel)
-            components.append(kernel)
+            objects.append(kernel)
         kernels.append(kernel)
         params.append(p)
         states.append(s)
@@ -173,7 +173,7 @@ def _monitors(monitors, run):
         kernels.append(ready(no_monitor))
         params.append(_NOTHING)
         states.append(np.zeros(1))
-    return tuple(kernels), tuple(params), tuple(states), adapters, components
+    return tuple(kernels), tuple(params), tuple(states), adapters, objects
 
 
 def _plant(plant, run):
@@ -196,23 +196,24 @@ def _plant(plant, run):
     return step, pk.model, parts, pk.perturbation, state, work
 
 
-def assemble(plant, controller, stages: dict, run, grid: tuple, start: tuple, options, own_law_arrays: bool = True):
+def assemble(plant, controller, components: dict, run, grid: tuple, start: tuple, options,
+             own_law_arrays: bool = True):
     """The run's :class:`Assembly`.
 
-    stages : ``sensor``, ``actuator``, ``safety``, ``monitors``; run : its
+    components : ``sensor``, ``actuator``, ``safety``, ``monitors``; run : its
     :class:`~exosmc.sim.slots.RunFacts`; grid : (times, q_d, dq_d, ddq_d); start : (q0, dq0);
     options : its :class:`~exosmc.sim.SimOptions`; own_law_arrays : run the law on the controller's
     own arrays (a single run, so the controller reads it back) or on fresh ones (a thread of a batch).
     """
     n, m = run.n, run.samples
     law, nominal, gains, law_arrays, adapter = _law(controller, run, own_law_arrays)
-    sensor, feedback = _sensor(stages["sensor"], run)
-    actuator = _actuator(stages["actuator"], run)
-    safety, safety_work = _safety(stages.get("safety"), run)
-    monitor_kernels, monitor_params, monitor_states, monitor_adapters, components = \
-        _monitors(stages.get("monitors", ()), run)
+    sensor, feedback = _sensor(components["sensor"], run)
+    actuator = _actuator(components["actuator"], run)
+    safety, safety_work = _safety(components.get("safety"), run)
+    monitor_kernels, monitor_params, monitor_states, monitor_adapters, monitor_objects = \
+        _monitors(components.get("monitors", ()), run)
     step, model, (part_kernels, part_params, part_states), tau_p, plant_state, plant_work = _plant(plant, run)
-    why_not = why_not_compiled(plant, controller, stages)
+    why_not = why_not_compiled(plant, controller, components)
     law_state, signals, applied, law_work = law_arrays
     slots = (law, sensor[0], feedback[0], safety[0], actuator[0], step, part_kernels, monitor_kernels)
     params = (nominal, gains, sensor[1], feedback[1], safety[1], actuator[1], model, part_params, tau_p,
@@ -225,7 +226,7 @@ def assemble(plant, controller, stages: dict, run, grid: tuple, start: tuple, op
                np.zeros((run.substeps, 3, n)))
     return Assembly(slots, params, states, tuple(_frozen(a) for a in grid), grid, record, buffers, float(run.dt),
                     float(options.max_speed), why_not,
-                    law_adapter=adapter, monitor_adapters=monitor_adapters, monitor_kernels=components)
+                    law_adapter=adapter, monitor_adapters=monitor_adapters, monitor_kernels=monitor_objects)
 
 
 def run(assembly: Assembly, progress=None) -> tuple[int, int]:

@@ -10,7 +10,7 @@ from exosmc.interrupts import wait_any
 from exosmc.sim.assembly import why_not_compiled
 from exosmc.sim.loop import resolve_options, sample_times, simulate
 from exosmc.sim.result import Result
-from exosmc.sim.stages import IdealActuator, IdealSensor
+from exosmc.sim.components import IdealActuator, IdealSensor
 
 
 #: Keywords of :func:`exosmc.simulate` that may differ from run to run of a batch (``per_run``).
@@ -34,7 +34,7 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
         per-run state).
     task : RectangleTask
     rngs : sequence of numpy.random.Generator or None
-        One per plant, for the stages (``simulate``'s ``rng``).
+        One per plant, for the components (``simulate``'s ``rng``).
     progress : callable or None
         progress(done, total) after each run.
     workers : int or None
@@ -61,12 +61,12 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
         raise ValueError(f"simulate_batch: {len(rngs)} generators for {len(plants)} plants")
     if not plants:
         return []
-    stages = {k: options.pop(k) for k in PER_RUN_KEYS[1:] if k in options}
+    components = {k: options.pop(k) for k in PER_RUN_KEYS[1:] if k in options}
     opts = resolve_options(options.pop("options", None), **options)
     n = plants[0].n
     if any(p.n != n for p in plants):
         raise ValueError("simulate_batch: every plant must have the same number of joints")
-    runs = _runs(plants, rngs, stages, opts, per_run)
+    runs = _runs(plants, rngs, components, opts, per_run)
     reference = task.reference(sample_times(opts, task, n))  # shared by the runs, which only read it
     workers = min(os.cpu_count() or 1, len(plants)) if workers is None else workers
     if not 1 <= workers <= 64:
@@ -81,10 +81,10 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
     return results
 
 
-def _runs(plants, rngs, stages, opts, per_run) -> list[tuple]:
-    """(plant, rng, options, stages) of each run: the shared ones, with ``per_run``'s laid over."""
+def _runs(plants, rngs, components, opts, per_run) -> list[tuple]:
+    """(plant, rng, options, components) of each run: the shared ones, with ``per_run``'s laid over."""
     if per_run is None:
-        return [(plant, rng, opts, stages) for plant, rng in zip(plants, rngs)]
+        return [(plant, rng, opts, components) for plant, rng in zip(plants, rngs)]
     per_run = list(per_run)
     if len(per_run) != len(plants):
         raise ValueError(f"simulate_batch: {len(per_run)} per_run entries for {len(plants)} plants")
@@ -97,26 +97,26 @@ def _runs(plants, rngs, stages, opts, per_run) -> list[tuple]:
         if (run_opts.dt, run_opts.duration) != (opts.dt, opts.duration):
             raise ValueError(f"simulate_batch: per_run[{i}] options change dt or duration; the batch shares "
                              "one sample grid (run it apart)")
-        runs.append((plant, rng, run_opts, {**stages, **{k: v for k, v in own.items() if k != "options"}}))
+        runs.append((plant, rng, run_opts, {**components, **{k: v for k, v in own.items() if k != "options"}}))
     return runs
 
 
 def _parallel(runs, controller) -> bool:
     """Whether every run takes the compiled body (so runs can share the controller, each on arrays
     of its own, on several threads)."""
-    for plant, _, opts, stages in runs:
-        sensor, actuator = stages.get("sensor") or IdealSensor(), stages.get("actuator") or IdealActuator()
+    for plant, _, opts, components in runs:
+        sensor, actuator = components.get("sensor") or IdealSensor(), components.get("actuator") or IdealActuator()
         if opts.loop == "reference" or why_not_compiled(plant, controller, {
-                "sensor": sensor, "actuator": actuator, "monitors": stages.get("monitors", ())}) is not None:
+                "sensor": sensor, "actuator": actuator, "monitors": components.get("monitors", ())}) is not None:
             return False
     return True
 
 
 def _in_threads(runs, controller, task, reference, workers, progress) -> list[Result]:
-    def one(plant, rng, opts, stages):
+    def one(plant, rng, opts, components):
         # the components hold no per-run state: each run packs fresh arrays for its slots
         return simulate(plant, controller, task, options=opts, rng=rng, reference=reference, own_law_arrays=False,
-                        **stages)
+                        **components)
 
     results: list = [None] * len(runs)
     with ThreadPoolExecutor(max_workers=workers) as pool:

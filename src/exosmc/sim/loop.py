@@ -2,7 +2,7 @@
 
     true plant -> sensor -> controller -> actuator -> plant, monitors after every sample
 
-:func:`simulate` checks the options, sets the stages' defaults and routes the faults, packs every
+:func:`simulate` checks the options, sets the components' defaults and routes the faults, packs every
 component into its slot (:mod:`exosmc.sim.assembly`), runs the one loop body
 (:mod:`exosmc.sim.closed_loop`) compiled or interpreted, and makes the :class:`Result`.
 """
@@ -31,7 +31,7 @@ from exosmc.sim.result import DIVERGED, OK, Result, RunInfo
 from exosmc.sim.safety import PROTECTIVE_STOP, SafetyMonitor
 from exosmc.sim.sensors import EncoderSensor
 from exosmc.sim.slots import RunFacts
-from exosmc.sim.stages import IdealActuator, IdealSensor
+from exosmc.sim.components import IdealActuator, IdealSensor
 
 
 class SimulationDiverged(RuntimeError):
@@ -79,7 +79,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         for bit (tested); ``Result.info.loop`` says which one ran.
     options : SimOptions or None
         All of the above at once; when given, those keywords must be left at their defaults.
-    sensor, actuator : stage objects or None
+    sensor, actuator : component objects or None
         :class:`exosmc.sim.Sensor`, :class:`exosmc.sim.Actuator`; None: ideal (the true state; the
         command clipped to ``torque_limit``).
     monitors : sequence of Monitor
@@ -92,7 +92,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         (sudden loads); an ideal sensor or actuator is replaced by an :class:`EncoderSensor` or a
         :class:`DeviceActuator` with nothing but the fault. Each is an event at its start.
     rng : numpy.random.Generator or None
-        Given to the stages' ``reset`` (sensor noise and the like).
+        Given to the components' ``reset`` (sensor noise and the like).
     progress : callable or None
         Called as progress(done, total) as the samples are done.
     reference : tuple or None
@@ -143,8 +143,8 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         actuator = DeviceActuator().with_limit(limit) if len(drive_faults) else IdealActuator(limit)
     elif isinstance(actuator, DeviceActuator) and actuator.limit is None and limit is not None:
         actuator = actuator.with_limit(limit)  # the drives saturate at sim.torque_limit
-    _check_fault_stage(sensor, EncoderSensor, "encoder", encoder_faults)
-    _check_fault_stage(actuator, DeviceActuator, "drive", drive_faults)
+    _check_fault_component(sensor, EncoderSensor, "encoder", encoder_faults)
+    _check_fault_component(actuator, DeviceActuator, "drive", drive_faults)
     divergence = DivergenceMonitor(options.max_speed, controller.name)
     controller.reset()
     # the funnel at every sample, once: the safety monitor checks against it, the Result records it
@@ -152,8 +152,8 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     facts = RunFacts(n=n, samples=len(t), dt=dt, substeps=substeps, rng=rng,
                      faults={"encoder": encoder_faults, "drive": drive_faults},
                      nominal=getattr(controller, "robot", None), funnel=funnel)
-    stages = {"sensor": sensor, "actuator": actuator, "safety": safety, "monitors": tuple(monitors)}
-    loop = assemble(plant, controller, stages, facts, (t, q_d, dq_d, ddq_d), (q, dq), options,
+    components = {"sensor": sensor, "actuator": actuator, "safety": safety, "monitors": tuple(monitors)}
+    loop = assemble(plant, controller, components, facts, (t, q_d, dq_d, ddq_d), (q, dq), options,
                     own_law_arrays=own_law_arrays)
     why_not = loop.why_not if options.loop != "reference" else None
     if options.loop == "compiled" and why_not is not None:
@@ -308,15 +308,15 @@ def _with_loads(plant, faults):
     return plant.with_load(times, amplitudes)
 
 
-def _check_fault_stage(stage, kind: type, what: str, faults: np.ndarray) -> None:
-    """Faults of a sensor or an actuator act inside ``kind``'s kernel: another stage cannot take them."""
-    if len(faults) and not isinstance(stage, kind):
-        raise TypeError(f"{what} faults need an exosmc.sim.{kind.__name__}, not {type(stage).__name__}")
+def _check_fault_component(component, kind: type, what: str, faults: np.ndarray) -> None:
+    """Faults of a sensor or an actuator act inside ``kind``'s kernel: another component cannot take them."""
+    if len(faults) and not isinstance(component, kind):
+        raise TypeError(f"{what} faults need an exosmc.sim.{kind.__name__}, not {type(component).__name__}")
 
 
-def _describe(stage) -> dict:
-    describe = getattr(stage, "describe", None)
-    return describe() if callable(describe) else {"kind": type(stage).__name__}
+def _describe(component) -> dict:
+    describe = getattr(component, "describe", None)
+    return describe() if callable(describe) else {"kind": type(component).__name__}
 
 
 __all__ = ["ReferenceLoopWarning", "SimulationDiverged", "funnel_violation", "resolve_options",

@@ -5,7 +5,7 @@ A kind is a built-in name (below), the name of a class an installed package decl
 entry-point group of its table (``exosmc.sensors``, ``exosmc.actuators``, ``exosmc.monitors``), or
 ``path/to/file.py:ClassName`` / ``package.module:ClassName``. The class's options (dataclass
 fields made with :func:`exosmc.schema.option`) are the other keys of its table; it packs its slot
-(:mod:`exosmc.sim.slots`) or implements the Python contract of :mod:`exosmc.sim.stages` /
+(:mod:`exosmc.sim.slots`) or implements the Python contract of :mod:`exosmc.sim.components` /
 :mod:`exosmc.sim.monitors`.
 """
 

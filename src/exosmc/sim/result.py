@@ -20,7 +20,7 @@ DIVERGED = "diverged"
 
 _ARRAYS = ("t", "q", "dq", "q_d", "dq_d", "ddq_d", "tau", "x", "x_d")
 #: Arrays of what the controller saw and commanded (absent from results saved before them).
-_STAGE_ARRAYS = ("q_meas", "dq_meas", "tau_cmd")
+_MEASURED_ARRAYS = ("q_meas", "dq_meas", "tau_cmd")
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class RunInfo:
     torque_limit : list or None
         Actuator saturation in force, N m.
     sensor, actuator : dict
-        The stages' descriptions.
+        The components' descriptions.
     safety : dict or None
         The safety monitor's limits (None: no monitor).
     faults : list of dict
@@ -182,7 +182,7 @@ class Result:
             header += [f"{prefix}{i}" for i in range(1, n + 1)]
         header += ["x", "y", "z", "x_d", "y_d", "z_d"]
         parts = [self.t, self.q, self.dq, self.q_d, self.tau, self.x, self.x_d]
-        for name in _STAGE_ARRAYS:
+        for name in _MEASURED_ARRAYS:
             if getattr(self, name) is not None:
                 header += [f"{name}{i}" for i in range(1, n + 1)]
                 parts.append(getattr(self, name))
@@ -214,7 +214,7 @@ class Result:
         rows = "".join(f"{e['t']:.10g},{e['joint']},{e['kind']},{e['detail']:.10g}\n" for e in self.events)
         write_text(directory / "events.csv", "t,joint,kind,detail\n" + rows)
         arrays = {name: getattr(self, name) for name in _ARRAYS}
-        arrays |= {name: getattr(self, name) for name in _STAGE_ARRAYS if getattr(self, name) is not None}
+        arrays |= {name: getattr(self, name) for name in _MEASURED_ARRAYS if getattr(self, name) is not None}
         arrays |= {f"signal_{name}": value for name, value in self.signals.items()}
         if self.funnel_bound is not None:
             arrays["funnel_bound"] = self.funnel_bound
@@ -243,7 +243,7 @@ class Result:
         with np.load(directory / "arrays.npz") as data:
             arrays = {name: data[name] for name in data.files}
         signals = {name[len("signal_"):]: arrays.pop(name) for name in list(arrays) if name.startswith("signal_")}
-        return cls(**{name: arrays[name] for name in _ARRAYS}, **{name: arrays.get(name) for name in _STAGE_ARRAYS},
+        return cls(**{name: arrays[name] for name in _ARRAYS}, **{name: arrays.get(name) for name in _MEASURED_ARRAYS},
                    signals=signals, counters=record["counters"],
                    funnel_bound=arrays.get("funnel_bound"), info=RunInfo.from_dict(record),
                    status=record["status"], message=record["message"], stop_time=record["stop_time"],

@@ -18,7 +18,7 @@ monitor    ``monitor(params, state, phase, t, q, dq, tau) -> int``: 0 to go on, 
            (phase 0: the command of sample k in ``tau``, the true state at t_k; phase 1: the true
            state reached at t_k+1)
 actuator   ``actuator(params, state, k, t, dt, command, stage_out, applied_out)``: the torque at
-           every Runge-Kutta stage of the sample (substeps, 3, n) and its sample average (n,)
+           every Runge-Kutta component of the sample (substeps, 3, n) and its sample average (n,)
 feedback   ``feedback(params, state, k, dt, command, tau, out)``: the previous torque a law that
            asks for it is given (its command, or a torque sensor's reading of ``tau``)
 plant      :data:`exosmc.plant.slots.PLANT_STEP_SIGNATURE`, with the torque parts'
@@ -82,9 +82,9 @@ class RunFacts:
     substeps : int
         RK4 steps per sample.
     rng : numpy.random.Generator or None
-        The run's generator for the stages' noise and jitter.
+        The run's generator for the components' noise and jitter.
     faults : dict
-        The run's fault tables by kind of stage: ``"encoder"`` and ``"drive"`` (F, 5).
+        The run's fault tables by kind of component: ``"encoder"`` and ``"drive"`` (F, 5).
     nominal : exosmc.model.Robot or None
         The controller's nominal model (the safety monitor's limits and hold), None without one.
     funnel : (m, n) ndarray or None
@@ -101,7 +101,7 @@ class RunFacts:
     funnel: object = None
 
     def fault_table(self, kind: str) -> np.ndarray:
-        """The (F, 5) fault table of one kind of stage (no rows when none)."""
+        """The (F, 5) fault table of one kind of component (no rows when none)."""
         table = (self.faults or {}).get(kind)
         return np.zeros((0, 5)) if table is None else table
 

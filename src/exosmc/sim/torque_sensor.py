@@ -12,7 +12,7 @@ the law gets the command of the previous sample, as sent to the drive. With one,
 
 w_k standard normal draws from the run's Generator, sigma ``torque_noise_std`` N m, f_c
 ``torque_cutoff`` Hz (0: no filter, y_k = x_k), the reading of a strain-gauge sensor through its
-first-order bandwidth. One kernel, :func:`sense_torque_kernel`, is this stage in both loops.
+first-order bandwidth. One kernel, :func:`sense_torque_kernel`, is this component in both loops.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ from exosmc.control import registry
 from exosmc.control.gains import GainError
 from exosmc.experiments.campaign.distributions import (DEFAULT_DISTRIBUTIONS, Distribution, DistributionError,
                                                        check_support, draw_all, read_distributions)
-from exosmc.experiments.config import STAGE_CLASSES, Config, ConfigError, PlantConfig
+from exosmc.experiments.config import TABLE_CLASSES, Config, ConfigError, PlantConfig
 from exosmc.model import RobotFileError, load_robot
 from exosmc.plant import SCENARIOS, part_types
 from exosmc.schema import specs
@@ -56,9 +56,9 @@ def key_spec(key: str):
     elif len(parts) == 3 and parts[0] == "plant" and parts[1] in part_types():
         spec = specs(part_types()[parts[1]]).get(parts[2])
     elif parts == ["sim", "initial_error"]:
-        spec = specs(STAGE_CLASSES["sim"])["initial_error"]
+        spec = specs(TABLE_CLASSES["sim"])["initial_error"]
     elif len(parts) == 2 and parts[0] in ("sensors", "actuators", "safety"):
-        spec = specs(STAGE_CLASSES[parts[0]]).get(parts[1])
+        spec = specs(TABLE_CLASSES[parts[0]]).get(parts[1])
     if spec is None:
         raise DistributionError(f"{where}: {key} cannot be sampled (allowed: {allowed})")
     return spec

@@ -1,8 +1,8 @@
-"""What a worker does with its share of a campaign: build each run's plant and stages, run every
+"""What a worker does with its share of a campaign: build each run's plant and components, run every
 controller over the share's plants in one :func:`exosmc.simulate_batch`, and make the rows.
 
 A worker keeps the campaign's robot and task (the inverse kinematics) once per process; only the
-plant, the stages and the initial error change from run to run. A run whose components have no
+plant, the components and the initial error change from run to run. A run whose components have no
 compiled kernels runs on the reference loop (``simulate_batch`` chooses per run).
 """
 
@@ -51,7 +51,7 @@ def prepared(record: dict) -> tuple[Campaign, Setup]:
 
 @dataclasses.dataclass
 class Run:
-    """Run ``run`` of a campaign as a worker needs it: its seed, draws, setup and stages."""
+    """Run ``run`` of a campaign as a worker needs it: its seed, draws, setup and components."""
 
     run: int
     seed: int
@@ -67,11 +67,11 @@ class Run:
         return cls(run, run_seed(campaign.seed, run), draws, setup)
 
     def keywords(self) -> dict:
-        """``simulate``'s stage keywords and options for this run (a fresh sensor Generator each call)."""
-        stages = self.setup.stages()
-        rng = stages.pop("rng", None)
-        stages["options"] = dataclasses.replace(self.setup.sim, on_divergence="return")
-        return {"rng": rng, "stages": stages}
+        """``simulate``'s component keywords and options for this run (a fresh sensor Generator each call)."""
+        components = self.setup.components()
+        rng = components.pop("rng", None)
+        components["options"] = dataclasses.replace(self.setup.sim, on_divergence="return")
+        return {"rng": rng, "components": components}
 
 
 def row(run: Run, name: str, result=None, error: BaseException | None = None) -> dict:
@@ -102,8 +102,8 @@ def _run_all(runs: list[Run], ref: str) -> list[dict]:
     keywords = [r.keywords() for r in runs]
     try:
         results = simulate_batch([r.setup.plant for r in runs], controller, base.task, workers=1,
-                                 rngs=[k["rng"] for k in keywords], per_run=[k["stages"] for k in keywords],
-                                 options=keywords[0]["stages"]["options"])
+                                 rngs=[k["rng"] for k in keywords], per_run=[k["components"] for k in keywords],
+                                 options=keywords[0]["components"]["options"])
         return [row(r, name, result) for r, result in zip(runs, results)]
     except Exception:
         pass
@@ -111,7 +111,7 @@ def _run_all(runs: list[Run], ref: str) -> list[dict]:
     for r in runs:
         k = r.keywords()
         try:
-            result = simulate(r.setup.plant, base.controller(ref), base.task, rng=k["rng"], **k["stages"])
+            result = simulate(r.setup.plant, base.controller(ref), base.task, rng=k["rng"], **k["components"])
             rows.append(row(r, name, result))
         except Exception as error:  # noqa: BLE001 - the campaign goes on; the row says what happened
             rows.append(row(r, name, error=error))

@@ -1,7 +1,7 @@
-"""The stages between the true plant and the controller: sensors (what the controller measures)
+"""The components between the true plant and the controller: sensors (what the controller measures)
 and actuators (what the plant receives).
 
-A built-in stage packs its slot of the closed loop (a kernel, its parameters and a fresh state,
+A built-in component packs its slot of the closed loop (a kernel, its parameters and a fresh state,
 :mod:`exosmc.sim.slots`); an outside one may instead implement the Python contracts below
 (:class:`Sensor`, :class:`Actuator`), and then runs through an adapter in the loop's reference
 mode (:mod:`exosmc.sim.adapters`).

@@ -8,8 +8,8 @@ from exosmc.control import registry
 from exosmc.report import Heading, Paragraph, Table, format_number
 
 
-def stage_facts(results: dict) -> dict:
-    """The stages of an experiment's runs (the same for every run of a setup), as plain data:
+def device_facts(results: dict) -> dict:
+    """The components of an experiment's runs (the same for every run of a setup), as plain data:
     ``sensor``, ``actuator``, ``safety``, ``faults``, ``torque_limit``, ``substeps``."""
     info = next(iter(results.values())).info
     return {"sensor": info.sensor, "actuator": info.actuator, "safety": info.safety, "faults": info.faults,
@@ -25,10 +25,10 @@ def _values(data: dict, skip=("kind",)) -> str:
     return "; ".join(f"{k} = {format_number(v)}" for k, v in data.items() if k not in skip and v is not None) or "–"
 
 
-def _stage_rows(stages: dict, scenario: dict) -> list[list[str]]:
-    sensor, actuator, safety = stages["sensor"], stages["actuator"], stages["safety"]
+def _component_rows(components: dict, scenario: dict) -> list[list[str]]:
+    sensor, actuator, safety = components["sensor"], components["actuator"], components["safety"]
     stops = scenario.get("hard_stops")
-    limit = stages["torque_limit"]
+    limit = components["torque_limit"]
     torque = {k: v for k, v in sensor.items() if k.startswith("torque_")}
     encoders = {k: v for k, v in sensor.items() if k not in torque}
     return [
@@ -40,17 +40,17 @@ def _stage_rows(stages: dict, scenario: dict) -> list[list[str]]:
         ["torque limit (N m)", "none" if limit is None else format_number(limit)],
         ["end stops", "none" if stops is None else _values(stops)],
         ["safety monitor", "off" if safety is None else _values(safety)],
-        ["plant integration", f"{stages['substeps']} RK4 step(s) per sample"],
+        ["plant integration", f"{components['substeps']} RK4 step(s) per sample"],
     ]
 
 
 def device_sections(summary: dict) -> list:
     """Report sections: the device table, the faults and every event of every run."""
-    stages = summary["stages"]
+    components = summary["device"]
     sections = [
         Heading("The device"),
-        Table("Between the plant and each controller (the same for every run).", ["stage", "values"],
-              _stage_rows(stages, summary["scenario"])),
+        Table("Between the plant and each controller (the same for every run).", ["component", "values"],
+              _component_rows(components, summary["scenario"])),
     ]
     if summary["scenario"].get("scenario") == "device":
         sections.append(Paragraph(
@@ -58,7 +58,7 @@ def device_sections(summary: dict) -> list:
             "drives, a field-bus delay, a torque loop, a rate limit, jitter and the safety monitor. Each "
             "number and its reasoning is in exosmc.plant.device_scenario (sensors, drives, monitor) and "
             "exosmc.plant.parts.hard_stops (the stops); none is in the paper."))
-    faults = stages["faults"]
+    faults = components["faults"]
     if faults:
         sections.append(Table("Faults injected (the same in every run).", ["kind", "joint", "start (s)", "duration (s)",
                                                                            "size"],

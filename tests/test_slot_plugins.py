@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
-import textwrap
+import types
 
 import numpy as np
 import pytest
@@ -17,113 +17,139 @@ import pytest
 import exosmc
 from exosmc.plant.integrators import rk4_step
 
-#: The components, as a user writes them: the equations, a kernel of each slot kind, the Python contract.
-PLUGINS = textwrap.dedent('''
-    import numpy as np
-    from exosmc.jit import compile_kernel, ready
-    from exosmc.packing import pack, table
-    from exosmc.plant.slots import TORQUE_PART_SIGNATURE
-    from exosmc.sim.monitors import Stop
-    from exosmc.sim.slots import ACTUATOR_SIGNATURE, MONITOR_SIGNATURE, SENSOR_SIGNATURE
+#: The constants of the components (the oracle reads them here).
+STIFFNESS, BIAS, GAIN, LIMIT = 3.0, 0.004, 0.8, 0.05
 
-    STIFFNESS, BIAS, GAIN, LIMIT = 3.0, 0.004, 0.8, 0.05
+_HEADER = f"""
+import numpy as np
+from exosmc.jit import compile_kernel, ready
+from exosmc.packing import pack, table
+from exosmc.plant.slots import TORQUE_PART_SIGNATURE
+from exosmc.sim.monitors import Stop
+from exosmc.sim.slots import ACTUATOR_SIGNATURE, MONITOR_SIGNATURE, SENSOR_SIGNATURE
 
-    def spring(params, state, t, q, dq, out):          # a torque part: -k q, k per joint
-        k = table(params, 0)
-        for i in range(q.shape[0]):
-            out[i] = -k[0, i] * q[i]
+STIFFNESS, BIAS, GAIN, LIMIT = {STIFFNESS}, {BIAS}, {GAIN}, {LIMIT}
+"""
 
-    def biased(params, state, k, t, dt, q, dq, q_out, dq_out):   # a sensor: q + b, the true dq
-        bias = table(params, 0)
-        for i in range(q.shape[0]):
-            q_out[i] = q[i] + bias[0, i]
-            dq_out[i] = dq[i]
+#: One file per component, as a user writes it: the kernel of its slot, the class that packs it,
+#: and the same component with only its Python contract.
+FILES = {
+    "spring.py": """
+def spring(params, state, t, q, dq, out):          # a torque part: -k q, k per joint
+    k = table(params, 0)
+    for i in range(q.shape[0]):
+        out[i] = -k[0, i] * q[i]
 
-    def weak(params, state, k, t, dt, command, stage_out, applied_out):   # an actuator: g u, held
-        g = table(params, 0)[0, 0]
-        for i in range(command.shape[0]):
-            applied_out[i] = g * command[i]
-            for j in range(stage_out.shape[0]):
-                for m in range(3):
-                    stage_out[j, m, i] = applied_out[i]
+spring = compile_kernel(spring, TORQUE_PART_SIGNATURE)
 
-    def elbow_watch(params, state, phase, t, q, dq, tau):   # a monitor: stop when |q4| > limit
-        if phase == 1 and abs(q[3]) > table(params, 0)[0, 0]:
-            state[0] = t
-            return 7
-        return 0
+class KernelSpring:
+    part_name = "spring"
+    def joint_torque(self, t, q, dq):
+        return -STIFFNESS * np.asarray(q)
+    def kernel_slot(self, n):
+        return ready(spring), pack(np.full(n, STIFFNESS)), 1
+    def describe(self):
+        return {"stiffness": STIFFNESS}
 
-    spring = compile_kernel(spring, TORQUE_PART_SIGNATURE)
-    biased = compile_kernel(biased, SENSOR_SIGNATURE)
-    weak = compile_kernel(weak, ACTUATOR_SIGNATURE)
-    elbow_watch = compile_kernel(elbow_watch, MONITOR_SIGNATURE)
+class PythonSpring:
+    part_name = "spring"
+    def joint_torque(self, t, q, dq):
+        return -STIFFNESS * np.asarray(q)
+    def describe(self):
+        return {"stiffness": STIFFNESS}
+""",
+    "sensor.py": """
+def biased(params, state, k, t, dt, q, dq, q_out, dq_out):   # a sensor: q + b, the true dq
+    bias = table(params, 0)
+    for i in range(q.shape[0]):
+        q_out[i] = q[i] + bias[0, i]
+        dq_out[i] = dq[i]
 
-    class KernelSpring:
-        part_name = "spring"
-        def joint_torque(self, t, q, dq):
-            return -STIFFNESS * np.asarray(q)
-        def kernel_slot(self, n):
-            return ready(spring), pack(np.full(n, STIFFNESS)), 1
-        def describe(self):
-            return {"stiffness": STIFFNESS}
+biased = compile_kernel(biased, SENSOR_SIGNATURE)
 
-    class PythonSpring:
-        part_name = "spring"
-        def joint_torque(self, t, q, dq):
-            return -STIFFNESS * np.asarray(q)
-        def describe(self):
-            return {"stiffness": STIFFNESS}
+class KernelSensor:
+    def slot(self, run):
+        return ready(biased), pack(np.full(run.n, BIAS)), np.zeros(1)
 
-    class KernelSensor:
-        def slot(self, run):
-            return ready(biased), pack(np.full(run.n, BIAS)), np.zeros(1)
+class PythonSensor:
+    def reset(self, n, rng):
+        pass
+    def measure(self, t, q, dq):
+        return q + BIAS, dq
+""",
+    "actuator.py": """
+def weak(params, state, k, t, dt, command, stage_out, applied_out):   # an actuator: g u, held
+    g = table(params, 0)[0, 0]
+    for i in range(command.shape[0]):
+        applied_out[i] = g * command[i]
+        for j in range(stage_out.shape[0]):
+            for m in range(3):
+                stage_out[j, m, i] = applied_out[i]
 
-    class PythonSensor:
-        def reset(self, n, rng):
-            pass
-        def measure(self, t, q, dq):
-            return q + BIAS, dq
+weak = compile_kernel(weak, ACTUATOR_SIGNATURE)
 
-    class KernelActuator:
-        def slot(self, run):
-            return ready(weak), pack(GAIN), np.zeros(1)
-        def counters_of(self, state, n):
-            return {}
+class KernelActuator:
+    def slot(self, run):
+        return ready(weak), pack(GAIN), np.zeros(1)
+    def counters_of(self, state, n):
+        return {}
 
-    class PythonActuator:
-        def reset(self, n, rng):
-            pass
-        def apply(self, t, tau):
-            return GAIN * tau
-        def counters(self):
-            return {}
+class PythonActuator:
+    def reset(self, n, rng):
+        pass
+    def apply(self, t, tau):
+        return GAIN * tau
+    def counters(self):
+        return {}
+""",
+    "monitor.py": """
+def elbow_watch(params, state, phase, t, q, dq, tau):   # a monitor: stop when |q4| > limit
+    if phase == 1 and abs(q[3]) > table(params, 0)[0, 0]:
+        state[0] = t
+        return 7
+    return 0
 
-    class KernelMonitor:
-        def slot(self, run):
-            return ready(elbow_watch), pack(LIMIT), np.zeros(1)
-        def stop_of(self, state, code, t):
-            return Stop("elbow", f"joint 4 beyond {LIMIT} rad at t = {t:.4f} s (code {code})", t, (4,))
+elbow_watch = compile_kernel(elbow_watch, MONITOR_SIGNATURE)
 
-    class PythonMonitor:
-        def reset(self):
-            pass
-        def check_torque(self, t, tau):
-            return None
-        def check_state(self, t, q, dq):
-            if abs(q[3]) > LIMIT:
-                return Stop("elbow", f"joint 4 beyond {LIMIT} rad at t = {t:.4f} s", t, (4,))
-            return None
-''')
+class KernelMonitor:
+    def slot(self, run):
+        return ready(elbow_watch), pack(LIMIT), np.zeros(1)
+    def stop_of(self, state, code, t):
+        return Stop("elbow", f"joint 4 beyond {LIMIT} rad at t = {t:.4f} s (code {code})", t, (4,))
+
+class PythonMonitor:
+    def reset(self):
+        pass
+    def check_torque(self, t, tau):
+        return None
+    def check_state(self, t, q, dq):
+        if abs(q[3]) > LIMIT:
+            return Stop("elbow", f"joint 4 beyond {LIMIT} rad at t = {t:.4f} s", t, (4,))
+        return None
+""",
+}
+
 
 
 @pytest.fixture(scope="module")
-def plugins(tmp_path_factory):
-    path = tmp_path_factory.mktemp("plugins") / "my_components.py"
-    path.write_text(PLUGINS)
-    spec = importlib.util.spec_from_file_location("my_components_under_test", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def plugin_dir(tmp_path_factory):
+    """The four files, each alone in a temporary directory."""
+    directory = tmp_path_factory.mktemp("plugins")
+    for name, body in FILES.items():
+        (directory / name).write_text(_HEADER + body)
+    return directory
+
+
+@pytest.fixture(scope="module")
+def plugins(plugin_dir):
+    """Every class of the four files, loaded as a user's code would be, and the constants."""
+    found = {"STIFFNESS": STIFFNESS, "BIAS": BIAS, "GAIN": GAIN, "LIMIT": LIMIT}
+    for name in FILES:
+        spec = importlib.util.spec_from_file_location(f"plugin_under_test_{name[:-3]}", plugin_dir / name)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        found |= {k: v for k, v in vars(module).items() if isinstance(v, type)}
+    return types.SimpleNamespace(**found)
 
 
 def _oracle(plugins, robot, controller, task, duration, dt=1e-3, limit=None):
@@ -190,32 +216,24 @@ def test_the_two_modes_of_the_kernel_components_are_the_same_bits(robot, task, p
 
 
 
-def _toml(path, plugins_file, scenario="nominal", monitor=False) -> str:
-    ref = f"{plugins_file}:"
-    text = (f'[plant]\nscenario = "{scenario}"\n\n[plant.spring]\nkind = "{ref}KernelSpring"\n\n'
-            f'[sensors]\nkind = "{ref}KernelSensor"\n\n[actuators]\nkind = "{ref}KernelActuator"\n')
+def _toml(path, directory, scenario="nominal", monitor=False) -> str:
+    text = (f'[plant]\nscenario = "{scenario}"\n\n[plant.spring]\nkind = "{directory / "spring.py"}:KernelSpring"\n\n'
+            f'[sensors]\nkind = "{directory / "sensor.py"}:KernelSensor"\n\n'
+            f'[actuators]\nkind = "{directory / "actuator.py"}:KernelActuator"\n')
     if monitor:
-        text += f'\n[[monitors]]\nkind = "{ref}KernelMonitor"\n'
+        text += f'\n[[monitors]]\nkind = "{directory / "monitor.py"}:KernelMonitor"\n'
     path.write_text(text)
     return path
 
 
-@pytest.fixture(scope="module")
-def plugins_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("named") / "my_components.py"
-    path.write_text(PLUGINS)
-    return path
-
-
-def test_components_named_in_the_toml_run_compiled_and_equal_the_oracle(robot, task, plugins, plugins_file,
-                                                                          tmp_path):
+def test_components_named_in_the_toml_run_compiled_and_equal_the_oracle(robot, task, plugins, plugin_dir, tmp_path):
     from conftest import each_task_solved_once
 
     from exosmc.experiments import Config, build
     from exosmc.experiments.runs import run_controller
 
     with each_task_solved_once():
-        config = Config.from_toml(_toml(tmp_path / "c.toml", plugins_file))
+        config = Config.from_toml(_toml(tmp_path / "c.toml", plugin_dir))
         setup = build(config, controllers=["computed-torque"])
         result = run_controller(setup, "computed-torque", duration=0.4)
         assert result.info.loop == "compiled"
@@ -228,7 +246,7 @@ def test_components_named_in_the_toml_run_compiled_and_equal_the_oracle(robot, t
                                duration=0.4)
         np.testing.assert_array_equal(rerun.q, result.q)
 
-        monitored = build(Config.from_toml(_toml(tmp_path / "m.toml", plugins_file, monitor=True)),
+        monitored = build(Config.from_toml(_toml(tmp_path / "m.toml", plugin_dir, monitor=True)),
                           controllers=["computed-torque"])
         stopped = run_controller(monitored, "computed-torque", duration=2.0)
         _, stop = _oracle(plugins, robot, exosmc.ComputedTorquePD(robot), monitored.task, 2.0, limit=plugins.LIMIT)
@@ -251,11 +269,45 @@ def test_a_kind_that_cannot_be_had_is_refused_in_one_line_naming_the_key(capsys,
     one_line_error(code, err, *words)
 
 
-def test_an_option_the_named_class_does_not_declare_is_refused(capsys, tmp_path, plugins_file):
+def test_an_option_the_named_class_does_not_declare_is_refused(capsys, tmp_path, plugin_dir):
     from conftest import one_line_error, run_cli
 
     config = tmp_path / "c.toml"
-    config.write_text(f'[sensors]\nkind = "{plugins_file}:KernelSensor"\nnoise_std = 0.1\n')
+    config.write_text(f'[sensors]\nkind = "{plugin_dir / "sensor.py"}:KernelSensor"\nnoise_std = 0.1\n')
     code, _, err = run_cli(capsys, "simulate", "--controller", "computed-torque", "--config", config,
                            "--no-progress", "--out", tmp_path / "o")
     one_line_error(code, err, "sensors.noise_std", "unknown")
+
+
+def test_installed_components_are_found_by_their_entry_point_names(robot, task, plugin_dir, monkeypatch, tmp_path):
+    """A package declaring a sensor under ``exosmc.sensors`` (here: an entry point made in the
+    test) is named by its entry-point name in the TOML; a plant part under ``exosmc.plant_parts``
+    becomes a registered part."""
+    from importlib import metadata
+
+    from exosmc import plugins as plugin_module
+    from exosmc.experiments import Config, build
+    from exosmc.experiments.runs import run_controller
+    from exosmc.plant import contract, registry as part_registry
+    from exosmc.sim import registry
+
+    (tmp_path / "exosmc_test_sensor_plugin.py").write_text(_HEADER + FILES["sensor.py"])
+    monkeypatch.syspath_prepend(str(tmp_path))
+    point = metadata.EntryPoint(name="biased", value="exosmc_test_sensor_plugin:KernelSensor", group="exosmc.sensors")
+    monkeypatch.setattr(plugin_module.metadata, "entry_points",
+                        lambda group: [point] if group == "exosmc.sensors" else [])
+    monkeypatch.setattr(registry, "_installed", {})
+    assert "biased" in registry.kinds("sensors") and "encoder" in registry.kinds("sensors")
+    config = Config.from_dict({"plant": {"scenario": "nominal"}, "sensors": {"kind": "biased"}})
+    result = run_controller(build(config, controllers=["computed-torque"]), "computed-torque", duration=0.1)
+    assert result.info.loop == "compiled"
+    np.testing.assert_array_equal(result.q_meas, result.q + BIAS)
+
+    spring = types.SimpleNamespace()
+    exec(compile(_HEADER + FILES["spring.py"], "spring.py", "exec"), vars(spring))
+    monkeypatch.setattr(part_registry, "_scanned", False)
+    monkeypatch.setattr(part_registry, "entry_point_classes", lambda group: {"spring": spring.KernelSpring})
+    try:
+        assert part_registry.part_types()["spring"] is spring.KernelSpring
+    finally:
+        contract.PART_TYPES.pop("spring", None)

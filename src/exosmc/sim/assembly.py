@@ -38,6 +38,8 @@ COMPILED_CHUNK = 4096
 REFERENCE_CHUNK = 256
 
 _NOTHING = pack(0.0)
+#: Where a slot's state is in the body's ``states`` (see :func:`exosmc.sim.closed_loop.closed_loop`).
+STATE_PLACES = {"law": 0, "safety": 6, "actuator": 8, "loop": 13}
 
 
 @dataclass
@@ -64,21 +66,9 @@ class Assembly:
     monitor_adapters: list = field(default_factory=list)
     monitor_kernels: list = field(default_factory=list)
 
-    @property
-    def law_state(self) -> np.ndarray:
-        return self.states[0]
-
-    @property
-    def actuator_state(self) -> np.ndarray:
-        return self.states[8]
-
-    @property
-    def safety_state(self) -> np.ndarray:
-        return self.states[6]
-
-    @property
-    def loop_state(self) -> np.ndarray:
-        return self.states[13]
+    def state(self, slot: str) -> np.ndarray:
+        """The run's final state of one slot: ``"law"``, ``"safety"``, ``"actuator"`` or ``"loop"``."""
+        return self.states[STATE_PLACES[slot]]
 
 
 def why_not_compiled(plant, controller, components: dict) -> str | None:

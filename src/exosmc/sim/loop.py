@@ -178,7 +178,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     elif code == closed_loop.MONITOR_STOPPED:
         stop = _monitor_stop(loop, float(t[k]))
     upto = steps + 1 if stop is None else k
-    event = None if safety is None else SafetyMonitor.event_of(loop.safety_state)
+    event = None if safety is None else SafetyMonitor.event_of(loop.state("safety"))
     if stop is None and event is not None:
         stop = Stop(PROTECTIVE_STOP, f"protective stop at t = {event['t']:.4f} s: joint {event['joint']} "
                     f"{event['kind']} ({event['detail']:.4g})", event["t"], (event["joint"],))
@@ -191,7 +191,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
 
 def _monitor_stop(loop, t: float) -> Stop:
     """The Stop of the monitor that stopped the run."""
-    j, code = int(loop.loop_state[1]), int(loop.loop_state[2])
+    j, code = int(loop.state("loop")[1]), int(loop.state("loop")[2])
     monitor = loop.monitor_kernels[j]
     if isinstance(monitor, MonitorAdapter):
         return monitor.stop
@@ -202,13 +202,13 @@ def _result(loop, controller, actuator, plant, task, info, funnel, upto: int, st
     """The run's Result from the loop's record and final states."""
     n = loop.buffers[0].shape[0]
     if isinstance(controller, HasKernel) and controller.law_kernel.compiled:
-        counters = dict(controller.counters_of(loop.law_state)) if hasattr(controller, "counters_of") else {}
+        counters = dict(controller.counters_of(loop.state("law"))) if hasattr(controller, "counters_of") else {}
         names = controller.law_kernel.signal_names
         signals = {name: loop.record[6][:, r, :] for r, name in enumerate(names)}
     else:
         counters = dict(controller.counters()) if isinstance(controller, HasCounters) else {}
         signals = loop.law_adapter.signals or {}
-    counters |= (actuator.counters_of(loop.actuator_state, n) if callable(getattr(actuator, "counters_of", None))
+    counters |= (actuator.counters_of(loop.state("actuator"), n) if callable(getattr(actuator, "counters_of", None))
                  else actuator.counters())
     q_rec, dq_rec, q_m, dq_m, command, tau, _ = loop.record
     recorder = Recorder(*loop.reference, q=q_rec, dq=dq_rec, tau=tau, q_meas=q_m, dq_meas=dq_m, tau_cmd=command,

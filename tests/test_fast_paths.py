@@ -258,9 +258,9 @@ def test_tau_p_steps_switch_at_their_time(robot):
     np.testing.assert_array_equal(stages[:, :, 0], [[0, 0, 0], [0, 0, 2], [2, 2, 2], [2, 2, 2]])
 
 
-class _PlainPlant:
+class _AccelerationOnlyPlant:
     """The same plant seen only through ``acceleration(t, q, dq, tau)``: the loop must then take
-    its plain path, evaluating tau_p (exactly) inside every Runge-Kutta stage."""
+    the adapter of the plant step, evaluating tau_p (exactly) inside every Runge-Kutta stage."""
 
     def __init__(self, plant):
         self._plant = plant
@@ -271,23 +271,23 @@ class _PlainPlant:
 
 
 @pytest.mark.parametrize("substeps", [1, 3])
-def test_kernel_stepper_against_the_plain_stepper(robot, task, substeps):
+def test_the_plant_step_against_rk4_on_the_plant_acceleration(robot, task, substeps):
     """The plant's own stepper (tau_p by rotation) against RK4 on plant.acceleration (tau_p exact):
     they differ by tau_p's rounding only (1e-13 N m), which a 1-s run keeps below 1e-11 rad."""
     plant = exosmc.make_plant(robot, "paper", rng=5)
     fast = exosmc.simulate(plant, exosmc.PPFTSMC(robot), task, dt=2e-3, substeps=substeps, duration=1.0)
     with pytest.warns(ReferenceLoopWarning, match="the plant .*has no compiled kernel"):
-        plain = exosmc.simulate(_PlainPlant(plant), exosmc.PPFTSMC(robot), task, dt=2e-3, substeps=substeps,
+        textbook = exosmc.simulate(_AccelerationOnlyPlant(plant), exosmc.PPFTSMC(robot), task, dt=2e-3, substeps=substeps,
                                 duration=1.0)
-    np.testing.assert_allclose(fast.q, plain.q, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(fast.q, textbook.q, rtol=0, atol=1e-11)
 
 
-def test_plain_loop_is_the_textbook_loop(robot, task):
-    """The plain path itself against a loop written here: controller, hold, RK4 with plant.acceleration."""
+def test_an_acceleration_only_plant_runs_the_textbook_loop(robot, task):
+    """The adapter of such a plant against a loop written here: controller, hold, RK4 with plant.acceleration."""
     plant = exosmc.make_plant(robot, "paper", rng=5)
     controller = exosmc.ConventionalSMC(robot)
     with pytest.warns(ReferenceLoopWarning):
-        result = exosmc.simulate(_PlainPlant(plant), controller, task, dt=1e-3, duration=0.5)
+        result = exosmc.simulate(_AccelerationOnlyPlant(plant), controller, task, dt=1e-3, duration=0.5)
     t = np.arange(501) * 1e-3
     q_d, dq_d, ddq_d = task.reference(t)
     q, dq = q_d[0].copy(), dq_d[0].copy()

@@ -80,7 +80,7 @@ def test_the_sensors_table_of_the_configuration(robot):
     assert setup.merged["sensors"] == {"encoder_counts": COUNTS, "noise_std": 1e-5, "velocity": "difference",
                                        "velocity_cutoff": 0.0, "torque_sensor": False,
                                        "torque_noise_std": 0.0, "torque_cutoff": 0.0}
-    assert build(Config()).components() == {}  # exact sensors: the plain loop's keywords
+    assert build(Config()).components() == {}  # exact sensors: simulate's defaults
     with pytest.raises(OptionError, match=r"sensors.noise_std .*allowed: \[0, 0.1\]"):
         Config.from_dict({"sensors": {"noise_std": 1.0}})
     with pytest.raises(OptionError, match="sensors.bits: unknown"):

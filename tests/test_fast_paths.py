@@ -272,13 +272,13 @@ class _AccelerationOnlyPlant:
 
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_the_plant_step_against_rk4_on_the_plant_acceleration(robot, task, substeps):
-    """The plant's own stepper (tau_p by rotation) against RK4 on plant.acceleration (tau_p exact):
+    """The plant's own step (tau_p by rotation) against RK4 on plant.acceleration (tau_p exact):
     they differ by tau_p's rounding only (1e-13 N m), which a 1-s run keeps below 1e-11 rad."""
     plant = exosmc.make_plant(robot, "paper", rng=5)
     fast = exosmc.simulate(plant, exosmc.PPFTSMC(robot), task, dt=2e-3, substeps=substeps, duration=1.0)
     with pytest.warns(ReferenceLoopWarning, match="the plant .*has no compiled kernel"):
-        textbook = exosmc.simulate(_AccelerationOnlyPlant(plant), exosmc.PPFTSMC(robot), task, dt=2e-3, substeps=substeps,
-                                duration=1.0)
+        textbook = exosmc.simulate(_AccelerationOnlyPlant(plant), exosmc.PPFTSMC(robot), task, dt=2e-3,
+                                   substeps=substeps, duration=1.0)
     np.testing.assert_allclose(fast.q, textbook.q, rtol=0, atol=1e-11)
 
 

@@ -8,7 +8,8 @@ Every built-in law is one function with the signature :data:`LAW_SIGNATURE`::
     t            s
     q, dq        (n,) rad, rad/s, measured
     q_d, dq_d, ddq_d  (n,) the reference
-    tau_applied  (n,) N m, the torque applied over the previous sample (zeros at the first)
+    tau_applied  (n,) N m, the previous torque: the command of the previous sample, or a torque
+                 sensor's reading (zeros at the first)
     gains        (G, n) the law's gain table, rows in the order of its ``declared_gains``
     state        (S,) the law's memory between samples (counters, past samples), updated in place
     signals      (R, n) written at each call: the signals the run records (rows: ``signal_names``)
@@ -17,10 +18,11 @@ Every built-in law is one function with the signature :data:`LAW_SIGNATURE`::
     returns      a law-specific count (the PPF-FTSMC: joints outside the funnel), 0 when none
 
 :class:`CompiledLaw` is the Python side: it checks the arguments of ``torque`` (the kernel itself
-never sees an unchecked array), owns the state, signals and scratch arrays, and hands the same
-arrays to the compiled loop, so a run on either loop leaves the controller in the same state.
-With numba the law is compiled for :data:`LAW_SIGNATURE` when the first controller of its kind is
-made (from the on-disk cache after the first time); without numba the same function runs as Python.
+never sees an unchecked array) and owns the state, signals and scratch arrays that ``torque`` and
+a single run of the loop use, so a run in either mode leaves the controller in the same state; a
+run of a batch works on fresh ones (:meth:`LawKernel.run_arrays`). The law is compiled for
+:data:`LAW_SIGNATURE` when the first controller of its kind is made (from the on-disk cache after
+the first time).
 """
 
 from __future__ import annotations

@@ -311,3 +311,19 @@ def test_installed_components_are_found_by_their_entry_point_names(robot, task, 
         assert part_registry.part_types()["spring"] is spring.KernelSpring
     finally:
         contract.PART_TYPES.pop("spring", None)
+
+
+def test_a_configuration_that_names_no_kind_reads_and_writes_as_before():
+    """A stored configuration or campaign definition from before the kinds (no ``kind``, no
+    ``[[monitors]]``) builds today's encoders and drives, and the merged configuration of the
+    defaults gains no key: stored campaigns compare equal to a new one of the same definition."""
+    from exosmc.experiments import Config
+    from exosmc.sim import DeviceActuator, EncoderSensor
+
+    old = {"plant": {"scenario": "device"}, "sensors": {"noise_std": 2e-5}, "actuators": {"delay_samples": 2}}
+    config = Config.from_dict(old)
+    assert type(config.sensors) is EncoderSensor and type(config.actuators) is DeviceActuator
+    assert config.kinds == {"sensors": "encoder", "actuators": "device"} and config.monitors == ()
+    merged = config.merged(7)
+    assert "kind" not in merged["sensors"] and "kind" not in merged["actuators"] and "monitors" not in merged
+    assert Config.from_dict(merged).merged(7) == merged

@@ -272,3 +272,45 @@ def test_the_readmes_distributions_are_a_valid_campaign(tmp_path):
                                                               "sim.initial_error", "sensors.noise_std",
                                                               "actuators.delay_samples"])
     assert campaign.run_config(0).actuators.delay_samples in (0, 1, 2)
+
+
+# -- the export copes with controllers that never finish ------------------------------------------------
+def _rows(statuses, mse):
+    """Campaign rows of one controller: one per status, each with ``mse`` (None or a number) on every axis."""
+    return [{"controller": "conventional-smc", "status": status, "mse_x": mse, "mse_y": mse, "mse_z": mse,
+             "funnel_exits": None, "params": {"plant.wearer.body_mass": 60.0 + i}}
+            for i, status in enumerate(statuses)]
+
+
+@pytest.mark.parametrize("rows", [
+    _rows(["protective-stop"] * 3, None),  # a controller that never finishes
+    _rows(["ok", "ok"], float("nan")),     # all NaN
+    _rows(["ok"], 1e-6),                   # one row
+    _rows(["diverged"], None),             # one row, not finished
+], ids=["never-finishes", "all-nan", "one-row", "one-row-stopped"])
+def test_every_campaign_figure_copes_with_rows_without_an_mse(tmp_path, rows):
+    from exosmc.plots.campaign import plot_mse_against, plot_mse_ecdf, plot_rates
+
+    for name, draw in (("ecdf", lambda p: plot_mse_ecdf(rows, p)), ("rates", lambda p: plot_rates(rows, p)),
+                       ("against", lambda p: plot_mse_against(rows, "plant.wearer.body_mass", p))):
+        fig = draw(tmp_path / f"{name}.png")
+        assert (tmp_path / f"{name}.png").stat().st_size > 1000
+        finished = any(r["mse_x"] is not None and np.isfinite(r["mse_x"]) for r in rows)
+        empty = [t for ax in fig.axes for t in ax.texts if t.get_gid() == "no-mse"]
+        assert bool(empty) == (name != "rates" and not finished)
+
+
+def test_a_campaign_none_of_whose_runs_finishes_exports_its_summary_and_report(tmp_path, capsys):
+    """The issue's case: the conventional SMC on the device is stopped in every run."""
+    from conftest import run_cli
+
+    out = tmp_path / "c"
+    code, stdout, err = run_cli(capsys, "campaign", "--runs", "2", "--scenario", "device", "--controllers",
+                                "conventional-smc", "--workers", "1", "--no-progress", "--out", out)
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    entry = summary["controllers"][0]
+    assert entry["ok"] == 0 and entry["mse_z"]["q50"] is None and (out / "report.html").stat().st_size > 1000
+    assert "conventional-smc" in stdout and "z -" in stdout
+    code, _, err = run_cli(capsys, "campaign", "--export", "--out", out)
+    assert code == 0, err

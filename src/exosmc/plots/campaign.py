@@ -34,6 +34,17 @@ def _legend(fig, axes, **options) -> None:
                    frameon=False, **options)
 
 
+#: The range of an MSE axis on which no run has a value (a log axis needs one).
+EMPTY_RANGE = (1e-12, 1.0)
+
+
+def _mark_empty(ax, axis: str) -> None:
+    """An MSE axis without a single value: a fixed range and a word saying why it is empty."""
+    (ax.set_xlim if axis == "x" else ax.set_ylim)(*EMPTY_RANGE)
+    ax.text(0.5, 0.5, "no run went to its end", transform=ax.transAxes, ha="center", va="center",
+            fontsize="small", color="#777777", gid="no-mse")
+
+
 def _positive(values) -> np.ndarray:
     values = np.array([np.nan if v is None else v for v in values], dtype=float)
     return values[np.isfinite(values) & (values > 0)]
@@ -45,16 +56,20 @@ def plot_mse_ecdf(rows: list[dict], path=None) -> Figure:
     controller; the curve of a controller whose runs did not all go to the end stops below 1."""
     fig = new_figure(height=3.6)
     axes = fig.subplots(1, 3, sharey=True)
+    drawn = set()
     for name in _controllers(rows):
         mine = [r for r in rows if r["controller"] == name]
         for ax, a in zip(axes, AXES):
             values = np.sort(_positive(r[f"mse_{a}"] for r in mine))
             if values.size:
+                drawn.add(a)
                 fraction = np.arange(1, values.size + 1) / len(mine)
                 ax.step(np.concatenate([[values[0]], values]), np.concatenate([[0.0], fraction]), where="post",
                         color=controller_color(name), label=display_name(name), linewidth=1.2)
     for ax, a in zip(axes, AXES):
         ax.set_xscale("log")
+        if a not in drawn:
+            _mark_empty(ax, "x")
         ax.set_xlabel(f"MSE {a.upper()} (m$^2$)")
         ax.set_ylim(0, 1.02)
         style_axes(ax)
@@ -103,12 +118,15 @@ def plot_mse_against(rows: list[dict], key: str, path=None, *, label: str | None
     one colour per controller; runs that did not go to their end are ticks along the bottom."""
     fig = new_figure(height=3.6)
     axes = fig.subplots(1, 3, sharex=True)
+    drawn = set()
     for name in _controllers(rows):
         mine = [r for r in rows if r["controller"] == name]
         x = parameter_values(mine, key)
         for ax, a in zip(axes, AXES):
             mse = np.array([np.nan if r[f"mse_{a}"] is None else r[f"mse_{a}"] for r in mine], dtype=float)
             good = np.isfinite(mse) & (mse > 0)
+            if np.any(good):
+                drawn.add(a)
             ax.scatter(x[good], mse[good], s=6, color=controller_color(name), label=display_name(name), alpha=0.6,
                        linewidths=0)
             if np.any(~good):
@@ -117,6 +135,8 @@ def plot_mse_against(rows: list[dict], key: str, path=None, *, label: str | None
     shown = label or key
     for ax, a in zip(axes, AXES):
         ax.set_yscale("log")
+        if a not in drawn:
+            _mark_empty(ax, "y")
         ax.set_xlabel(shown)
         ax.set_title(f"MSE {a.upper()} (m$^2$)")
         style_axes(ax)

@@ -4,7 +4,6 @@ compiled call, and :func:`interpreted`, a kernel's own code run by the Python in
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import shutil
 import threading
@@ -56,21 +55,18 @@ def _place_cache() -> None:
         pass
 
 
-if AVAILABLE:
-    _place_cache()
+_place_cache()
 
 
 def compile_kernel(function, signature=None, **options):
     """``numba.njit`` with an on-disk cache where numba can place one, without it otherwise: a HOME
     or a site-packages that cannot be written must not stop ``import exosmc`` (it only costs the
-    compilation at each start). Returns ``function`` unchanged without numba.
+    compilation at each start).
 
     A ``signature`` (a numba signature) is compiled for by :func:`ready`, at first use rather
     than at import, and is then the kernel's only one: that is what lets it be passed to other
     compiled code as a first-class function (the closed loop takes each controller's law so), and
     keeps a cached compiled caller valid whichever law it is given."""
-    if not AVAILABLE:
-        return function
     try:
         kernel = numba.njit(cache=True, **options)(function)
     except (RuntimeError, OSError):  # "cannot cache function ...: no locator available"
@@ -123,15 +119,5 @@ def _all_finite(arrays) -> bool:
     return True
 
 
-def _all_finite_numpy(arrays) -> bool:
-    total = 0.0
-    for array in arrays:
-        total += float(array @ array)
-    if math.isfinite(total):
-        return True
-    # inf or NaN, or finite values beyond 1e154 whose squares overflow: look closer
-    return all(bool(math.isfinite(float(v))) for array in arrays for v in array)
-
-
 #: all_finite(tuple of C-contiguous float64 1-D arrays) -> bool; about 1 microsecond for five 7-vectors with numba.
-all_finite = compile_kernel(_all_finite) if AVAILABLE else _all_finite_numpy
+all_finite = compile_kernel(_all_finite)

@@ -63,8 +63,8 @@ class Assembly:
     why_not: str | None
     compiled: bool = False
     law_adapter: LawAdapter | None = None
-    monitor_adapters: list = field(default_factory=list)
-    monitor_kernels: list = field(default_factory=list)
+    #: The monitors in their places (a kernel one, or the adapter of a Python one): which stopped a run.
+    monitors: list = field(default_factory=list)
 
     def state(self, slot: str) -> np.ndarray:
         """The run's final state of one slot: ``"law"``, ``"safety"``, ``"actuator"`` or ``"loop"``."""
@@ -144,9 +144,9 @@ def _safety(safety, run):
 
 
 def _monitors(monitors, run):
-    """(kernels, params, states, adapters, objects), padded to MONITORS (in the reference mode more
-    may run); ``objects`` the monitor or its adapter, in order (which one stopped a run)."""
-    kernels, params, states, adapters, objects = [], [], [], [], []
+    """(kernels, params, states, objects), padded to MONITORS (in the reference mode more may run);
+    ``objects`` the monitor or its adapter, in order (which one stopped a run)."""
+    kernels, params, states, objects = [], [], [], []
     for monitor in monitors:
         if callable(getattr(monitor, "slot", None)):
             kernel, p, s = monitor.slot(run)
@@ -154,7 +154,6 @@ def _monitors(monitors, run):
         else:
             monitor.reset()
             kernel, p, s = MonitorAdapter(monitor), _NOTHING, np.zeros(1)
-            adapters.append(kernel)
             objects.append(kernel)
         kernels.append(kernel)
         params.append(p)
@@ -163,7 +162,7 @@ def _monitors(monitors, run):
         kernels.append(ready(no_monitor))
         params.append(_NOTHING)
         states.append(np.zeros(1))
-    return tuple(kernels), tuple(params), tuple(states), adapters, objects
+    return tuple(kernels), tuple(params), tuple(states), objects
 
 
 def _plant(plant, run):
@@ -200,8 +199,8 @@ def assemble(plant, controller, components: dict, run, grid: tuple, start: tuple
     sensor, feedback = _sensor(components["sensor"], run)
     actuator = _actuator(components["actuator"], run)
     safety, safety_work = _safety(components.get("safety"), run)
-    monitor_kernels, monitor_params, monitor_states, monitor_adapters, monitor_objects = \
-        _monitors(components.get("monitors", ()), run)
+    monitor_kernels, monitor_params, monitor_states, monitor_objects = _monitors(components.get("monitors", ()),
+                                                                                 run)
     step, model, (part_kernels, part_params, part_states), tau_p, plant_state, plant_work = _plant(plant, run)
     why_not = why_not_compiled(plant, controller, components)
     law_state, signals, applied, law_work = law_arrays
@@ -216,7 +215,7 @@ def assemble(plant, controller, components: dict, run, grid: tuple, start: tuple
                np.zeros((run.substeps, 3, n)))
     return Assembly(slots, params, states, tuple(_frozen(a) for a in grid), grid, record, buffers, float(run.dt),
                     float(options.max_speed), why_not,
-                    law_adapter=adapter, monitor_adapters=monitor_adapters, monitor_kernels=monitor_objects)
+                    law_adapter=adapter, monitors=monitor_objects)
 
 
 def run(assembly: Assembly, progress=None) -> tuple[int, int]:

@@ -192,7 +192,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
 def _monitor_stop(loop, t: float) -> Stop:
     """The Stop of the monitor that stopped the run."""
     j, code = int(loop.state("loop")[1]), int(loop.state("loop")[2])
-    monitor = loop.monitor_kernels[j]
+    monitor = loop.monitors[j]
     if isinstance(monitor, MonitorAdapter):
         return monitor.stop
     return monitor.stop_of(loop.states[12][j], code, t)
@@ -202,6 +202,7 @@ def _result(loop, controller, actuator, plant, task, info, funnel, upto: int, st
     """The run's Result from the loop's record and final states."""
     n = loop.buffers[0].shape[0]
     if isinstance(controller, HasKernel) and controller.law_kernel.compiled:
+        # an outside law kernel need not come from CompiledLaw, which reads its counters from a state
         counters = dict(controller.counters_of(loop.state("law"))) if hasattr(controller, "counters_of") else {}
         names = controller.law_kernel.signal_names
         signals = {name: loop.record[6][:, r, :] for r, name in enumerate(names)}

@@ -1,24 +1,27 @@
-"""Speed of a robustness campaign, end to end, as a ratio against a bare computed-torque loop.
+"""Speed of a robustness campaign as a user runs it, as a ratio against a bare computed-torque loop.
 
-Run: ``python benchmarks/bench_campaign.py [--runs 1000] [--workers 2]``. In one process it times:
+Run: ``python benchmarks/bench_campaign.py [--runs 2000] [--scenario paper] [--controllers ppf-ftsmc]
+[--workers 2] [--repeats 1]``. For each repeat it times, from process start to exit,
 
-1. the bare Pinocchio computed-torque RK4 loop of one 8-s run at 1 kHz (``bench_control.bare_loop``),
-   median of 6, three before and three after the campaigns;
-2. a campaign of the PPF-FTSMC on the ``paper`` scenario with the default distributions, on
-   ``--workers`` local processes, end to end: sampling, plants, simulation, metrics and SQLite
-   commits (no export), from a cold start of the workers;
-3. the same campaign with a few runs only, to separate the workers' start (task, compiled-code
-   cache) from the cost of a run.
+    exosmc campaign --runs R --controllers C --scenario S --workers W --out <temporary> --no-progress
 
-It prints core-seconds per run (wall time x workers) and the CPU seconds the workers and this
-process used, each as a ratio to the bare loop. Target: <= 0.25 end to end, goal 0.15.
+(sampling, plants, the runs side by side in lanes, metrics, SQLite commits, then the export:
+runs.csv, figures, summary, report), and the bare Pinocchio computed-torque RK4 loop of one 8-s run
+at 1 kHz (``bench_control.bare_loop``) three times before and three after it, in this process. It
+prints the core-seconds per (run, controller) (wall time x workers / rows) as a ratio to the bare
+loop's median, and the rows a minute.
+
+Targets (the lanes issue): ``paper``, PPF-FTSMC, 2000 runs on 2 workers at most 0.12x (goal 0.08x);
+``device`` at most 0.2x; ``--controllers all`` at most 0.15x a (run, controller).
+The compiled-code cache is filled by a small campaign first, so no repeat pays for compiling.
 """
 
 from __future__ import annotations
 
 import argparse
-import resource
+import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -29,60 +32,61 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_control import bare_loop  # noqa: E402
 
 import exosmc  # noqa: E402
-from exosmc.experiments.campaign import Campaign, run_campaign  # noqa: E402
+from exosmc.control import registry  # noqa: E402
 
 
-def cpu_seconds() -> float:
-    """CPU time of this process and of its finished children, s."""
-    me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
-
-
-def timed_campaign(runs: int, workers: int) -> tuple[float, float]:
-    """(wall s, CPU s) of a campaign of ``runs`` runs of the PPF-FTSMC on ``paper``."""
-    campaign = Campaign.create(seed=2023, controllers=["ppf-ftsmc"], scenario="paper")
+def campaign(runs: int, controllers: str, scenario: str, workers: int) -> float:
+    """Wall seconds of one ``exosmc campaign`` process, start to exit (it must succeed)."""
     with tempfile.TemporaryDirectory() as tmp:
-        cpu, start = cpu_seconds(), time.perf_counter()
-        run_campaign(campaign, Path(tmp) / "campaign", runs=runs, workers=workers, export=False)
-        return time.perf_counter() - start, cpu_seconds() - cpu
+        command = [sys.executable, "-c", "import sys; from exosmc.cli import main; sys.exit(main())", "campaign",
+                   "--runs", str(runs), "--controllers", controllers, "--scenario", scenario, "--workers",
+                   str(workers), "--out", str(Path(tmp) / "campaign"), "--no-progress"]
+        start = time.perf_counter()
+        done = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+        wall = time.perf_counter() - start
+        if done.returncode != 0:
+            raise SystemExit(f"the campaign failed ({done.returncode}): {done.stderr.strip()[-500:]}")
+        return wall
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=1000)
+    parser.add_argument("--runs", type=int, default=2000)
+    parser.add_argument("--scenario", default="paper")
+    parser.add_argument("--controllers", default="ppf-ftsmc")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=1)
     args = parser.parse_args()
+    count = len(registry.builtin_names()) if args.controllers == "all" else len(args.controllers.split(","))
 
     robot = exosmc.load_robot()
     task = exosmc.RectangleTask(robot)
     t = exosmc.sim.loop.sample_times(exosmc.SimOptions(), task, robot.n)
     q_d, dq_d, ddq_d = task.reference(t)
-    bare = []
 
-    def time_bare():
+    def time_bare() -> list[float]:
+        out = []
         for _ in range(3):
             start = time.perf_counter()
             bare_loop(robot.model, q_d, dq_d, ddq_d, 1e-3)
-            bare.append(time.perf_counter() - start)
+            out.append(time.perf_counter() - start)
+        return out
 
-    small = 2 * args.workers
-    timed_campaign(small, args.workers)  # fills the compiled-code cache, if it is empty
-    time_bare()  # before and after the campaigns: the machine's load changes over a minute
-    small_wall, small_cpu = timed_campaign(small, args.workers)
-    wall, cpu = timed_campaign(args.runs, args.workers)
-    time_bare()
-    bare_s = statistics.median(bare)
-    print(f"bare computed-torque RK4 loop, one 8-s run: {bare_s:.3f} s (median of {len(bare)}, "
-          f"{min(bare):.3f}-{max(bare):.3f} s)")
-    core = wall * args.workers / args.runs
-    marginal = (wall - small_wall) * args.workers / (args.runs - small)
-    print(f"campaign of {args.runs} runs on {args.workers} processes: {wall:.2f} s wall, {cpu:.2f} s CPU, "
-          f"{60 * args.runs / wall:.0f} runs/min")
-    print(f"  end to end: {core:.4f} core-s per run = {core / bare_s:.3f}x the bare loop "
-          f"(CPU: {cpu / args.runs:.4f} s per run = {cpu / args.runs / bare_s:.3f}x)")
-    print(f"  start of the workers: {small_wall:.2f} s wall for {small} runs; a run beyond it: "
-          f"{marginal:.4f} core-s = {marginal / bare_s:.3f}x the bare loop")
-    print("target: <= 0.25x end to end (goal 0.15x)")
+    campaign(2 * args.workers, args.controllers, args.scenario, args.workers)  # fills the compiled-code cache
+    print(f"exosmc campaign --runs {args.runs} --controllers {args.controllers} --scenario {args.scenario} "
+          f"--workers {args.workers}: {args.runs * count} rows, start to exit, export included")
+    ratios = []
+    for repeat in range(args.repeats):
+        bare = time_bare()
+        wall = campaign(args.runs, args.controllers, args.scenario, args.workers)
+        bare += time_bare()
+        bare_s = statistics.median(bare)
+        core = wall * args.workers / (args.runs * count)
+        ratios.append(core / bare_s)
+        print(f"  repeat {repeat + 1}: {wall:.1f} s wall, {60 * args.runs * count / wall:.0f} rows a minute; "
+              f"{core:.4f} core-s a row = {core / bare_s:.3f}x the bare loop ({bare_s:.3f} s, median of 6)")
+    if len(ratios) > 1:
+        print(f"  ratios: {', '.join(f'{r:.3f}' for r in ratios)} (median {statistics.median(ratios):.3f})")
     return 0
 
 

@@ -1,10 +1,15 @@
-"""A component's parameters as one read-only float64 array: the tables it needs, packed.
+"""A component's parameters as one read-only float64 array: the tables it needs, packed; and the
+arrays of many runs' components as one array with a row per run.
 
 Every slot kernel of the closed loop takes its parameters as one flat array (so that each slot
 kind has one signature whatever the component needs); :func:`pack` lays the tables out and
 :func:`table` gives table i back as a 2-D view inside a kernel:
 
     params = [count, rows_0, cols_0, ..., rows_c-1, cols_c-1, table_0 (row-major), table_1, ...]
+
+Runs side by side (lanes) keep each slot's arrays as :func:`lane_rows`: the runs' arrays end to
+end and where each starts, so that lane l's kernel gets exactly its own array (:func:`row`),
+whatever its length.
 """
 
 from __future__ import annotations
@@ -46,4 +51,23 @@ def unpack(params: np.ndarray) -> list[np.ndarray]:
     return [np.asarray(table(params, i)) for i in range(int(params[0]))]
 
 
-__all__ = ["pack", "table", "unpack"]
+def lane_rows(arrays, writable: bool = True) -> tuple:
+    """(flat, offsets): the 1-D float64 ``arrays`` end to end and their bounds, (L + 1,) int64;
+    ``flat`` read-only unless ``writable``."""
+    arrays = [np.ascontiguousarray(a, dtype=float).reshape(-1) for a in arrays]
+    offsets = np.zeros(len(arrays) + 1, dtype=np.int64)
+    np.cumsum([a.shape[0] for a in arrays], out=offsets[1:])
+    flat = np.concatenate(arrays) if arrays else np.zeros(0)
+    if not writable:
+        flat.setflags(write=False)
+    return flat, offsets
+
+
+def row(rows, l):
+    """Lane l's array of ``rows`` made by :func:`lane_rows` (a view)."""
+    return rows[0][rows[1][l]:rows[1][l + 1]]
+
+
+row = compile_kernel(row, inline="always")
+
+__all__ = ["lane_rows", "pack", "row", "table", "unpack"]

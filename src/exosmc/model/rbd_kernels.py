@@ -56,6 +56,7 @@ import math
 import numpy as np
 
 from exosmc.jit import AVAILABLE, compile_kernel
+from exosmc.simd import cosine, get, get2, inverse_root, put, sine
 
 #: Columns of a packed model row.
 PACKED_COLUMNS = 26
@@ -144,26 +145,27 @@ def _joint_rotations(model, q, work):
     """work[9i : 9i + 9] = R_placement(i) Rz(q_i), joint i's axes in its parent's, row-major."""
     n = model.shape[0] - 1
     for i in range(n):
-        c = math.cos(q[i])
-        s = math.sin(q[i])
+        qi = get(q, i)
+        c = cosine(qi)
+        s = sine(qi)
         k = 9 * i
         for r in range(3):
-            a = model[i, 3 * r]
-            b = model[i, 3 * r + 1]
+            a = get2(model, i, 3 * r)
+            b = get2(model, i, 3 * r + 1)
             # Rz(q) = [[c, -s, 0], [s, c, 0], [0, 0, 1]] mixes the first two columns only.
-            work[k + 3 * r] = a * c + b * s
-            work[k + 3 * r + 1] = b * c - a * s
-            work[k + 3 * r + 2] = model[i, 3 * r + 2]
+            put(work, k + 3 * r, a * c + b * s)
+            put(work, k + 3 * r + 1, b * c - a * s)
+            put(work, k + 3 * r + 2, get2(model, i, 3 * r + 2))
 
 
 def _force_to_parent(model, work, i, fx, fy, fz, tx, ty, tz):
     """A force (f, t) at joint i's origin, joint-i axes, expressed at joint i-1's origin in its axes:
     f' = R f, t' = R t + p x (R f), with R, p joint i's rotation (``work``) and placement offset."""
     k = 9 * i
-    r00, r01, r02 = work[k], work[k + 1], work[k + 2]
-    r10, r11, r12 = work[k + 3], work[k + 4], work[k + 5]
-    r20, r21, r22 = work[k + 6], work[k + 7], work[k + 8]
-    px, py, pz = model[i, _POS], model[i, _POS + 1], model[i, _POS + 2]
+    r00, r01, r02 = get(work, k), get(work, k + 1), get(work, k + 2)
+    r10, r11, r12 = get(work, k + 3), get(work, k + 4), get(work, k + 5)
+    r20, r21, r22 = get(work, k + 6), get(work, k + 7), get(work, k + 8)
+    px, py, pz = get2(model, i, _POS), get2(model, i, _POS + 1), get2(model, i, _POS + 2)
     ux = r00 * fx + r01 * fy + r02 * fz
     uy = r10 * fx + r11 * fy + r12 * fz
     uz = r20 * fx + r21 * fy + r22 * fz
@@ -186,20 +188,20 @@ def _rnea_passes(model, dq, ddq, with_ddq, tau_out, tau_base, work):
     forces = 9 * n
     wx = wy = wz = 0.0
     bx = by = bz = 0.0
-    ax = -model[n, _GRAVITY]
-    ay = -model[n, _GRAVITY + 1]
-    az = -model[n, _GRAVITY + 2]
+    ax = -get2(model, n, _GRAVITY)
+    ay = -get2(model, n, _GRAVITY + 1)
+    az = -get2(model, n, _GRAVITY + 2)
     # K = [b]x + [w]x [w]x maps a point r of the parent body to its acceleration relative to the
     # origin, b x r + w x (w x r): built once per body, applied to its com and to its child's origin.
     k00 = k01 = k02 = k10 = k11 = k12 = k20 = k21 = k22 = 0.0
     for i in range(n):
         k = 9 * i
-        r00, r01, r02 = work[k], work[k + 1], work[k + 2]
-        r10, r11, r12 = work[k + 3], work[k + 4], work[k + 5]
-        r20, r21, r22 = work[k + 6], work[k + 7], work[k + 8]
-        px, py, pz = model[i, _POS], model[i, _POS + 1], model[i, _POS + 2]
-        qd = dq[i]
-        qdd = ddq[i] if with_ddq else 0.0
+        r00, r01, r02 = get(work, k), get(work, k + 1), get(work, k + 2)
+        r10, r11, r12 = get(work, k + 3), get(work, k + 4), get(work, k + 5)
+        r20, r21, r22 = get(work, k + 6), get(work, k + 7), get(work, k + 8)
+        px, py, pz = get2(model, i, _POS), get2(model, i, _POS + 1), get2(model, i, _POS + 2)
+        qd = get(dq, i)
+        qdd = get(ddq, i) if with_ddq else 0.0
 
         # acceleration of this joint's origin (a point of the parent), then everything in the
         # joint's axes (R^T)
@@ -235,24 +237,24 @@ def _rnea_passes(model, dq, ddq, with_ddq, tau_out, tau_base, work):
         k21 = yz + bx
 
         # Newton-Euler for the body: F = m a_com, N = J b + w x J w + c x F about the joint origin.
-        m = model[i, _MASS]
-        cx, cy, cz = model[i, _COM], model[i, _COM + 1], model[i, _COM + 2]
+        m = get2(model, i, _MASS)
+        cx, cy, cz = get2(model, i, _COM), get2(model, i, _COM + 1), get2(model, i, _COM + 2)
         fx = m * (ax + (k00 * cx + k01 * cy + k02 * cz))
         fy = m * (ay + (k10 * cx + k11 * cy + k12 * cz))
         fz = m * (az + (k20 * cx + k21 * cy + k22 * cz))
-        j00, j01, j02 = model[i, _INERTIA], model[i, _INERTIA + 1], model[i, _INERTIA + 2]
-        j10, j11, j12 = model[i, _INERTIA + 3], model[i, _INERTIA + 4], model[i, _INERTIA + 5]
-        j20, j21, j22 = model[i, _INERTIA + 6], model[i, _INERTIA + 7], model[i, _INERTIA + 8]
+        j00, j01, j02 = get2(model, i, _INERTIA), get2(model, i, _INERTIA + 1), get2(model, i, _INERTIA + 2)
+        j10, j11, j12 = get2(model, i, _INERTIA + 3), get2(model, i, _INERTIA + 4), get2(model, i, _INERTIA + 5)
+        j20, j21, j22 = get2(model, i, _INERTIA + 6), get2(model, i, _INERTIA + 7), get2(model, i, _INERTIA + 8)
         hx = j00 * wx + j01 * wy + j02 * wz
         hy = j10 * wx + j11 * wy + j12 * wz
         hz = j20 * wx + j21 * wy + j22 * wz
         f = forces + 6 * i
-        work[f] = fx
-        work[f + 1] = fy
-        work[f + 2] = fz
-        work[f + 3] = (j00 * bx + j01 * by + j02 * bz) + (wy * hz - wz * hy) + (cy * fz - cz * fy)
-        work[f + 4] = (j10 * bx + j11 * by + j12 * bz) + (wz * hx - wx * hz) + (cz * fx - cx * fz)
-        work[f + 5] = (j20 * bx + j21 * by + j22 * bz) + (wx * hy - wy * hx) + (cx * fy - cy * fx)
+        put(work, f, fx)
+        put(work, f + 1, fy)
+        put(work, f + 2, fz)
+        put(work, f + 3, (j00 * bx + j01 * by + j02 * bz) + (wy * hz - wz * hy) + (cy * fz - cz * fy))
+        put(work, f + 4, (j10 * bx + j11 * by + j12 * bz) + (wz * hx - wx * hz) + (cz * fx - cx * fz))
+        put(work, f + 5, (j20 * bx + j21 * by + j22 * bz) + (wx * hy - wy * hx) + (cx * fy - cy * fx))
 
     # Backward: the force joint i transmits is its body's plus what its child transmits; a serial
     # chain needs only the running sum, moved to the parent's frame as (R f, R t + p x R f).
@@ -260,14 +262,14 @@ def _rnea_passes(model, dq, ddq, with_ddq, tau_out, tau_base, work):
     tx = ty = tz = 0.0
     for i in range(n - 1, -1, -1):
         f = forces + 6 * i
-        fx += work[f]
-        fy += work[f + 1]
-        fz += work[f + 2]
-        tx += work[f + 3]
-        ty += work[f + 4]
-        tz += work[f + 5]
-        qdd = ddq[i] if with_ddq else 0.0
-        tau_out[tau_base + i] = tz + model[i, _ARMATURE] * qdd
+        fx += get(work, f)
+        fy += get(work, f + 1)
+        fz += get(work, f + 2)
+        tx += get(work, f + 3)
+        ty += get(work, f + 4)
+        tz += get(work, f + 5)
+        qdd = get(ddq, i) if with_ddq else 0.0
+        put(tau_out, tau_base + i, tz + get2(model, i, _ARMATURE) * qdd)
         if i > 0:
             fx, fy, fz, tx, ty, tz = _force_to_parent(model, work, i, fx, fy, fz, tx, ty, tz)
 
@@ -287,10 +289,10 @@ def _crba_passes(model, work):
             # Move the composite of i+1 into frame i (R = R_{i+1}, p = p_{i+1}): h -> R h + m p,
             # I -> R I R^T + (2 (Rh.p) E - Rh p^T - p Rh^T) + m (|p|^2 E - p p^T).
             k = 9 * (i + 1)
-            r00, r01, r02 = work[k], work[k + 1], work[k + 2]
-            r10, r11, r12 = work[k + 3], work[k + 4], work[k + 5]
-            r20, r21, r22 = work[k + 6], work[k + 7], work[k + 8]
-            px, py, pz = model[i + 1, _POS], model[i + 1, _POS + 1], model[i + 1, _POS + 2]
+            r00, r01, r02 = get(work, k), get(work, k + 1), get(work, k + 2)
+            r10, r11, r12 = get(work, k + 3), get(work, k + 4), get(work, k + 5)
+            r20, r21, r22 = get(work, k + 6), get(work, k + 7), get(work, k + 8)
+            px, py, pz = get2(model, i + 1, _POS), get2(model, i + 1, _POS + 1), get2(model, i + 1, _POS + 2)
             gx = r00 * hx + r01 * hy + r02 * hz
             gy = r10 * hx + r11 * hy + r12 * hz
             gz = r20 * hx + r21 * hy + r22 * hz
@@ -317,24 +319,24 @@ def _crba_passes(model, work):
             hy = gy + m * py
             hz = gz + m * pz
         # Add body i: parallel-axis shift of its inertia from the centre of mass c to the origin.
-        mb = model[i, _MASS]
-        cx, cy, cz = model[i, _COM], model[i, _COM + 1], model[i, _COM + 2]
+        mb = get2(model, i, _MASS)
+        cx, cy, cz = get2(model, i, _COM), get2(model, i, _COM + 1), get2(model, i, _COM + 2)
         cc = cx * cx + cy * cy + cz * cz
         m += mb
         hx += mb * cx
         hy += mb * cy
         hz += mb * cz
-        i00 += model[i, _INERTIA] + mb * (cc - cx * cx)
-        i11 += model[i, _INERTIA + 4] + mb * (cc - cy * cy)
-        i22 += model[i, _INERTIA + 8] + mb * (cc - cz * cz)
+        i00 += get2(model, i, _INERTIA) + mb * (cc - cx * cx)
+        i11 += get2(model, i, _INERTIA + 4) + mb * (cc - cy * cy)
+        i22 += get2(model, i, _INERTIA + 8) + mb * (cc - cz * cz)
         # the packed inertia is symmetric up to rounding: average to keep D exactly symmetric
-        i01 += 0.5 * (model[i, _INERTIA + 1] + model[i, _INERTIA + 3]) - mb * cx * cy
-        i02 += 0.5 * (model[i, _INERTIA + 2] + model[i, _INERTIA + 6]) - mb * cx * cz
-        i12 += 0.5 * (model[i, _INERTIA + 5] + model[i, _INERTIA + 7]) - mb * cy * cz
+        i01 += 0.5 * (get2(model, i, _INERTIA + 1) + get2(model, i, _INERTIA + 3)) - mb * cx * cy
+        i02 += 0.5 * (get2(model, i, _INERTIA + 2) + get2(model, i, _INERTIA + 6)) - mb * cx * cz
+        i12 += 0.5 * (get2(model, i, _INERTIA + 5) + get2(model, i, _INERTIA + 7)) - mb * cy * cz
 
         # Column i: the force F = Ic S_i needed to spin the composite about z_i at unit rate,
         # F = (z x h, I z); D[j, i] = z_j . (torque of F in frame j) for every ancestor j.
-        work[d + i * (n + 1)] = i22 + model[i, _ARMATURE]
+        put(work, d + i * (n + 1), i22 + get2(model, i, _ARMATURE))
         fx = -hy
         fy = hx
         fz = 0.0
@@ -343,18 +345,18 @@ def _crba_passes(model, work):
         tz = i22
         for j in range(i, 1, -1):
             fx, fy, fz, tx, ty, tz = _force_to_parent(model, work, j, fx, fy, fz, tx, ty, tz)
-            work[d + (j - 1) * n + i] = tz
-            work[d + i * n + j - 1] = tz
+            put(work, d + (j - 1) * n + i, tz)
+            put(work, d + i * n + j - 1, tz)
         if i > 0:
             # into frame 0 only the z torque is needed (a third of the work of the steps above)
-            r00, r01, r02 = work[9], work[10], work[11]
-            r10, r11, r12 = work[12], work[13], work[14]
-            px, py = model[1, _POS], model[1, _POS + 1]
+            r00, r01, r02 = get(work, 9), get(work, 10), get(work, 11)
+            r10, r11, r12 = get(work, 12), get(work, 13), get(work, 14)
+            px, py = get2(model, 1, _POS), get2(model, 1, _POS + 1)
             ux = r00 * fx + r01 * fy + r02 * fz
             uy = r10 * fx + r11 * fy + r12 * fz
-            tz = work[15] * tx + work[16] * ty + work[17] * tz + (px * uy - py * ux)
-            work[d + i] = tz
-            work[d + i * n] = tz
+            tz = get(work, 15) * tx + get(work, 16) * ty + get(work, 17) * tz + (px * uy - py * ux)
+            put(work, d + i, tz)
+            put(work, d + i * n, tz)
 
 
 def _cholesky_solve(work, n, x):
@@ -367,29 +369,29 @@ def _cholesky_solve(work, n, x):
     d = 16 * n
     for j in range(n):
         rj = d + j * n
-        s = work[rj + j]
+        s = get(work, rj + j)
         for k in range(j):
-            s -= work[rj + k] * work[rj + k]
-        inv = 1.0 / math.sqrt(s) if s > 0.0 else math.nan
+            s -= get(work, rj + k) * get(work, rj + k)
+        inv = inverse_root(s)
         # store 1 / L[j, j]: the solves then multiply instead of dividing
-        work[rj + j] = inv
+        put(work, rj + j, inv)
         for i in range(j + 1, n):
             ri = d + i * n
-            s = work[ri + j]
+            s = get(work, ri + j)
             for k in range(j):
-                s -= work[ri + k] * work[rj + k]
-            work[ri + j] = s * inv
+                s -= get(work, ri + k) * get(work, rj + k)
+            put(work, ri + j, s * inv)
         # forward substitution L y = x, row j, as soon as L's row j is known
-        s = x[j]
+        s = get(x, j)
         for k in range(j):
-            s -= work[rj + k] * x[k]
-        x[j] = s * inv
+            s -= get(work, rj + k) * get(x, k)
+        put(x, j, s * inv)
     # back substitution L^T x = y
     for i in range(n - 1, -1, -1):
-        s = x[i]
+        s = get(x, i)
         for k in range(n - 1, i, -1):
-            s -= work[d + k * n + i] * x[k]
-        x[i] = s * work[d + i * (n + 1)]
+            s -= get(work, d + k * n + i) * get(x, k)
+        put(x, i, s * get(work, d + i * (n + 1)))
 
 
 def rnea(model, q, dq, ddq, tau_out, work):
@@ -456,7 +458,7 @@ def forward_dynamics(model, q, dq, tau, ddq_out, work):
     _rnea_passes(model, dq, dq, False, work, bias, work)  # ddq = 0: the second dq is never read
     _crba_passes(model, work)
     for i in range(n):
-        ddq_out[i] = tau[i] - work[bias + i]
+        put(ddq_out, i, get(tau, i) - get(work, bias + i))
     _cholesky_solve(work, n, ddq_out)
 
 

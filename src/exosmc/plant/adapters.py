@@ -20,7 +20,7 @@ from exosmc.plant.integrators import rk4_step_staged
 #: :func:`~exosmc.plant.kernels.plant_step` run by the interpreter, torque parts and all.
 interpreted_plant_step = interpreted(
     kernels.plant_step, rk4_plant_step=interpreted(
-        kernels.rk4_plant_step, plant_acceleration=interpreted(kernels.plant_acceleration)))
+        kernels.rk4_plant_step, plant_accelerations=interpreted(kernels.plant_accelerations)))
 
 
 def torque_part_adapter(part, n: int):
@@ -41,12 +41,14 @@ def plant_step_adapter(plant):
     """A plant-step kernel, in Python, for ``plant`` seen only through ``acceleration(t, q, dq, tau)``."""
     acceleration = plant.acceleration
 
-    def step(model, parts, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, work):
-        substeps = stage_tau.shape[0]
+    def step(models, parts, used, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, live, work):
+        substeps = stage_tau.shape[1]
         h = (times[1] - times[0]) / substeps
-        for j in range(substeps):
-            q_next, dq_next = rk4_step_staged(acceleration, times[k] + j * h, q, dq, stage_tau[j], h)
-            q[:], dq[:] = q_next, dq_next
+        for lane in np.flatnonzero(live):
+            for j in range(substeps):
+                q_next, dq_next = rk4_step_staged(acceleration, times[k] + j * h, q[lane], dq[lane],
+                                                  stage_tau[lane, j], h)
+                q[lane], dq[lane] = q_next, dq_next
 
     return step
 

@@ -17,102 +17,152 @@ import numpy as np
 
 from exosmc.jit import compile_kernel
 from exosmc.model import rbd_kernels
-from exosmc.packing import pack, table
+from exosmc.packing import pack, row, table
 from exosmc.plant.integrators import rk4_combine, rk4_stage
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_block
 from exosmc.plant.slots import PLANT_STEP_SIGNATURE
+from exosmc.simd import WIDTH
 
-#: n-vectors of scratch :func:`rk4_plant_step` uses before the dynamics' own.
-STEP_VECTORS = 11
-
-
-def workspace_size(n: int) -> int:
-    """Floats of scratch :func:`rk4_plant_step` needs for n joints."""
-    return STEP_VECTORS * n + rbd_kernels.workspace_size(n)
+#: n-vectors of scratch per lane the plant step uses: u, x, v2, v3, v4, a1 .. a4 and a part's torque.
+STEP_VECTORS = 10
+_U, _X, _V2, _V3, _V4, _A1, _A2, _A3, _A4, _TORQUE = range(STEP_VECTORS)
 
 
-def plant_acceleration(model, parts, part_params, part_states, t, q, dq, u, ddq_out, work):
-    """ddq of D(q) ddq + C(q, dq) dq + G(q) = u + sum of the torque parts, (n,) rad/s^2, written
-    into ``ddq_out``.
+def workspace(lanes: int, n: int) -> tuple:
+    """The plant step's scratch for ``lanes`` lanes of n joints: (vectors (STEP_VECTORS, lanes, n),
+    groups (G, 4, n, 4): the state, velocity, drive and acceleration of each group of
+    :data:`~exosmc.simd.WIDTH` lanes for the rigid-body kernels, their scratch (G, W, 4)), with
+    G = ceil(lanes / 4)."""
+    groups = -(-lanes // WIDTH)
+    return (np.zeros((STEP_VECTORS, lanes, n)), np.zeros((groups, 4, n, WIDTH)),
+            np.zeros((groups, rbd_kernels.workspace_size(n), WIDTH)))
 
-    model : (n + 1, 26) the true rigid body, packed; parts, part_params, part_states: the torque
-    parts' kernels (:data:`~exosmc.plant.slots.TORQUE_PART_SIGNATURE`), parameters and states, in
-    the plant's order; t s; q, dq (n,) rad, rad/s; u (n,) N m, the actuator torque plus tau_p;
-    work: scratch of 2 n + the dynamics' size.
+
+def lane_models(models: list) -> np.ndarray:
+    """The true rigid bodies of the lanes, each (n + 1, 26) packed, as the rigid-body kernels take
+    them over lanes: (G, n + 1, 26, 4), read-only; a group's unused lanes repeat the last model."""
+    groups = -(-len(models) // WIDTH)
+    padded = list(models) + [models[-1]] * (groups * WIDTH - len(models))
+    stacked = np.stack([np.stack(padded[g * WIDTH:(g + 1) * WIDTH], axis=-1) for g in range(groups)])
+    stacked = np.ascontiguousarray(stacked, dtype=float)
+    stacked.setflags(write=False)
+    return stacked
+
+
+def plant_accelerations(models, parts, used, part_params, part_states, t, x, v, u, live, work, a_out):
+    """Per lane l: ddq of D(q) ddq + C(q, dq) dq + G(q) = u + sum of the torque parts, at x[l], v[l],
+    written into a_out[l] (rad/s^2); lanes not ``live`` are not asked of their parts.
+
+    models : (G, n + 1, 26, 4) the true rigid bodies over lanes (:func:`lane_models`); parts, the
+    first ``used`` of which are called, part_params, part_states: the torque parts' kernels (:data:`~exosmc.plant.slots.TORQUE_PART_SIGNATURE`)
+    and, per part, every lane's parameters and state (:func:`~exosmc.packing.lane_rows`); t s; x, v (lanes, n) rad, rad/s; u (lanes,
+    n) N m, the actuator torque plus tau_p; live (lanes,) 1.0 for a lane that goes on; work: the
+    :func:`workspace`. The rigid body is one kernel (:func:`exosmc.model.rbd_kernels.forward_dynamics`)
+    over every group of four lanes, each lane's bits those of the kernel on that lane alone.
     """
-    n = q.shape[0]
-    drive, torque = work[:n], work[n:2 * n]
-    for i in range(n):
-        drive[i] = u[i]
-    for j in range(len(parts)):
-        parts[j](part_params[j], part_states[j], t, q, dq, torque)
+    vectors, groups, dynamics = work
+    torque = vectors[_TORQUE]
+    lanes, n = x.shape
+    for l in range(lanes):
+        g, j = l // WIDTH, l % WIDTH
+        if live[l] != 0.0:
+            for i in range(n):
+                groups[g, 2, i, j] = u[l, i]
+            for p in range(used):
+                parts[p](row(part_params[p], l), row(part_states[p], l), t, x[l], v[l], torque[l])
+                for i in range(n):
+                    if torque[l, i] != 0.0:  # adding 0.0 would change nothing but a -0.0
+                        groups[g, 2, i, j] += torque[l, i]
         for i in range(n):
-            if torque[i] != 0.0:  # adding 0.0 would change nothing but a -0.0
-                drive[i] += torque[i]
-    rbd_kernels.forward_dynamics(model, q, dq, drive, ddq_out, work[2 * n:])
+            groups[g, 0, i, j] = x[l, i]
+            groups[g, 1, i, j] = v[l, i]
+    for g in range(groups.shape[0]):
+        rbd_kernels.forward_dynamics(models[g], groups[g, 0], groups[g, 1], groups[g, 2], groups[g, 3], dynamics[g])
+    for l in range(lanes):
+        g, j = l // WIDTH, l % WIDTH
+        for i in range(n):
+            a_out[l, i] = groups[g, 3, i, j]
 
 
-plant_acceleration = compile_kernel(plant_acceleration, inline="always")
+plant_accelerations = compile_kernel(plant_accelerations, inline="always")
 
 
-def rk4_plant_step(model, parts, part_params, part_states, t, q, dq, tau, tau_p, h, work):
-    """One Runge-Kutta step of the plant from t s, in place on q, dq.
+def _drive(stage_tau, tau_p, j, row, stage, live, u):
+    """u[l] = the actuator's torque at a stage of substep j plus tau_p's (row ``row`` of the lane's
+    block of tau_p stages), for every live lane."""
+    lanes, n = u.shape
+    for l in range(lanes):
+        if live[l] != 0.0:
+            for i in range(n):
+                u[l, i] = stage_tau[l, j, stage, i] + tau_p[l, 1 + (row * 3 + stage) * n + i]
 
-    tau : (3, n) N m, the actuator torque at the step's start, middle and end; tau_p : (3, n) N m,
-    the time-only torques at the same times (a row block of
-    :func:`~exosmc.plant.parts.perturbation.perturbation_block`); the parts as in
-    :func:`plant_acceleration`; h s; work: :func:`workspace_size`.
+
+_drive = compile_kernel(_drive, inline="always")
+
+
+def rk4_plant_step(models, parts, used, part_params, part_states, t, q, dq, stage_tau, j, tau_p, row, h, live, work):
+    """One Runge-Kutta step of every live lane from t s, in place on q, dq (lanes, n).
+
+    stage_tau : (lanes, substeps, 3, n) N m, the actuator's torque at the start, middle and end of
+    each substep (this step is substep j); tau_p : the plant step's state (lanes, S), whose row
+    ``row`` of stage torques is this step's; h s; the rest as in :func:`plant_accelerations`.
     """
-    n = q.shape[0]
-    u, x = work[0:n], work[n:2 * n]
-    v2, v3, v4 = work[2 * n:3 * n], work[3 * n:4 * n], work[4 * n:5 * n]
-    a1, a2, a3, a4 = work[5 * n:6 * n], work[6 * n:7 * n], work[7 * n:8 * n], work[8 * n:9 * n]
-    rest = work[9 * n:]
+    vectors = work[0]
+    u, x, v2, v3, v4 = vectors[_U], vectors[_X], vectors[_V2], vectors[_V3], vectors[_V4]
+    a1, a2, a3, a4 = vectors[_A1], vectors[_A2], vectors[_A3], vectors[_A4]
+    lanes = q.shape[0]
     half = 0.5 * h
-    for i in range(n):
-        u[i] = tau[0, i] + tau_p[0, i]
-    plant_acceleration(model, parts, part_params, part_states, t, q, dq, u, a1, rest)
-    rk4_stage(q, dq, dq, a1, half, x, v2)
-    for i in range(n):
-        u[i] = tau[1, i] + tau_p[1, i]
-    plant_acceleration(model, parts, part_params, part_states, t + half, x, v2, u, a2, rest)
-    rk4_stage(q, dq, v2, a2, half, x, v3)
-    plant_acceleration(model, parts, part_params, part_states, t + half, x, v3, u, a3, rest)
-    rk4_stage(q, dq, v3, a3, h, x, v4)
-    for i in range(n):
-        u[i] = tau[2, i] + tau_p[2, i]
-    plant_acceleration(model, parts, part_params, part_states, t + h, x, v4, u, a4, rest)
-    rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h, q, dq)
+    _drive(stage_tau, tau_p, j, row, 0, live, u)
+    plant_accelerations(models, parts, used, part_params, part_states, t, q, dq, u, live, work, a1)
+    for l in range(lanes):
+        if live[l] != 0.0:
+            rk4_stage(q[l], dq[l], dq[l], a1[l], half, x[l], v2[l])
+    _drive(stage_tau, tau_p, j, row, 1, live, u)
+    plant_accelerations(models, parts, used, part_params, part_states, t + half, x, v2, u, live, work, a2)
+    for l in range(lanes):
+        if live[l] != 0.0:
+            rk4_stage(q[l], dq[l], v2[l], a2[l], half, x[l], v3[l])
+    plant_accelerations(models, parts, used, part_params, part_states, t + half, x, v3, u, live, work, a3)
+    for l in range(lanes):
+        if live[l] != 0.0:
+            rk4_stage(q[l], dq[l], v3[l], a3[l], h, x[l], v4[l])
+    _drive(stage_tau, tau_p, j, row, 2, live, u)
+    plant_accelerations(models, parts, used, part_params, part_states, t + h, x, v4, u, live, work, a4)
+    for l in range(lanes):
+        if live[l] != 0.0:
+            rk4_combine(q[l], dq[l], v2[l], v3[l], v4[l], a1[l], a2[l], a3[l], a4[l], h, q[l], dq[l])
 
 
 rk4_plant_step = compile_kernel(rk4_plant_step)
 
 
-def plant_step(model, parts, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, work):
-    """The plant from sample k to k + 1, in place on q, dq (n,): ``stage_tau.shape[0]`` RK4 steps
-    under the actuator's torque ``stage_tau`` (substeps, 3, n) N m at every stage.
+def plant_step(models, parts, used, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, live, work):
+    """Every live lane's plant from sample k to k + 1, in place on q, dq (lanes, n):
+    ``stage_tau.shape[1]`` RK4 steps under the actuator's torque ``stage_tau`` (lanes, substeps, 3,
+    n) N m at every stage.
 
-    tau_p : the packed tables of :func:`~exosmc.plant.parts.perturbation.perturbation_block`
-    (:func:`pack_perturbation`); state : :func:`step_state_size` floats, the block of tau_p in use
-    (its index, then its stage torques), formed as the run reaches it; times : (m,) s the sample
-    grid (uniform); work : :func:`workspace_size`.
+    tau_p : each lane's tables (lane rows) of :func:`~exosmc.plant.parts.perturbation.perturbation_block`
+    (:func:`pack_perturbation`); state : (lanes, :func:`step_state_size`), each lane's block of
+    tau_p in use (its index, then its stage torques), formed as the run reaches it; times : (m,) s
+    the sample grid (uniform); live : (lanes,) 1.0 for a lane that goes on; work : :func:`workspace`.
     """
-    substeps = stage_tau.shape[0]
-    n = q.shape[0]
+    lanes, n = q.shape
+    substeps = stage_tau.shape[1]
     h = (times[1] - times[0]) / substeps
-    stages = state[1:].reshape((BLOCK * substeps, 3, n))
     block = k // BLOCK
-    if block != int(state[0]) - 1:
-        start = block * BLOCK
-        perturbation_block(table(tau_p, 0), table(tau_p, 1), table(tau_p, 2), table(tau_p, 3)[0], table(tau_p, 4),
-                           table(tau_p, 5)[0, 0], times, start, min(BLOCK, times.shape[0] - 1 - start), h, substeps,
-                           stages)
-        state[0] = block + 1.0
+    for l in range(lanes):
+        if live[l] != 0.0 and block != int(state[l, 0]) - 1:
+            start = block * BLOCK
+            p = row(tau_p, l)
+            perturbation_block(table(p, 0), table(p, 1), table(p, 2), table(p, 3)[0], table(p, 4), table(p, 5)[0, 0],
+                               times, start, min(BLOCK, times.shape[0] - 1 - start), h, substeps,
+                               state[l, 1:].reshape((BLOCK * substeps, 3, n)))
+            state[l, 0] = block + 1.0
     base = (k - block * BLOCK) * substeps
     t = times[k]
     for j in range(substeps):
-        rk4_plant_step(model, parts, part_params, part_states, t + j * h, q, dq, stage_tau[j], stages[base + j], h,
-                       work)
+        rk4_plant_step(models, parts, used, part_params, part_states, t + j * h, q, dq, stage_tau, j, state, base + j,
+                       h, live, work)
 
 
 plant_step = compile_kernel(plant_step, PLANT_STEP_SIGNATURE)

@@ -27,20 +27,28 @@ from exosmc.jit import compile_kernel
 TORQUE_PARTS = 4
 
 _input = types.Array(float64, 1, "C", readonly=True)
-_model = types.Array(float64, 2, "C", readonly=True)
-_vector = float64[::1]
+_vector, _lanes = float64[::1], float64[:, ::1]
 
 #: The signature of a torque part's kernel (see the module docstring).
 TORQUE_PART_SIGNATURE = types.void(_input, _vector, float64, _input, _input, _vector)
 TORQUE_PART = types.FunctionType(TORQUE_PART_SIGNATURE)
-#: The tuples of the plant step: the parts' kernels, their parameters and their states.
+#: Every lane's array of one slot, end to end, and where each starts (:func:`exosmc.packing.lane_rows`).
+LANE_INPUTS = types.Tuple([_input, int64[::1]])
+LANE_STATES = types.Tuple([_vector, int64[::1]])
+#: The tuples of the plant step: the parts' kernels, their parameters and their states (lane rows).
 PART_KERNELS = types.UniTuple(TORQUE_PART, TORQUE_PARTS)
-PART_ARRAYS = types.UniTuple(_input, TORQUE_PARTS)
-PART_STATES = types.UniTuple(_vector, TORQUE_PARTS)
+PART_ARRAYS = types.UniTuple(LANE_INPUTS, TORQUE_PARTS)
+PART_STATES = types.UniTuple(LANE_STATES, TORQUE_PARTS)
+#: The plant step's scratch (:func:`exosmc.plant.kernels.workspace`).
+STEP_WORK = types.Tuple([float64[:, :, ::1], float64[:, :, :, ::1], float64[:, :, ::1]])
 
-#: plant_step(model, parts, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, work)
-PLANT_STEP_SIGNATURE = types.void(_model, PART_KERNELS, PART_ARRAYS, PART_STATES, _input, _vector, int64, _input,
-                                  _vector, _vector, float64[:, :, ::1], _vector)
+#: plant_step(models, parts, used, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, live, work),
+#: every lane at once: models (G, n + 1, 26, 4); used: the parts called (the first of the tuple); tau_p lane rows; state, q, dq (lanes, .); stage_tau
+#: (lanes, substeps, 3, n); live (lanes,) (see :func:`exosmc.plant.kernels.plant_step`).
+PLANT_STEP_SIGNATURE = types.void(types.Array(float64, 4, "C", readonly=True), PART_KERNELS, int64, PART_ARRAYS,
+                                  PART_STATES,
+                                  LANE_INPUTS, _lanes, int64, _input, _lanes, _lanes, float64[:, :, :, ::1], _input,
+                                  STEP_WORK)
 PLANT_STEP = types.FunctionType(PLANT_STEP_SIGNATURE)
 
 
@@ -57,7 +65,7 @@ _EMPTY.setflags(write=False)
 
 
 def padded_parts(parts: list) -> tuple:
-    """(kernels, params, states): ``parts`` [(kernel, params, state), ...] padded with
+    """(kernels, params, states) of one run: ``parts`` [(kernel, params, state), ...] padded with
     :func:`no_torque` to :data:`TORQUE_PARTS` places (ValueError beyond)."""
     if len(parts) > TORQUE_PARTS:
         raise ValueError(f"a plant has at most {TORQUE_PARTS} torque parts with kernels, not {len(parts)}")
@@ -66,5 +74,5 @@ def padded_parts(parts: list) -> tuple:
     return tuple(kernels), tuple(params), tuple(states)
 
 
-__all__ = ["PART_ARRAYS", "PART_KERNELS", "PART_STATES", "PLANT_STEP", "PLANT_STEP_SIGNATURE", "TORQUE_PART",
+__all__ = ["LANE_INPUTS", "LANE_STATES", "PART_ARRAYS", "PART_KERNELS", "PART_STATES", "PLANT_STEP", "PLANT_STEP_SIGNATURE", "STEP_WORK", "TORQUE_PART",
            "TORQUE_PARTS", "TORQUE_PART_SIGNATURE", "no_torque", "padded_parts"]

@@ -20,11 +20,11 @@ from numba.core.errors import NumbaExperimentalFeatureWarning
 from exosmc.control.kernel import HasKernel, LawKernel
 from exosmc.interrupts import checkpoint
 from exosmc.jit import ready
-from exosmc.packing import pack
+from exosmc.packing import lane_rows, pack
 from exosmc.plant import kernels as plant_kernels
 from exosmc.plant.adapters import interpreted_plant_step, plant_step_adapter
 from exosmc.plant.kernels import no_perturbation, pack_perturbation
-from exosmc.plant.slots import padded_parts
+from exosmc.plant.slots import no_torque, padded_parts
 from exosmc.sim import closed_loop as body
 from exosmc.sim.adapters import LawAdapter, MonitorAdapter, actuator_adapter, sensor_adapter
 from exosmc.sim.closed_loop import GOING, LOOP_STATE
@@ -44,11 +44,12 @@ STATE_PLACES = {"law": 0, "safety": 6, "actuator": 8, "loop": 13}
 
 @dataclass
 class Assembly:
-    """Everything one run of the body takes, and how to read the run back.
+    """One run's slots, before it runs in :class:`Lanes`.
 
-    ``slots``, ``params``, ``states``, ``grid``, ``record`` and ``buffers`` are the body's
-    arguments (:func:`exosmc.sim.closed_loop.closed_loop`); ``why_not`` names the first component
-    without a kernel (None: every slot has one); ``compiled`` whether the compiled body runs.
+    ``slots``, ``params``, ``states`` and ``buffers`` are one lane's part of the body's arguments
+    (:func:`exosmc.sim.closed_loop.closed_loop`), without the lane axis; ``why_not`` names the first
+    component without a kernel (None: every slot has one); ``compiled`` whether the compiled body
+    runs.
     """
 
     slots: tuple
@@ -65,10 +66,8 @@ class Assembly:
     law_adapter: LawAdapter | None = None
     #: The monitors in their places (a kernel one, or the adapter of a Python one): which stopped a run.
     monitors: list = field(default_factory=list)
-
-    def state(self, slot: str) -> np.ndarray:
-        """The run's final state of one slot: ``"law"``, ``"safety"``, ``"actuator"`` or ``"loop"``."""
-        return self.states[STATE_PLACES[slot]]
+    #: The controller's own (state, signals, previous torque, work), written back after a single run.
+    own_law: tuple | None = None
 
 
 def why_not_compiled(plant, controller, components: dict) -> str | None:
@@ -166,13 +165,13 @@ def _monitors(monitors, run):
 
 
 def _plant(plant, run):
-    """(plant step, model, parts (kernels, params, states), tau_p, step state, work)."""
+    """(plant step, model, parts (kernels, params, states), tau_p, step state, None): the plant's
+    slot for one run (its scratch is the lanes')."""
     n, substeps = run.n, run.substeps
     state = np.zeros(plant_kernels.step_state_size(n, substeps))
-    work = np.zeros(plant_kernels.workspace_size(n))
     if not callable(getattr(plant, "kernel", None)):  # a plant that is only acceleration(t, q, dq, tau)
         parts = padded_parts([])
-        return plant_step_adapter(plant), plant.robot.tables, parts, pack_perturbation(*no_perturbation(n)), state, work
+        return plant_step_adapter(plant), plant.robot.tables, parts, pack_perturbation(*no_perturbation(n)), state, None
     compiled = plant.kernel_blocker() is None
     pk = plant.kernel()
     listed = [(kernel, params, np.zeros(size)) for kernel, params, size in pk.parts]
@@ -182,19 +181,19 @@ def _plant(plant, run):
     else:
         parts = padded_parts(listed)
     step = ready(plant_kernels.plant_step) if compiled else interpreted_plant_step
-    return step, pk.model, parts, pk.perturbation, state, work
+    return step, pk.model, parts, pk.perturbation, state, None
 
 
 def assemble(plant, controller, components: dict, run, grid: tuple, start: tuple, options,
              own_law_arrays: bool = True):
-    """The run's :class:`Assembly`.
+    """The run's :class:`Assembly` (its slots; it runs in :class:`Lanes`, alone or beside others).
 
     components : ``sensor``, ``actuator``, ``safety``, ``monitors``; run : its
     :class:`~exosmc.sim.slots.RunFacts`; grid : (times, q_d, dq_d, ddq_d); start : (q0, dq0);
-    options : its :class:`~exosmc.sim.SimOptions`; own_law_arrays : run the law on the controller's
-    own arrays (a single run, so the controller reads it back) or on fresh ones (a thread of a batch).
+    options : its :class:`~exosmc.sim.SimOptions`; own_law_arrays : the law's final state, signals
+    and previous torque are copied back into the controller's own arrays after the run (a single
+    run, so the controller reads it back), or not (a run of a batch).
     """
-    n, m = run.n, run.samples
     law, nominal, gains, law_arrays, adapter = _law(controller, run, own_law_arrays)
     sensor, feedback = _sensor(components["sensor"], run)
     actuator = _actuator(components["actuator"], run)
@@ -210,40 +209,179 @@ def assemble(plant, controller, components: dict, run, grid: tuple, start: tuple
     states = (law_state, signals, applied, law_work, sensor[2], feedback[2], safety[2], safety_work, actuator[2],
               plant_state, part_states, plant_work, monitor_states, np.zeros(LOOP_STATE))
     q0, dq0 = start
-    record = tuple(np.empty((m, n)) for _ in range(6)) + (np.full((m, signals.shape[0], n), np.nan),)
-    buffers = (np.array(q0, dtype=float), np.array(dq0, dtype=float), np.zeros(n), np.zeros(n), np.zeros(n),
+    buffers = (np.array(q0, dtype=float), np.array(dq0, dtype=float), np.zeros(n := run.n), np.zeros(n), np.zeros(n),
                np.zeros((run.substeps, 3, n)))
-    return Assembly(slots, params, states, tuple(_frozen(a) for a in grid), grid, record, buffers, float(run.dt),
-                    float(options.max_speed), why_not,
-                    law_adapter=adapter, monitors=monitor_objects)
+    return Assembly(slots, params, states, tuple(_frozen(a) for a in grid), grid, None, buffers, float(run.dt),
+                    float(options.max_speed), why_not, law_adapter=adapter, monitors=monitor_objects,
+                    own_law=law_arrays if own_law_arrays and adapter is None else None)
 
 
-def run(assembly: Assembly, progress=None) -> tuple[int, int]:
-    """The body over the whole run, a chunk at a time: (code, k) as the body returns them (code
-    :data:`~exosmc.sim.closed_loop.GOING` with k the number of samples when it went to its end)."""
-    function = body.closed_loop if assembly.compiled else body.interpreted_body
-    slots = assembly.slots
-    if assembly.compiled:
+def batch_key(assembly: Assembly) -> tuple:
+    """What runs must share to run as lanes of one call: every slot's kernel, the mode, the sample
+    grid (the same reference arrays), dt and the divergence bound."""
+    law, sensor, feedback, safety, actuator, step, parts, monitors = assembly.slots
+    return (assembly.compiled, *(id(k) for k in (law, sensor, feedback, safety, actuator, step)),
+            tuple(id(k) for k in parts), tuple(id(k) for k in monitors), assembly.grid[0].shape[0],
+            *(id(r) for r in assembly.reference[1:]), assembly.dt, assembly.max_speed, assembly.buffers[5].shape,
+            assembly.params[1].shape, assembly.states[1].shape, assembly.states[0].shape, assembly.states[3].shape,
+            assembly.states[9].shape)
+
+
+def _stacked(arrays) -> np.ndarray:
+    return np.ascontiguousarray(np.stack(arrays))
+
+
+class Lanes:
+    """Runs side by side in one call of the body: every run's slot arrays with a lane axis.
+
+    Parameters
+    ----------
+    assemblies : list of Assembly
+        The runs, with one :func:`batch_key` (ValueError otherwise).
+    """
+
+    def __init__(self, assemblies: list):
+        if not assemblies:
+            raise ValueError("Lanes: no runs")
+        key = batch_key(assemblies[0])
+        for a in assemblies[1:]:
+            if batch_key(a) != key:
+                raise ValueError("Lanes: the runs do not share their kernels, sample grid and options")
+        self.assemblies = list(assemblies)
+        first = assemblies[0]
+        self.compiled, self.slots, self.grid, self.reference = first.compiled, first.slots, first.grid, first.reference
+        self.dt, self.max_speed = first.dt, first.max_speed
+        count = len(assemblies)
+        n = first.buffers[0].shape[0]
+        m = first.grid[0].shape[0]
+        column = list(zip(*(a.params for a in assemblies)))
+        parts = list(zip(*(a.params[7] for a in assemblies)))
+        monitors = list(zip(*(a.params[9] for a in assemblies)))
+        self.params = (first.params[0], first.params[1], *(lane_rows(c, writable=False) for c in column[2:6]),
+                       plant_kernels.lane_models(column[6]), tuple(lane_rows(c, writable=False) for c in parts),
+                       lane_rows(column[8], writable=False), tuple(lane_rows(c, writable=False) for c in monitors),
+                       np.array([_in_use(first.slots[6], no_torque), _in_use(first.slots[7], no_monitor)]))
+        column = list(zip(*(a.states for a in assemblies)))
+        self._sizes = {place: [len(a.states[place]) for a in assemblies] for place in (4, 5, 6, 7, 8)}
+        self._monitor_sizes = [[len(a.states[12][j]) for a in assemblies] for j in range(len(first.states[12]))]
+        self.states = (_stacked(column[0]), _stacked(column[1]), _stacked(column[2]), _stacked(column[3]),
+                       *(lane_rows(c) for c in column[4:9]), _stacked(column[9]),
+                       tuple(lane_rows(c) for c in zip(*column[10])), plant_kernels.workspace(count, n),
+                       tuple(lane_rows(c) for c in zip(*column[12])), _stacked(column[13]))
+        signals = first.states[1].shape[0]
+        self.record = tuple(np.empty((count, m, n)) for _ in range(6)) + (np.full((count, m, signals, n), np.nan),)
+        self.buffers = tuple(_stacked([a.buffers[i] for a in assemblies]) for i in range(6))
+        self.live = np.ones(count)
+        self.ends = np.zeros((count, 2), dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.assemblies)
+
+    def lane(self, l: int) -> "LaneView":
+        """Run l as it ended: its final states, buffers and record (views into the lanes)."""
+        return LaneView(self, l)
+
+
+@dataclass
+class LaneView:
+    """One run of :class:`Lanes` after the call, read as a single run's :class:`Assembly` is."""
+
+    lanes: Lanes
+    l: int
+
+    @property
+    def assembly(self) -> Assembly:
+        return self.lanes.assemblies[self.l]
+
+    @property
+    def buffers(self) -> tuple:
+        return tuple(b[self.l] for b in self.lanes.buffers)
+
+    @property
+    def record(self) -> tuple:
+        return tuple(r[self.l] for r in self.lanes.record)
+
+    @property
+    def reference(self) -> tuple:
+        return self.lanes.reference
+
+    @property
+    def law_adapter(self):
+        return self.assembly.law_adapter
+
+    @property
+    def monitors(self) -> list:
+        return self.assembly.monitors
+
+    def monitor_state(self, j: int) -> np.ndarray:
+        """The final state of the monitor in place j."""
+        return row_of(self.lanes.states[12][j], self.l)
+
+    def state(self, slot: str) -> np.ndarray:
+        """The run's final state of one slot: ``"law"``, ``"safety"``, ``"actuator"`` or ``"loop"``."""
+        place = STATE_PLACES[slot]
+        found = self.lanes.states[place]
+        return row_of(found, self.l) if isinstance(found, tuple) else found[self.l]
+
+    @property
+    def end(self) -> tuple[int, int]:
+        """(code, k) of the run's end, as :func:`run` returns them."""
+        return int(self.lanes.ends[self.l, 0]), int(self.lanes.ends[self.l, 1])
+
+
+def _in_use(kernels: tuple, filler) -> int:
+    """How many places of a padded tuple of kernels come before its first filler."""
+    filler = ready(filler)
+    used = 0
+    while used < len(kernels) and kernels[used] is not filler:
+        used += 1
+    return used
+
+
+def row_of(rows: tuple, l: int) -> np.ndarray:
+    """Lane l's array of lane rows (Python side of :func:`exosmc.packing.row`)."""
+    flat, offsets = rows
+    return flat[offsets[l]:offsets[l + 1]]
+
+
+def run(lanes: Lanes, progress=None, on_end=None) -> None:
+    """The body over every lane's whole run, a chunk at a time; each lane's end is in
+    ``lanes.ends`` (code :data:`~exosmc.sim.closed_loop.GOING` with k the number of samples when
+    it went to its end). progress(done, total) gets the samples done; on_end(l) is called as each
+    lane ends (between chunks)."""
+    function = body.closed_loop if lanes.compiled else body.interpreted_body
+    slots = lanes.slots
+    if lanes.compiled:
         ready(body.closed_loop)
     elif slots[5] is plant_kernels.plant_step:
         # interpreted, the plant step too: a compiled call from Python would type its tuple of part
         # kernels at every sample (about 1 ms); its own code interpreted calls the same kernels
         slots = slots[:5] + (interpreted_plant_step,) + slots[6:]
-    chunk = COMPILED_CHUNK if assembly.compiled else REFERENCE_CHUNK
-    steps = assembly.grid[0].shape[0] - 1
-    a = assembly
-    k, code = 0, GOING
-    while k <= steps:
+    chunk = COMPILED_CHUNK if lanes.compiled else REFERENCE_CHUNK
+    steps = lanes.grid[0].shape[0] - 1
+    k, going = 0, len(lanes)
+    ended = set()
+    while k <= steps and going:
         last = min(k + chunk, steps + 1)
         with warnings.catch_warnings():  # typing the slots: first-class functions are "experimental" (known)
             warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
-            code, k = function(slots, a.params, a.states, a.grid, a.record, a.buffers, a.dt, a.max_speed, k, last)
-        if code != GOING:
-            break
-        checkpoint()
+            going = function(slots, lanes.params, lanes.states, lanes.grid, lanes.record, lanes.buffers, lanes.dt,
+                             lanes.max_speed, k, last, lanes.live, lanes.ends)
+        k = last
+        if on_end is not None:
+            for l in np.flatnonzero(lanes.live == 0.0):
+                if l not in ended:
+                    ended.add(int(l))
+                    on_end(int(l))
+        if going:
+            checkpoint()
         if progress is not None:
             progress(min(k, steps), steps)
-    return code, k
+    for a, l in zip(lanes.assemblies, range(len(lanes))):
+        if a.own_law is not None:  # a single run: the controller reads its law's state back
+            for own, stacked in zip(a.own_law[:3], lanes.states[:3]):
+                own[...] = stacked[l]
 
 
-__all__ = ["Assembly", "COMPILED_CHUNK", "REFERENCE_CHUNK", "assemble", "run", "why_not_compiled"]
+__all__ = ["Assembly", "COMPILED_CHUNK", "LaneView", "Lanes", "REFERENCE_CHUNK", "assemble", "batch_key", "run",
+           "why_not_compiled"]

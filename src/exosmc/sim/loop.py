@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -21,8 +22,8 @@ from exosmc.schema import OptionError, plain, to_table
 from exosmc.sim import closed_loop
 from exosmc.sim.actuators import DeviceActuator
 from exosmc.sim.adapters import MonitorAdapter
-from exosmc.sim.assembly import assemble
-from exosmc.sim.assembly import run as run_loop
+from exosmc.sim.assembly import Lanes, assemble
+from exosmc.sim.assembly import run as run_lanes
 from exosmc.sim.faults import DRIVE_KINDS, ENCODER_KINDS, check_faults, fault_events, fault_table, load_steps
 from exosmc.sim.monitors import DivergenceMonitor, Stop
 from exosmc.sim.options import SimOptions
@@ -115,13 +116,58 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     ValueError
         For an out-of-range option or an initial error outside the funnel.
     """
-    options = resolve_options(options, dt=dt, substeps=substeps, torque_limit=torque_limit,
-                              initial_error=initial_error, duration=duration, max_speed=max_speed,
-                              on_divergence=on_divergence, loop=loop)
+    prepared = prepare(plant, controller, task, options=resolve_options(
+        options, dt=dt, substeps=substeps, torque_limit=torque_limit, initial_error=initial_error, duration=duration,
+        max_speed=max_speed, on_divergence=on_divergence, loop=loop),
+        components={"sensor": sensor, "actuator": actuator, "monitors": monitors, "safety": safety, "faults": faults},
+        rng=rng, reference=reference, own_law_arrays=own_law_arrays)
+    lanes = Lanes([prepared.assembly])
+    run_lanes(lanes, progress)
+    return finish(prepared, lanes.lane(0))
+
+
+@dataclass
+class PreparedRun:
+    """A run checked and packed into its slots (:func:`prepare`), ready to run in
+    :class:`~exosmc.sim.assembly.Lanes` and be made a Result by :func:`finish`."""
+
+    assembly: object
+    controller: object
+    plant: object
+    task: object
+    actuator: object
+    safety: object
+    faults: list
+    divergence: DivergenceMonitor
+    info: RunInfo
+    funnel: object
+    options: SimOptions
+    times: np.ndarray
+    shared: dict
+
+
+def prepare(plant, controller, task, *, options: SimOptions, components: dict | None = None, rng=None,
+            reference=None, own_law_arrays: bool = True, shared: dict | None = None) -> PreparedRun:
+    """What :func:`simulate` does before the loop: check the options, set the components'
+    defaults, route the faults, reset the controller and pack every component into its slot.
+
+    components : dict or None
+        :func:`simulate`'s ``sensor``, ``actuator``, ``monitors``, ``safety`` and ``faults`` (each
+        optional); the other keywords are :func:`simulate`'s.
+
+    shared : dict or None
+        What the runs of a batch share and compute once (the controller's ``funnel`` bound and the
+        task's ``positions`` on the sample grid), filled by the first run that needs it."""
+    given = dict(components or {})
+    unknown = sorted(set(given) - {"sensor", "actuator", "monitors", "safety", "faults"})
+    if unknown:
+        raise TypeError(f"prepare: unknown component {unknown[0]!r}")
+    sensor, actuator, safety = given.get("sensor"), given.get("actuator"), given.get("safety")
+    monitors, faults = given.get("monitors", ()), given.get("faults", ())
     n = plant.n
     options.check_joints(n)
     t = sample_times(options, task, n)
-    dt, substeps, steps = options.dt, options.substeps, len(t) - 1
+    dt, substeps = options.dt, options.substeps
     duration = task.duration if options.duration is None else options.duration
     q_d, dq_d, ddq_d = task.reference(t) if reference is None else reference
 
@@ -148,7 +194,10 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     divergence = DivergenceMonitor(options.max_speed, controller.name)
     controller.reset()
     # the funnel at every sample, once: the safety monitor checks against it, the Result records it
-    funnel = controller.funnel_bound(t) if isinstance(controller, HasFunnel) else None
+    shared = {} if shared is None else shared
+    if "funnel" not in shared:
+        shared["funnel"] = controller.funnel_bound(t) if isinstance(controller, HasFunnel) else None
+    funnel = shared["funnel"]
     facts = RunFacts(n=n, samples=len(t), dt=dt, substeps=substeps, rng=rng,
                      faults={"encoder": encoder_faults, "drive": drive_faults},
                      nominal=getattr(controller, "robot", None), funnel=funnel)
@@ -160,7 +209,7 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
         raise OptionError(f"loop = 'compiled' is not possible: {why_not}")
     loop.compiled = options.loop != "reference" and why_not is None
     if why_not is not None:
-        warnings.warn(f"the reference loop runs: {why_not}", ReferenceLoopWarning, stacklevel=2)
+        warnings.warn(f"the reference loop runs: {why_not}", ReferenceLoopWarning, stacklevel=3)
     info = RunInfo(controller=controller.name, loop="compiled" if loop.compiled else "reference",
                    loop_reason="" if why_not is None else why_not,
                    gains={k: np.asarray(v).tolist() for k, v in getattr(controller, "gains", {}).items()},
@@ -168,23 +217,35 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
                    duration=float(duration), torque_limit=None if limit is None else limit.tolist(),
                    sensor=_describe(sensor), actuator=_describe(actuator),
                    safety=None if safety is None else safety.describe(), faults=[to_table(f) for f in faults])
-    code, k = run_loop(loop, progress)
+    return PreparedRun(loop, controller, plant, task, actuator, safety, faults, divergence, info, funnel, options, t,
+                       shared)
+
+
+def finish(prepared: PreparedRun, loop) -> Result:
+    """The Result of a prepared run once its lane has ended (``loop``: its
+    :class:`~exosmc.sim.assembly.LaneView`); raises :class:`SimulationDiverged` where asked."""
+    p, t = prepared, prepared.times
+    steps = len(t) - 1
+    code, k = loop.end
     q, dq, _, _, command, _ = loop.buffers
     stop = None
     if code == closed_loop.TORQUE_NOT_FINITE:
-        stop = divergence.check_torque(float(t[k]), command)
+        stop = p.divergence.check_torque(float(t[k]), command)
     elif code == closed_loop.STATE_DIVERGED:
-        stop = divergence.check_state(float(t[k]), q, dq)
+        stop = p.divergence.check_state(float(t[k]), q, dq)
     elif code == closed_loop.MONITOR_STOPPED:
         stop = _monitor_stop(loop, float(t[k]))
     upto = steps + 1 if stop is None else k
-    event = None if safety is None else SafetyMonitor.event_of(loop.state("safety"))
+    event = None if p.safety is None else SafetyMonitor.event_of(loop.state("safety"))
     if stop is None and event is not None:
         stop = Stop(PROTECTIVE_STOP, f"protective stop at t = {event['t']:.4f} s: joint {event['joint']} "
                     f"{event['kind']} ({event['detail']:.4g})", event["t"], (event["joint"],))
-    result = _result(loop, controller, actuator, plant, task, info, funnel, upto, stop,
-                     fault_events(faults, float(t[upto - 1]) if upto else -1.0) + ([] if event is None else [event]))
-    if stop is not None and stop.status == DIVERGED and options.on_divergence == "raise":
+    if "positions" not in p.shared:
+        p.shared["positions"] = np.asarray(p.task.position(t)).reshape(-1, 3)
+    result = _result(loop, p.controller, p.actuator, p.plant, p.task, p.info, p.funnel, upto, stop,
+                     fault_events(p.faults, float(t[upto - 1]) if upto else -1.0) + ([] if event is None else [event]),
+                     p.shared["positions"])
+    if stop is not None and stop.status == DIVERGED and p.options.on_divergence == "raise":
         raise SimulationDiverged(stop.message, stop.time, list(stop.joints), result)
     return result
 
@@ -195,10 +256,10 @@ def _monitor_stop(loop, t: float) -> Stop:
     monitor = loop.monitors[j]
     if isinstance(monitor, MonitorAdapter):
         return monitor.stop
-    return monitor.stop_of(loop.states[12][j], code, t)
+    return monitor.stop_of(loop.monitor_state(j), code, t)
 
 
-def _result(loop, controller, actuator, plant, task, info, funnel, upto: int, stop, events) -> Result:
+def _result(loop, controller, actuator, plant, task, info, funnel, upto: int, stop, events, positions) -> Result:
     """The run's Result from the loop's record and final states."""
     n = loop.buffers[0].shape[0]
     if isinstance(controller, HasKernel) and controller.law_kernel.compiled:
@@ -214,7 +275,8 @@ def _result(loop, controller, actuator, plant, task, info, funnel, upto: int, st
     q_rec, dq_rec, q_m, dq_m, command, tau, _ = loop.record
     recorder = Recorder(*loop.reference, q=q_rec, dq=dq_rec, tau=tau, q_meas=q_m, dq_meas=dq_m, tau_cmd=command,
                         signals=signals)
-    return recorder.result(upto, robot=plant.robot, task=task, info=info, counters=counters, funnel_bound=funnel,
+    return recorder.result(upto, robot=plant.robot, positions=positions, info=info, counters=counters,
+                           funnel_bound=funnel,
                            status=OK if stop is None else stop.status, message="" if stop is None else stop.message,
                            stop_time=None if stop is None else stop.time, events=sorted(events, key=lambda e: e["t"]))
 
@@ -320,5 +382,5 @@ def _describe(component) -> dict:
     return describe() if callable(describe) else {"kind": type(component).__name__}
 
 
-__all__ = ["ReferenceLoopWarning", "SimulationDiverged", "funnel_violation", "resolve_options",
-           "sample_times", "simulate"]
+__all__ = ["PreparedRun", "ReferenceLoopWarning", "SimulationDiverged", "finish", "funnel_violation", "prepare",
+           "resolve_options", "sample_times", "simulate"]

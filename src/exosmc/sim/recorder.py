@@ -26,15 +26,16 @@ class Recorder:
         self.q, self.dq, self.tau, self.q_meas, self.dq_meas, self.tau_cmd = q, dq, tau, q_meas, dq_meas, tau_cmd
         self.signals = signals
 
-    def result(self, upto: int, *, robot, task, info, counters: dict, funnel_bound, status: str,
+    def result(self, upto: int, *, robot, positions, info, counters: dict, funnel_bound, status: str,
                message: str = "", stop_time: float | None = None, events=()) -> Result:
-        """The first ``upto`` samples as a :class:`Result`; x from the forward kinematics of ``robot``."""
+        """The first ``upto`` samples as a :class:`Result`; x from the forward kinematics of ``robot``,
+        x_d from ``positions`` (m, 3) m, the task's desired path at every sample."""
         t, q = self.t[:upto], self.q[:upto]
         x = robot.end_effector_path(q)
         return Result(t=np.array(t), q=q, dq=self.dq[:upto], q_d=self.q_d[:upto], dq_d=self.dq_d[:upto],
                       ddq_d=self.ddq_d[:upto], tau=self.tau[:upto], x=x, q_meas=self.q_meas[:upto],
                       dq_meas=self.dq_meas[:upto], tau_cmd=self.tau_cmd[:upto],
-                      x_d=np.asarray(task.position(t)).reshape(-1, 3),
+                      x_d=positions[:upto],
                       signals={k: v[:upto] for k, v in self.signals.items()}, counters=counters,
                       funnel_bound=None if funnel_bound is None else funnel_bound[:upto], info=info,
                       status=status, message=message, stop_time=stop_time, events=list(events))

@@ -22,13 +22,14 @@ from exosmc.experiments.campaign.definition import MAX_RUNS, Campaign
 from exosmc.experiments.campaign.executors import open_executor
 from exosmc.experiments.campaign.export import export_campaign
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore
-from exosmc.experiments.campaign.worker import run_share
+from exosmc.experiments.campaign.worker import rows_alone, run_share
+from exosmc.sim.batch import DEFAULT_LANES
 from exosmc.experiments.versions import versions
 from exosmc.interrupts import wait_any
 from exosmc.files import INCOMPLETE, OutputBusy, OutputRefused, clear_marker, write_text
 
-#: Most runs in one share.
-MAX_BATCH = 16
+#: Most runs in one share: a share's runs of one controller go side by side in one call (lanes).
+MAX_BATCH = DEFAULT_LANES
 
 
 class CampaignError(RuntimeError):
@@ -144,10 +145,11 @@ def shares(todo: list, batch: int | None, workers: int) -> list[list]:
 
 def repeat_run(campaign: Campaign, run: int) -> list[dict]:
     """Run ``run`` of ``campaign`` alone, in this process, for every controller: the same rows as
-    the campaign stores for it (the run's numbers come from its seed alone)."""
+    the campaign stores for it (the run's numbers come from its seed alone), here made by
+    :func:`exosmc.simulate` and each run's whole Result, where the campaign made them in lanes."""
     if not 0 <= run < MAX_RUNS:
         raise CampaignError(f"--only: {run} is out of range; allowed: [0, {MAX_RUNS - 1}]")
-    return run_share(campaign.record(), [(run, list(campaign.controllers))])["rows"]
+    return rows_alone(campaign.record(), run)
 
 
 def export_stored(out) -> list[str]:

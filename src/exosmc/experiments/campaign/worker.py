@@ -21,6 +21,7 @@ from exosmc.experiments.campaign.definition import Campaign, run_seed
 from exosmc.experiments.compare import compare_row
 from exosmc.experiments.config import Config, Setup, build, build_plant
 from exosmc.sim import simulate, simulate_batch
+from exosmc.sim.loop import finish
 
 #: Columns of a row, in order, before the sampled parameters (``params``).
 ROW_COLUMNS = ("run", "controller", "seed", "status", "mse_x", "mse_y", "mse_z", "joint_rms_max", "joint_max",
@@ -100,11 +101,14 @@ def _run_all(runs: list[Run], ref: str) -> list[dict]:
     base = runs[0].setup
     controller = base.controller(ref)
     keywords = [r.keywords() for r in runs]
+
+    def lean(i, prepared_run, lane):  # the row as soon as the run's lanes end: no Result is kept
+        return row(runs[i], name, lane if prepared_run is None else finish(prepared_run, lane))
+
     try:
-        results = simulate_batch([r.setup.plant for r in runs], controller, base.task, workers=1,
-                                 rngs=[k["rng"] for k in keywords], per_run=[k["components"] for k in keywords],
-                                 options=keywords[0]["components"]["options"])
-        return [row(r, name, result) for r, result in zip(runs, results)]
+        return simulate_batch([r.setup.plant for r in runs], controller, base.task, workers=1,
+                              rngs=[k["rng"] for k in keywords], per_run=[k["components"] for k in keywords],
+                              options=keywords[0]["components"]["options"], finish_run=lean)
     except Exception:
         pass
     rows = []
@@ -115,6 +119,31 @@ def _run_all(runs: list[Run], ref: str) -> list[dict]:
             rows.append(row(r, name, result))
         except Exception as error:  # noqa: BLE001 - the campaign goes on; the row says what happened
             rows.append(row(r, name, error=error))
+    return rows
+
+
+def rows_alone(campaign_record: dict, run: int) -> list[dict]:
+    """Run ``run`` of a campaign by :func:`exosmc.simulate`, one controller at a time, each row made
+    from the whole :class:`~exosmc.sim.Result` (``--only``: the check of the rows a campaign makes
+    in lanes, without a Result)."""
+    campaign, base = prepared(campaign_record)
+    try:
+        built = Run.build(campaign, run, base)
+    except Exception as error:  # noqa: BLE001 - a plant that cannot be built is a row per controller
+        broken = Run(run, run_seed(campaign.seed, run), campaign.draws(run), None)
+        return [row(broken, registry.controller_class(ref).name, error=error) for ref in campaign.controllers]
+    rows = []
+    for ref in campaign.controllers:
+        k = built.keywords()
+        try:
+            result = simulate(built.setup.plant, base.controller(ref), base.task, rng=k["rng"], **k["components"])
+            rows.append(row(built, registry.controller_class(ref).name, result))
+        except Exception as error:  # noqa: BLE001 - the row says what happened
+            rows.append(row(built, registry.controller_class(ref).name, error=error))
+    for r in rows:
+        for key, value in r.items():
+            if isinstance(value, (np.floating, np.integer)):
+                r[key] = value.item()
     return rows
 
 

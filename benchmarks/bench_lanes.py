@@ -1,0 +1,133 @@
+"""Runs side by side: the cost of a run at each lane width, and where a lane's microseconds go.
+
+Run: ``python benchmarks/bench_lanes.py [--runs 64] [--widths 1,2,4,8,16,32] [--scenario paper]``.
+In one process, on one thread, it times:
+
+1. the bare Pinocchio computed-torque RK4 loop of one 8-s run at 1 kHz (``bench_control.bare_loop``),
+   median of 3 before and 3 after;
+2. ``exosmc.simulate_batch`` of ``--runs`` PPF-FTSMC runs on plants of the scenario (seeds 0..),
+   ``workers=1``, at every lane width: core time per run, as a ratio to the bare loop;
+3. the per-step budget at the default width: one sample of a lane split into the plant step (the
+   rigid body over lanes, the torque parts, tau_p, RK4), the law, and the rest of the loop body
+   (sensor, safety, monitors, actuator, record), each timed alone over the same lanes.
+
+The lane width with the lowest cost is the one to use as ``exosmc.sim.batch.DEFAULT_LANES``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numba
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_control import bare_loop  # noqa: E402
+
+import exosmc  # noqa: E402
+from exosmc.sim.assembly import Lanes  # noqa: E402
+from exosmc.sim.batch import DEFAULT_LANES  # noqa: E402
+from exosmc.sim.loop import prepare, resolve_options, sample_times  # noqa: E402
+
+
+@numba.njit(_nrt=False)
+def _plant_steps(step, models, parts, used, part_params, part_states, tau_p, state, times, q, dq, stage_tau, live,
+                 work, samples):
+    for k in range(samples):
+        step(models, parts, used, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, live, work)
+
+
+@numba.njit(_nrt=False)
+def _laws(law, nominal, gains, times, q, dq, q_d, dq_d, ddq_d, applied, state, signals, command, work, samples):
+    for k in range(samples):
+        for l in range(q.shape[0]):
+            law(nominal, times[k], q[l], dq[l], q_d[k], dq_d[k], ddq_d[k], applied[l], gains, state[l], signals[l],
+                command[l], work[l])
+
+
+def budget(robot, task, scenario: str, lanes: int, samples: int = 4000) -> dict:
+    """Microseconds per lane and sample of the plant step and of the law, and the whole body's."""
+    warnings.simplefilter("ignore")
+    options = resolve_options(None)
+    reference = task.reference(sample_times(options, task, robot.n))
+    controller = exosmc.make_controller("ppf-ftsmc", robot)
+    prepared = [prepare(exosmc.make_plant(robot, scenario, rng=s), controller, task, options=options,
+                        reference=reference, own_law_arrays=False) for s in range(lanes)]
+    batch = Lanes([p.assembly for p in prepared])
+    slots, params, states, grid = batch.slots, batch.params, batch.states, batch.grid
+    q, dq, _, _, command, stage_tau = (b.copy() for b in batch.buffers)
+    stage_tau[:] = 1.0
+    plant_args = (slots[5], params[6], slots[6], params[10][0], params[7], states[10], params[8], states[9],
+                  grid[0], q, dq, stage_tau, batch.live, states[11])
+    _plant_steps(*plant_args, 2)
+    start = time.perf_counter()
+    _plant_steps(*plant_args, samples)
+    plant_us = (time.perf_counter() - start) / samples / lanes * 1e6
+    law_args = (slots[0], params[0], params[1], grid[0], q, dq, grid[1], grid[2], grid[3], states[2], states[0],
+                states[1], command, states[3])
+    _laws(*law_args, 2)
+    start = time.perf_counter()
+    _laws(*law_args, samples)
+    law_us = (time.perf_counter() - start) / samples / lanes * 1e6
+    plants = [exosmc.make_plant(robot, scenario, rng=s) for s in range(lanes)]
+    exosmc.simulate_batch(plants, controller, task, lanes=lanes, workers=1)
+    start = time.perf_counter()
+    exosmc.simulate_batch(plants, controller, task, lanes=lanes, workers=1)
+    whole_us = (time.perf_counter() - start) / lanes / (len(grid[0]) - 1) * 1e6
+    return {"plant step": plant_us, "law": law_us, "whole run (all of it, Python included)": whole_us}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=64)
+    parser.add_argument("--widths", default="1,2,4,8,16,32")
+    parser.add_argument("--scenario", default="paper")
+    args = parser.parse_args()
+    widths = [int(w) for w in args.widths.split(",")]
+
+    robot = exosmc.load_robot()
+    task = exosmc.RectangleTask(robot)
+    t = sample_times(exosmc.SimOptions(), task, robot.n)
+    q_d, dq_d, ddq_d = task.reference(t)
+    controller = exosmc.make_controller("ppf-ftsmc", robot)
+    plants = [exosmc.make_plant(robot, args.scenario, rng=s) for s in range(args.runs)]
+    exosmc.simulate_batch(plants[:2], controller, task, lanes=2, workers=1)  # compiled, or from the cache
+    bare = []
+
+    def time_bare():
+        for _ in range(3):
+            start = time.perf_counter()
+            bare_loop(robot.model, q_d, dq_d, ddq_d, 1e-3)
+            bare.append(time.perf_counter() - start)
+
+    time_bare()
+    costs = {}
+    for width in widths:
+        start = time.perf_counter()
+        exosmc.simulate_batch(plants, controller, task, lanes=width, workers=1)
+        costs[width] = (time.perf_counter() - start) / args.runs
+    time_bare()
+    bare_s = statistics.median(bare)
+    print(f"bare computed-torque RK4 loop, one 8-s run: {bare_s:.3f} s (median of {len(bare)})")
+    print(f"simulate_batch, {args.runs} PPF-FTSMC runs on '{args.scenario}', one thread:")
+    for width, cost in costs.items():
+        print(f"  lanes {width:3d}: {1e3 * cost:6.1f} ms a run = {cost / bare_s:.3f}x the bare loop")
+    best = min(costs, key=costs.get)
+    print(f"fastest width: {best} (DEFAULT_LANES is {DEFAULT_LANES})")
+    split = budget(robot, task, args.scenario, DEFAULT_LANES)
+    print(f"per lane and sample at {DEFAULT_LANES} lanes, microseconds:")
+    for part, us in split.items():
+        print(f"  {part}: {us:.2f}")
+    rest = split["whole run (all of it, Python included)"] - split["plant step"] - split["law"]
+    print(f"  rest (sensor, safety, monitors, actuator, record, Python per run): {rest:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,264 @@
+"""A four-lane float64 vector for Numba kernels, so that one kernel's source serves one run and
+four runs side by side.
+
+A kernel written with the accessors below (:func:`get`, :func:`get2`, :func:`put`) and the math
+helpers (:func:`cosine`, :func:`sine`, :func:`inverse_root`) compiles, for plain arrays, to the
+scalar code it would be with ``a[i]``; given *lane arrays*, with one more trailing axis of
+:data:`WIDTH` (a (rows, 4) array for a vector, (rows, cols, 4) for a table), every value it
+computes is a :data:`float64x4`, one run per lane, and every ``+ - * /`` an AVX instruction on
+four doubles. IEEE arithmetic is exact per lane, so lane i of the vector code gives the same bits
+as the scalar code on lane i's data (no fused multiply-add: Numba does not contract without
+fastmath). Sines and cosines are taken lane by lane with the scalar function.
+
+A Python float or int meets a vector as four copies of itself (``0.0`` starts a sum of vectors);
+comparisons and branches on vectors are not defined: a kernel branches on scalars only (loop
+bounds, flags) and selects per lane with a helper such as :func:`inverse_root`.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.core.extending import intrinsic, lower_builtin, lower_cast, models, overload, register_model
+from numba.core.typeconv import Conversion
+from numba.core.typing.templates import AbstractTemplate, infer_global, signature
+
+#: Lanes of a vector: four doubles, one AVX register.
+WIDTH = 4
+_VECTOR = ir.VectorType(ir.DoubleType(), WIDTH)
+_I32 = ir.IntType(32)
+
+
+class Float64x4(types.Type):
+    """Numba type of four float64 lanes (an LLVM ``<4 x double>``)."""
+
+    def __init__(self):
+        super().__init__(name="float64x4")
+
+    def unify(self, typingctx, other):
+        # a variable that starts as 0.0 and then holds vectors is a vector
+        return self if isinstance(other, (types.Float, types.Integer)) else None
+
+    def can_convert_from(self, typingctx, other):
+        return Conversion.safe if isinstance(other, (types.Float, types.Integer)) else None
+
+
+float64x4 = Float64x4()
+
+
+@register_model(Float64x4)
+class _VectorModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, _VECTOR)
+
+
+def _splat(builder, value):
+    vector = ir.Constant(_VECTOR, ir.Undefined)
+    for i in range(WIDTH):
+        vector = builder.insert_element(vector, value, ir.Constant(_I32, i))
+    return vector
+
+
+@lower_cast(types.Float, float64x4)
+@lower_cast(types.Integer, float64x4)
+def _number_to_vector(context, builder, fromty, toty, value):
+    return _splat(builder, context.cast(builder, value, fromty, types.float64))
+
+
+def _is_operand(t) -> bool:
+    return t == float64x4 or isinstance(t, (types.Float, types.Integer))
+
+
+def _arithmetic(op, method: str) -> None:
+    @infer_global(op)
+    class _Typing(AbstractTemplate):
+        def generic(self, args, kws):
+            if len(args) == 2 and float64x4 in args and all(_is_operand(a) for a in args):
+                return signature(float64x4, float64x4, float64x4)
+
+    @lower_builtin(op, float64x4, float64x4)
+    def _lower(context, builder, sig, args):
+        return getattr(builder, method)(*args)
+
+
+for _op, _method in ((operator.add, "fadd"), (operator.sub, "fsub"), (operator.mul, "fmul"),
+                     (operator.truediv, "fdiv"), (operator.iadd, "fadd"), (operator.isub, "fsub"),
+                     (operator.imul, "fmul"), (operator.itruediv, "fdiv")):
+    _arithmetic(_op, _method)
+
+
+@infer_global(operator.neg)
+class _Negation(AbstractTemplate):
+    def generic(self, args, kws):
+        if len(args) == 1 and args[0] == float64x4:
+            return signature(float64x4, float64x4)
+
+
+@lower_builtin(operator.neg, float64x4)
+def _lower_negation(context, builder, sig, args):
+    return builder.fneg(args[0])
+
+
+def _row_pointer(context, builder, array_type, array, row):
+    """Pointer to the WIDTH doubles of ``row`` of a C-contiguous lane array (rows flattened)."""
+    data = context.make_array(array_type)(context, builder, value=array).data
+    offset = builder.mul(row, ir.Constant(row.type, WIDTH))
+    return builder.bitcast(builder.gep(data, [offset]), _VECTOR.as_pointer())
+
+
+@intrinsic
+def _load(typingctx, array, row):
+    def codegen(context, builder, sig, args):
+        return builder.load(_row_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
+
+    return signature(float64x4, array, row), codegen
+
+
+@intrinsic
+def _store(typingctx, array, row, value):
+    def codegen(context, builder, sig, args):
+        vector = context.cast(builder, args[2], sig.args[2], float64x4)
+        builder.store(vector, _row_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
+        return context.get_dummy_value()
+
+    return signature(types.void, array, row, value), codegen
+
+
+@intrinsic
+def lane(typingctx, vector, i):
+    """Lane ``i`` of a vector, a float."""
+    def codegen(context, builder, sig, args):
+        return builder.extract_element(args[0], builder.trunc(args[1], _I32))
+
+    return signature(types.float64, vector, i), codegen
+
+
+@intrinsic
+def pack4(typingctx, a, b, c, d):
+    """The vector of four floats."""
+    def codegen(context, builder, sig, args):
+        vector = ir.Constant(_VECTOR, ir.Undefined)
+        for i, value in enumerate(args):
+            vector = builder.insert_element(vector, context.cast(builder, value, sig.args[i], types.float64),
+                                            ir.Constant(_I32, i))
+        return vector
+
+    return signature(float64x4, a, b, c, d), codegen
+
+
+@intrinsic
+def _sqrt(typingctx, vector):
+    def codegen(context, builder, sig, args):
+        function = cgutils.get_or_insert_function(builder.module, ir.FunctionType(_VECTOR, [_VECTOR]),
+                                                  "llvm.sqrt.v4f64")
+        return builder.call(function, [args[0]])
+
+    return signature(float64x4, vector), codegen
+
+
+@intrinsic
+def _select_positive(typingctx, s, value, otherwise):
+    """Per lane: ``value`` where s > 0, else ``otherwise`` (a float, in every such lane)."""
+    def codegen(context, builder, sig, args):
+        other = context.cast(builder, args[2], sig.args[2], float64x4)
+        mask = builder.fcmp_ordered(">", args[0], ir.Constant(_VECTOR, [0.0] * WIDTH))
+        return builder.select(mask, args[1], other)
+
+    return signature(float64x4, s, value, otherwise), codegen
+
+
+def _lanes(array, scalar_ndim: int) -> bool:
+    """Whether a typed array argument is a lane array (one more axis than its scalar form)."""
+    if not isinstance(array, types.Array):
+        return False
+    if array.ndim == scalar_ndim + 1 and array.layout == "C":
+        return True
+    if array.ndim == scalar_ndim:
+        return False
+    raise TypeError(f"exosmc.simd: a {array.ndim}-D array where a {scalar_ndim}-D one or its C-contiguous lane "
+                    "form was expected")
+
+
+def get(a, i):
+    """``a[i]``: a float, or a vector of lane array ``a`` (rows, 4)."""
+    return a[i]
+
+
+def get2(a, i, j):
+    """``a[i, j]``: a float, or a vector of lane table ``a`` (rows, cols, 4)."""
+    return a[i, j]
+
+
+def put(a, i, value):
+    """``a[i] = value``, or lane row i of ``a`` (rows, 4) = the vector (or float) ``value``."""
+    a[i] = value
+
+
+def cosine(x):
+    """cos(x), lane by lane for a vector."""
+    return math.cos(x)
+
+
+def sine(x):
+    """sin(x), lane by lane for a vector."""
+    return math.sin(x)
+
+
+def inverse_root(s):
+    """1 / sqrt(s) where s > 0, NaN elsewhere (lane by lane for a vector)."""
+    return 1.0 / math.sqrt(s) if s > 0.0 else math.nan
+
+
+@overload(get, inline="always")
+def _get(a, i):
+    if _lanes(a, 1):
+        return lambda a, i: _load(a, i)
+    return lambda a, i: a[i]
+
+
+@overload(get2, inline="always")
+def _get2(a, i, j):
+    if _lanes(a, 2):
+        return lambda a, i, j: _load(a, i * a.shape[1] + j)
+    return lambda a, i, j: a[i, j]
+
+
+@overload(put, inline="always")
+def _put(a, i, value):
+    if _lanes(a, 1):
+        return lambda a, i, value: _store(a, i, value)
+
+    def scalar(a, i, value):
+        a[i] = value
+
+    return scalar
+
+
+@overload(cosine)
+def _cosine(x):
+    if x == float64x4:
+        return lambda x: pack4(math.cos(lane(x, 0)), math.cos(lane(x, 1)), math.cos(lane(x, 2)),
+                               math.cos(lane(x, 3)))
+    return lambda x: math.cos(x)
+
+
+@overload(sine)
+def _sine(x):
+    if x == float64x4:
+        return lambda x: pack4(math.sin(lane(x, 0)), math.sin(lane(x, 1)), math.sin(lane(x, 2)),
+                               math.sin(lane(x, 3)))
+    return lambda x: math.sin(x)
+
+
+@overload(inverse_root)
+def _inverse_root(s):
+    if s == float64x4:
+        return lambda s: _select_positive(s, 1.0 / _sqrt(s), math.nan)
+    return lambda s: 1.0 / math.sqrt(s) if s > 0.0 else math.nan
+
+
+__all__ = ["WIDTH", "cosine", "float64x4", "get", "get2", "inverse_root", "lane", "pack4", "put", "sine"]

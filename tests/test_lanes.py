@@ -1,0 +1,177 @@
+"""Runs side by side: the four-lane vector kernels equal the scalar ones bit for bit, and a run gives
+the same bits whatever its lane, the lane width, the batch it is in and the order of the batches."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import exosmc
+from exosmc.control import registry
+from exosmc.experiments.campaign import Campaign
+from exosmc.experiments.campaign.worker import Run, prepared
+from exosmc.model import rbd_kernels
+from exosmc.plant import kernels as plant_kernels
+from exosmc.sim import Fault
+from exosmc.sim.batch import DEFAULT_LANES
+from exosmc.simd import WIDTH
+
+DURATION = 3.0
+
+
+def _models(robot, rng, count):
+    """``count`` packed models: the robot's with every mass, centre of mass and inertia perturbed."""
+    base = robot.tables
+    out = []
+    for _ in range(count):
+        m = base.copy()
+        m[:-1, 12:26] *= 1.0 + 0.2 * rng.standard_normal((base.shape[0] - 1, 14))
+        out.append(np.ascontiguousarray(m))
+    return out
+
+
+def test_forward_dynamics_over_lanes_equals_each_lane_alone(robot):
+    """The same kernel given (., 4) lane arrays: each lane's ddq equal, bit for bit, to the kernel on
+    that lane's arrays alone (AVX arithmetic is IEEE per lane; sines and cosines lane by lane)."""
+    rng = np.random.default_rng(19)
+    n = robot.n
+    models = _models(robot, rng, WIDTH)
+    stacked = plant_kernels.lane_models(models)[0]
+    q, dq, tau = (rng.standard_normal((n, WIDTH)) * scale for scale in (1.0, 3.0, 20.0))
+    ddq = np.zeros((n, WIDTH))
+    rbd_kernels.forward_dynamics(stacked, q, dq, tau, ddq, np.zeros((rbd_kernels.workspace_size(n), WIDTH)))
+    for lane in range(WIDTH):
+        alone = np.zeros(n)
+        rbd_kernels.forward_dynamics(models[lane], q[:, lane].copy(), dq[:, lane].copy(), tau[:, lane].copy(), alone,
+                                     rbd_kernels.workspace(n))
+        assert np.array_equal(alone, ddq[:, lane]), lane
+    # and against Pinocchio's aba on lane 0's model (the robot's own, unperturbed): the same physics
+    stacked = plant_kernels.lane_models([robot.tables] * WIDTH)[0]
+    rbd_kernels.forward_dynamics(stacked, q, dq, tau, ddq, np.zeros((rbd_kernels.workspace_size(n), WIDTH)))
+    np.testing.assert_allclose(ddq[:, 2], robot.forward_dynamics(q[:, 2], dq[:, 2], tau[:, 2]), rtol=1e-10,
+                               atol=1e-10)
+
+
+def test_a_lane_with_a_non_positive_mass_matrix_gives_nan_in_that_lane_only(robot):
+    """A lane whose D(q) is not positive definite (a negative mass) gets NaN, as the scalar kernel
+    does; the other lanes are untouched."""
+    rng = np.random.default_rng(3)
+    n = robot.n
+    models = _models(robot, rng, WIDTH)
+    models[1] = models[1].copy()
+    models[1][:-1, 12] = -5.0
+    models[1][:-1, 25] = 0.0
+    stacked = plant_kernels.lane_models(models)[0]
+    q, dq, tau = rng.standard_normal((3, n, WIDTH))
+    ddq = np.zeros((n, WIDTH))
+    rbd_kernels.forward_dynamics(stacked, q, dq, tau, ddq, np.zeros((rbd_kernels.workspace_size(n), WIDTH)))
+    assert np.isnan(ddq[:, 1]).any()
+    for lane in (0, 2, 3):
+        alone = np.zeros(n)
+        rbd_kernels.forward_dynamics(models[lane], q[:, lane].copy(), dq[:, lane].copy(), tau[:, lane].copy(), alone,
+                                     rbd_kernels.workspace(n))
+        assert np.array_equal(alone, ddq[:, lane])
+
+
+def test_lane_models_pads_a_group_with_the_last_model(robot):
+    models = _models(robot, np.random.default_rng(0), 5)
+    stacked = plant_kernels.lane_models(models)
+    assert stacked.shape == (2, robot.n + 1, 26, WIDTH) and not stacked.flags.writeable
+    for lane in range(8):
+        assert np.array_equal(stacked[lane // WIDTH, :, :, lane % WIDTH], models[min(lane, 4)])
+
+
+def _population(scenario: str, controller: str, runs: int, seed: int = 2023):
+    """``runs`` runs of a campaign on ``scenario`` (its default distributions): plants, generators
+    and components, as a campaign worker builds them; faults in some runs and not others."""
+    campaign = Campaign.create(seed=seed, controllers=[controller], scenario=scenario)
+    _, base = prepared(campaign.record())
+    built = [Run.build(campaign, r, base) for r in range(runs)]
+    plants, rngs, per_run = [], [], []
+    for r in built:
+        k = r.keywords()
+        components = k["components"]
+        components["options"] = dataclasses.replace(components["options"], duration=DURATION)
+        if r.run % 3 == 1:  # a drive fault in one run of three, an encoder fault in another
+            components["faults"] = [Fault("actuator-loss", 2, 0.8, 0.5, 0.0)]
+        elif r.run % 3 == 2:
+            components["faults"] = [Fault("encoder-bias", 4, 1.2, 0.6, 0.02)]
+        plants.append(r.setup.plant)
+        rngs.append(k["rng"])
+        per_run.append(components)
+    return base, plants, rngs, per_run
+
+
+def _copy(generator):
+    if generator is None:
+        return None
+    twin = np.random.Generator(type(generator.bit_generator)())
+    twin.bit_generator.state = generator.bit_generator.state
+    return twin
+
+
+def _same(a, b) -> None:
+    assert a.status == b.status and a.stop_time == b.stop_time and a.message == b.message
+    for name in ("t", "q", "dq", "tau", "q_meas", "dq_meas", "tau_cmd"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.counters == b.counters
+    assert a.events == b.events
+    assert set(a.signals) == set(b.signals)
+    for name in a.signals:
+        assert np.array_equal(a.signals[name], b.signals[name], equal_nan=True), name
+
+
+@pytest.mark.parametrize("scenario", ["nominal", "paper", "device"])
+@pytest.mark.parametrize("name", registry.builtin_names())
+def test_a_run_gives_the_same_bits_in_any_lane_width_and_order(scenario, name):
+    """Seven runs of a campaign (faults in some, stops and divergences where the law has them),
+    alone and in batches of widths 1, 3 and the default, in order and reversed: every run equal
+    bit for bit to itself alone."""
+    base, plants, rngs, per_run = _population(scenario, name, 7)
+    controller = base.controller(name)
+    options = per_run[0]["options"]
+    alone = []
+    for plant, rng, own in zip(plants, rngs, per_run):
+        keywords = {k: v for k, v in own.items() if k != "options"}
+        alone.append(exosmc.simulate(plant, controller, base.task, options=own["options"], rng=_copy(rng),
+                                     **keywords))
+    for width in (1, 3, DEFAULT_LANES):
+        for order in (list(range(7)), list(range(6, -1, -1))):
+            batch = exosmc.simulate_batch([plants[i] for i in order], controller, base.task,
+                                          rngs=[_copy(rngs[i]) for i in order], per_run=[per_run[i] for i in order],
+                                          options=options, lanes=width, workers=1)
+            for i, result in zip(order, batch):
+                _same(alone[i], result)
+
+
+def test_lanes_that_stop_early_are_masked_while_the_others_go_on(robot, task):
+    """A batch mixing runs that diverge (a drive spike, at two times), that a safety monitor stops
+    and that go to their end: each with its own status and stop time, equal to itself alone."""
+    from exosmc.sim.safety import SafetyMonitor
+
+    plant = exosmc.make_plant(robot, "paper", rng=2)
+    controller = exosmc.make_controller("conventional-smc", robot)
+    spike = [Fault("actuator-spike", 7, 0.5, 1.0, 500.0)]
+    late = [Fault("actuator-spike", 7, 1.2, 1.0, 500.0)]
+    per_run = [{}, {"safety": SafetyMonitor(max_error=0.002)}, {"faults": spike}, {}, {"faults": late},
+               {"safety": SafetyMonitor(max_error=0.02)}]
+    options = exosmc.SimOptions(duration=2.0, on_divergence="return")
+    alone = [exosmc.simulate(plant, controller, task, options=options, **own) for own in per_run]
+    statuses = [r.status for r in alone]
+    assert {"ok", "diverged", "protective-stop"} <= set(statuses), statuses
+    assert len({len(r.t) for r in alone}) >= 3
+    for width in (2, 6):
+        batch = exosmc.simulate_batch([plant] * len(per_run), controller, task, per_run=per_run, options=options,
+                                      lanes=width, workers=1)
+        for a, b in zip(alone, batch):
+            _same(a, b)
+
+
+def test_simulate_batch_checks_its_lane_width(robot, task):
+    plant = exosmc.make_plant(robot, "nominal")
+    controller = exosmc.make_controller("computed-torque", robot)
+    for bad in (0, 257, 2.5, True):
+        with pytest.raises(ValueError, match=r"lanes = .* allowed: integers in \[1, 256\]"):
+            exosmc.simulate_batch([plant], controller, task, lanes=bad, duration=0.01)

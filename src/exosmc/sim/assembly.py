@@ -1,12 +1,15 @@
-"""A run's components packed into the slots of the closed loop (:mod:`exosmc.sim.slots`), and the
-loop run over them in chunks.
+"""A run's components packed into the slots of the closed loop (:mod:`exosmc.sim.slots`), runs
+side by side in lanes, and the loop run over them in chunks.
 
 :func:`assemble` asks each component for its slot (a kernel, read-only parameters and a state made
 fresh for this run) or, for one without a kernel, wraps it in its adapter
 (:mod:`exosmc.sim.adapters`, :mod:`exosmc.plant.adapters`); the run then takes the compiled body
-when every slot is a kernel, and the same body interpreted otherwise (or when asked). :func:`run`
-calls the body a chunk of samples at a time, with a safe point for Ctrl-C and the progress between
-chunks.
+when every slot is a kernel, and the same body interpreted otherwise (or when asked).
+:class:`Lanes` lays the slots of runs that share their kernels (:func:`batch_key`) side by side: a
+lane axis on every state and record, each lane's parameters and states as rows of one array
+(:func:`exosmc.packing.lane_rows`, so every kernel gets exactly its own arrays), the true rigid
+bodies over groups of four lanes. :func:`run` calls the body a chunk of samples at a time, with a
+safe point for Ctrl-C and the progress between chunks; :meth:`Lanes.lane` reads one run back.
 """
 
 from __future__ import annotations

@@ -134,11 +134,26 @@ def failure_reasons(rows: list[dict]) -> list[tuple[str, str, int]]:
     return sorted(((c, why, k) for (c, why), k in counts.items()), key=lambda e: (-e[2], e[0], e[1]))
 
 
-def export_campaign(out) -> list[str]:
-    """Write the export of the campaign in ``out`` (see the module docstring); returns the files written."""
+@contextlib.contextmanager
+def _phase(timings: dict | None, name: str):
+    """Add the wall time of the ``with`` block to ``timings[name]`` (nothing if ``timings`` is None)."""
+    start = time.perf_counter()
+    try:
+        yield
+    finally:
+        if timings is not None:
+            timings[name] = timings.get(name, 0.0) + time.perf_counter() - start
+
+
+def export_campaign(out, *, timings: dict | None = None) -> list[str]:
+    """Write the export of the campaign in ``out`` (see the module docstring); returns the files written.
+
+    ``timings``, if given, receives the wall time (s) of each phase of the export, by name (the
+    rows read, each file written, the summary): for the export's benchmark.
+    """
     out = Path(out).absolute()
     started = time.perf_counter()
-    with CampaignStore(out / DATABASE) as store:
+    with _phase(timings, "read rows"), CampaignStore(out / DATABASE) as store:
         record, runs = store.meta("campaign"), store.meta("runs")
         campaign = Campaign.from_record(record)
         rows = store.rows(campaign.names)
@@ -148,56 +163,72 @@ def export_campaign(out) -> list[str]:
     n = campaign.n
     params = parameter_columns(campaign, n)
     columns = table_columns(campaign, n)
-    table = [flat(r, params) for r in rows]
-    files = [write_text(out / "runs.csv", csv_table(table, columns))]
-    if write_parquet(out / "runs.parquet", table, columns):
-        files.append(out / "runs.parquet")
+    with _phase(timings, "table"):
+        table = [flat(r, params) for r in rows]
+    with _phase(timings, "runs.csv"):
+        files = [write_text(out / "runs.csv", csv_table(table, columns))]
+    with _phase(timings, "runs.parquet"):
+        if write_parquet(out / "runs.parquet", table, columns):
+            files.append(out / "runs.parquet")
     figures = {"fig_mse_ecdf.png": "Empirical CDF of the workspace MSE per axis over the runs of each controller "
                                    "(a curve that stops below 1: runs that did not go to their end).",
                "fig_rates.png": "Success rate (runs that went to their end) and funnel-exit rate of each "
                                 "controller, with 95 % Wilson intervals."}
     if rows:
-        plot_mse_ecdf(rows, out / "fig_mse_ecdf.png")
-        plot_rates(rows, out / "fig_rates.png")
+        with _phase(timings, "fig_mse_ecdf.png"):
+            plot_mse_ecdf(rows, out / "fig_mse_ecdf.png")
+        with _phase(timings, "fig_rates.png"):
+            plot_rates(rows, out / "fig_rates.png")
         for dist in campaign.distributions:
             name = f"fig_mse_vs_{_slug(dist.key)}.png"
             unit = key_spec(dist.key).unit
             label = dist.key + (" (factor)" if dist.apply == "scale" else f" ({unit})" if unit else "") + (
                 ", largest |.| over joints" if dist.joints else "")
-            plot_mse_against(rows, dist.key, out / name, label=label)
+            with _phase(timings, name):
+                plot_mse_against(rows, dist.key, out / name, label=label)
             figures[name] = f"Workspace MSE against {label}; ticks at the bottom: runs that did not go to their end."
     else:
         figures = {}
     files += [out / f for f in figures]
     expected = runs * len(campaign.controllers)
-    summary = {
-        "campaign": record, "runs": runs, "rows": len(rows), "expected_rows": expected,
-        "complete": len(rows) == expected, "controllers": controller_summary(rows),
-        "failures": [{"controller": c, "reason": why, "count": k} for c, why, k in failure_reasons(rows)],
-        "sensitivity": sensitivity(rows, params),
-        "findings": [],
-        "workers": _workers(shares), "versions": versions(),
-        "columns": columns, "wall_time_s": {"export": time.perf_counter() - started},
-    }
-    summary["findings"] = findings(summary)
-    files.append(write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
-    merged = base.merged(n, campaign.names)
-    merged["campaign"] = {"distributions": {d.key: d.to_table() for d in campaign.distributions},
-                          **({"batch": campaign.batch} if campaign.batch is not None else {})}
-    files.append(write_text(out / "config.toml", dumps(merged)))
-    files.append(write_report(out / "report.html", title="Robustness campaign",
-                              subtitle=f"{len(rows)} of {expected} rows: {runs} sampled plants × "
-                                       f"{len(campaign.controllers)} controllers, seed {campaign.seed}, "
-                                       f"scenario {campaign.scenario}",
-                              sections=_sections(campaign, rows, summary, figures, out)))
-    if summary["complete"]:
-        with contextlib.suppress(FileNotFoundError):
-            (out / INCOMPLETE).unlink()
-        mark_complete(out, kind="campaign", runs=runs, rows=len(rows))
-    else:
-        write_text(out / INCOMPLETE, json.dumps({"complete": False, "rows": len(rows), "expected_rows": expected,
-                                                 "reason": "rows missing; continue with exosmc campaign --resume"},
-                                                indent=2) + "\n")
+    with _phase(timings, "summary: controllers"):
+        per_controller = controller_summary(rows)
+    with _phase(timings, "summary: failures"):
+        failures = failure_reasons(rows)
+    with _phase(timings, "summary: sensitivity"):
+        drivers = sensitivity(rows, params)
+    with _phase(timings, "summary.json"):
+        summary = {
+            "campaign": record, "runs": runs, "rows": len(rows), "expected_rows": expected,
+            "complete": len(rows) == expected, "controllers": per_controller,
+            "failures": [{"controller": c, "reason": why, "count": k} for c, why, k in failures],
+            "sensitivity": drivers,
+            "findings": [],
+            "workers": _workers(shares), "versions": versions(),
+            "columns": columns, "wall_time_s": {"export": time.perf_counter() - started},
+        }
+        summary["findings"] = findings(summary)
+        files.append(write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
+    with _phase(timings, "config.toml"):
+        merged = base.merged(n, campaign.names)
+        merged["campaign"] = {"distributions": {d.key: d.to_table() for d in campaign.distributions},
+                              **({"batch": campaign.batch} if campaign.batch is not None else {})}
+        files.append(write_text(out / "config.toml", dumps(merged)))
+    with _phase(timings, "report.html"):
+        files.append(write_report(out / "report.html", title="Robustness campaign",
+                                  subtitle=f"{len(rows)} of {expected} rows: {runs} sampled plants × "
+                                           f"{len(campaign.controllers)} controllers, seed {campaign.seed}, "
+                                           f"scenario {campaign.scenario}",
+                                  sections=_sections(campaign, rows, summary, figures, out)))
+    with _phase(timings, "marker"):
+        if summary["complete"]:
+            with contextlib.suppress(FileNotFoundError):
+                (out / INCOMPLETE).unlink()
+            mark_complete(out, kind="campaign", runs=runs, rows=len(rows))
+        else:
+            write_text(out / INCOMPLETE, json.dumps({"complete": False, "rows": len(rows), "expected_rows": expected,
+                                                     "reason": "rows missing; continue with exosmc campaign --resume"},
+                                                    indent=2) + "\n")
     return [str(Path(f).relative_to(out)) for f in files]
 
 

@@ -1,10 +1,13 @@
 """Performance measures of a closed-loop run (Table II and the paper's other claims, measured).
 
 Every function takes a :class:`exosmc.sim.Result` (or its arrays) and returns plain numbers;
-:func:`wilson_interval` and :func:`campaign_rates` summarise many runs (a campaign's rows).
+:func:`wilson_interval` and :func:`campaign_rates` summarise many runs (a campaign's rows, which
+:class:`CampaignColumns` holds as columns).
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -114,19 +117,92 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -
     return float(low), float(high)
 
 
-def campaign_rates(rows: list[dict]) -> list[dict]:
-    """Over a campaign's rows (``controller``, ``status``, ``funnel_exits``), per controller in
-    order of first appearance: runs, successes (status ok) and funnel exits (runs with at least
-    one; None for a controller without a funnel), each rate with its 95 % Wilson interval."""
+class CampaignColumns:
+    """A campaign's rows as columns: each column taken out once, then read whole (with numpy) by
+    the rates, the summaries and the figures, whatever the number of rows or controllers.
+
+    Parameters
+    ----------
+    columns : mapping of str to sequence
+        Each column's value in every row, in row order (None where a row has none): ``controller``,
+        ``status``, ``mse_x``, ``mse_y``, ``mse_z``, ``funnel_exits``, ... and ``params`` (each
+        row's draws, ``{key: value}``; read, never changed). Only the columns asked for are read.
+    """
+
+    def __init__(self, columns):
+        self.columns = columns
+        self._floats: dict = {}
+        self._missing: dict = {}
+
+    @classmethod
+    def of(cls, rows) -> "CampaignColumns":
+        """``rows`` (a list of row dicts, or a :class:`CampaignColumns`, returned as it is) as columns."""
+        return rows if isinstance(rows, cls) else cls(_RowColumns(rows))
+
+    def __len__(self) -> int:
+        return len(self.columns["controller"])
+
+    @functools.cached_property
+    def groups(self) -> list[tuple[str, np.ndarray]]:
+        """(controller, the indices of its rows in row order), controllers in order of first appearance."""
+        names = self.columns["controller"]
+        code: dict = {}
+        codes = np.fromiter((code.setdefault(name, len(code)) for name in names), dtype=np.intp, count=len(names))
+        order = np.argsort(codes, kind="stable")
+        bounds = np.cumsum(np.bincount(codes, minlength=len(code)))[:-1]
+        return list(zip(code, np.split(order, bounds))) if code else []
+
+    @functools.cached_property
+    def ok(self) -> np.ndarray:
+        """Whether each row's run went to its end (status ``ok``)."""
+        status = self.columns["status"]
+        return np.fromiter((s == "ok" for s in status), dtype=bool, count=len(status))
+
+    def floats(self, name: str) -> np.ndarray:
+        """Column ``name`` as floats, NaN where a row has None."""
+        if name not in self._floats:
+            self._floats[name] = np.array(self.columns[name], dtype=float)
+        return self._floats[name]
+
+    def missing(self, name: str) -> np.ndarray:
+        """Where column ``name`` is None."""
+        if name not in self._missing:
+            values = self.columns[name]
+            self._missing[name] = np.fromiter((v is None for v in values), dtype=bool, count=len(values))
+        return self._missing[name]
+
+    def draws(self, key: str) -> list:
+        """The draw of parameter ``key`` in each row (a list for a per-joint draw; None for none)."""
+        return [params.get(key) for params in self.columns["params"]]
+
+
+class _RowColumns:
+    """The columns of a list of row dicts, each made when first asked for."""
+
+    def __init__(self, rows: list[dict]):
+        self.rows, self.made = rows, {}
+
+    def __getitem__(self, name: str) -> list:
+        if name not in self.made:
+            self.made[name] = [r[name] for r in self.rows]
+        return self.made[name]
+
+
+def campaign_rates(rows) -> list[dict]:
+    """Over a campaign's rows (``controller``, ``status``, ``funnel_exits``; a list of row dicts or
+    :class:`CampaignColumns`), per controller in order of first appearance: runs, successes (status
+    ok) and funnel exits (runs with at least one; None for a controller without a funnel), each
+    rate with its 95 % Wilson interval."""
+    table = CampaignColumns.of(rows)
     out = []
-    for name in dict.fromkeys(r["controller"] for r in rows):
-        mine = [r for r in rows if r["controller"] == name]
-        ok = sum(r["status"] == "ok" for r in mine)
-        entry = {"controller": name, "runs": len(mine), "ok": ok, "success_rate": ok / len(mine),
-                 "success_interval": wilson_interval(ok, len(mine))}
-        with_funnel = [r for r in mine if r["funnel_exits"] is not None]
-        if with_funnel:
-            exits = sum(r["funnel_exits"] > 0 for r in with_funnel)
+    for name, index in table.groups:
+        runs = len(index)
+        ok = int(np.count_nonzero(table.ok[index]))
+        entry = {"controller": name, "runs": runs, "ok": ok, "success_rate": ok / runs,
+                 "success_interval": wilson_interval(ok, runs)}
+        with_funnel = index[~table.missing("funnel_exits")[index]]
+        if with_funnel.size:
+            exits = int(np.count_nonzero(table.floats("funnel_exits")[with_funnel] > 0))
             entry.update(funnel_runs=len(with_funnel), exits=exits, exit_rate=exits / len(with_funnel),
                          exit_interval=wilson_interval(exits, len(with_funnel)))
         else:

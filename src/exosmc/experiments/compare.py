@@ -136,14 +136,56 @@ def _csv_cell(value) -> str:
     return repr(float(value))  # exact: reads back to the same float as metrics.json
 
 
-def csv_table(rows: list[dict], columns) -> str:
-    """CSV text of ``rows`` under ``columns``: empty cells for None; floats exact (``repr``)."""
+def _csv_cells(values) -> list[str]:
+    """The cells of one column, :func:`_csv_cell` of each value, quoted as the csv module quotes a
+    field; a value that is the very object of the row before (a run's draw in each of its
+    controllers' rows) is formatted once."""
+    kinds = set(map(type, values))
+    if kinds <= {float, int, str, type(None)} and len(kinds - {type(None)}) <= 1:
+        text = repr if float in kinds else str
+        cells, last, cell = [], None, ""
+        for value in values:
+            if value is not last:
+                last, cell = value, "" if value is None else text(value)
+            cells.append(cell)
+    else:
+        cells = [_csv_cell(v) for v in values]
+    return cells if kinds <= {float, int, type(None)} else _quoted(cells)  # a number needs no quotes
+
+
+def _quoted(cells: list[str]) -> list[str]:
+    """``cells`` as the csv module writes each in a row of several fields."""
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    seen = {"": ""}  # empty: nothing (it is quoted only as the single field of a row)
+    for cell in cells:
+        if cell not in seen:
+            writer.writerow([cell])
+            seen[cell] = text.getvalue()[:-1]
+            text.seek(0)
+            text.truncate()
+    return [seen[cell] for cell in cells]
+
+
+def csv_columns(table, columns) -> str:
+    """CSV text of a table given by columns (``table[k]``: the value of column k in every row) under
+    ``columns``: what :func:`csv_table` writes for the same rows."""
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")
     writer.writerow(columns)
-    for row in rows:
-        writer.writerow([_csv_cell(row[k]) for k in columns])
+    if len(columns) < 2:  # a row of one empty field is written as ""
+        writer.writerows([_csv_cell(v)] for k in columns for v in table[k])
+        return text.getvalue()
+    lines = list(map(",".join, zip(*(_csv_cells(table[k]) for k in columns))))
+    if lines:
+        text.write("\n".join(lines))
+        text.write("\n")
     return text.getvalue()
+
+
+def csv_table(rows: list[dict], columns) -> str:
+    """CSV text of ``rows`` under ``columns``: empty cells for None; floats exact (``repr``)."""
+    return csv_columns({k: [row[k] for row in rows] for k in columns}, columns)
 
 
 def compare_csv(rows: list[dict]) -> str:

@@ -2,8 +2,10 @@
 success and funnel-exit rates with their Wilson intervals, and MSE against each sampled parameter.
 
 Every function takes the campaign's rows (plain dicts: ``controller``, ``status``, ``mse_x``,
-``mse_y``, ``mse_z``, ``funnel_exits``, ``params``) and draws a run that did not go to its end
-nowhere on an MSE axis (it has no MSE); the rates count it.
+``mse_y``, ``mse_z``, ``funnel_exits``, ``params``; or the same as
+:class:`~exosmc.metrics.CampaignColumns`) and draws a run that did not go to its end nowhere on an
+MSE axis (it has no MSE); the rates count it. Each reads the rows' columns once, whatever the
+number of controllers; a curve of many runs is drawn with as few vertices as shows it exactly.
 """
 
 from __future__ import annotations
@@ -11,14 +13,10 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from exosmc.metrics import campaign_rates
+from exosmc.metrics import CampaignColumns, campaign_rates
 from exosmc.plots.style import controller_color, display_name, new_figure, save, style_axes, styled
 
 AXES = ("x", "y", "z")
-
-
-def _controllers(rows) -> list[str]:
-    return list(dict.fromkeys(r["controller"] for r in rows))
 
 
 def _legend(fig, axes, **options) -> None:
@@ -45,9 +43,25 @@ def _mark_empty(ax, axis: str) -> None:
             fontsize="small", color="#777777", gid="no-mse")
 
 
-def _positive(values) -> np.ndarray:
-    values = np.array([np.nan if v is None else v for v in values], dtype=float)
+def _positive(values: np.ndarray) -> np.ndarray:
     return values[np.isfinite(values) & (values > 0)]
+
+
+#: Most vertices of an ECDF curve: beyond, the curve keeps about every ``m/ECDF_POINTS``-th step,
+#: each an exact point of the ECDF, so that it is below the full staircase by less than
+#: 1/(ECDF_POINTS - 1) of the fraction axis (a fraction of a pixel), and ends where the full one does.
+ECDF_POINTS = 2000
+
+
+def ecdf_steps(values: np.ndarray, runs: int, most: int = ECDF_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices (x, fraction) of the ECDF of sorted ``values`` over ``runs`` runs, drawn as
+    a post-step line from fraction 0: every step, or ``most`` of them (the first and the last among
+    them) where there are more."""
+    fraction = np.arange(1, values.size + 1) / runs
+    if values.size > most:
+        keep = np.unique(np.round(np.linspace(0, values.size - 1, most)).astype(int))
+        values, fraction = values[keep], fraction[keep]
+    return np.concatenate([[values[0]], values]), np.concatenate([[0.0], fraction])
 
 
 @styled
@@ -57,15 +71,14 @@ def plot_mse_ecdf(rows: list[dict], path=None) -> Figure:
     fig = new_figure(height=3.6)
     axes = fig.subplots(1, 3, sharey=True)
     drawn = set()
-    for name in _controllers(rows):
-        mine = [r for r in rows if r["controller"] == name]
+    table = CampaignColumns.of(rows)
+    for name, index in table.groups:
         for ax, a in zip(axes, AXES):
-            values = np.sort(_positive(r[f"mse_{a}"] for r in mine))
+            values = np.sort(_positive(table.floats(f"mse_{a}")[index]))
             if values.size:
                 drawn.add(a)
-                fraction = np.arange(1, values.size + 1) / len(mine)
-                ax.step(np.concatenate([[values[0]], values]), np.concatenate([[0.0], fraction]), where="post",
-                        color=controller_color(name), label=display_name(name), linewidth=1.2)
+                ax.step(*ecdf_steps(values, len(index)), where="post", color=controller_color(name),
+                        label=display_name(name), linewidth=1.2)
     for ax, a in zip(axes, AXES):
         ax.set_xscale("log")
         if a not in drawn:
@@ -107,9 +120,12 @@ def plot_rates(rows: list[dict], path=None) -> Figure:
     return fig
 
 
-def parameter_values(rows: list[dict], key: str) -> np.ndarray:
+def parameter_values(rows, key: str) -> np.ndarray:
     """The draw of ``key`` in each row; a per-joint draw as its largest magnitude."""
-    return np.array([np.max(np.abs(v)) if isinstance(v := r["params"][key], list) else v for r in rows], dtype=float)
+    draws = CampaignColumns.of(rows).draws(key)
+    if draws and all(isinstance(v, list) for v in draws) and len({len(v) for v in draws}) == 1 and draws[0]:
+        return np.max(np.abs(np.array(draws, dtype=float)), axis=1)
+    return np.array([np.max(np.abs(v)) if isinstance(v, list) else v for v in draws], dtype=float)
 
 
 @styled
@@ -119,11 +135,12 @@ def plot_mse_against(rows: list[dict], key: str, path=None, *, label: str | None
     fig = new_figure(height=3.6)
     axes = fig.subplots(1, 3, sharex=True)
     drawn = set()
-    for name in _controllers(rows):
-        mine = [r for r in rows if r["controller"] == name]
-        x = parameter_values(mine, key)
+    table = CampaignColumns.of(rows)
+    every = parameter_values(table, key)
+    for name, index in table.groups:
+        x = every[index]
         for ax, a in zip(axes, AXES):
-            mse = np.array([np.nan if r[f"mse_{a}"] is None else r[f"mse_{a}"] for r in mine], dtype=float)
+            mse = table.floats(f"mse_{a}")[index]
             good = np.isfinite(mse) & (mse > 0)
             if np.any(good):
                 drawn.add(a)

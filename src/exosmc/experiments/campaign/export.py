@@ -19,12 +19,12 @@ from exosmc.control import registry
 from exosmc.experiments.campaign.definition import Campaign, key_spec
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore
 from exosmc.experiments.campaign.worker import ROW_COLUMNS
-from exosmc.experiments.compare import csv_table
+from exosmc.experiments.compare import csv_columns
 from exosmc.experiments.config import Config
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.versions import versions
 from exosmc.files import INCOMPLETE, atomic_path, clear_marker, mark_complete, write_text
-from exosmc.metrics import campaign_rates
+from exosmc.metrics import CampaignColumns, campaign_rates
 from exosmc.plots import plot_mse_against, plot_mse_ecdf, plot_rates
 from exosmc.report import BulletList, Figure, Heading, Paragraph, Preformatted, Table, format_number, write_report
 
@@ -59,8 +59,21 @@ def flat(row: dict, params: list) -> dict:
     return out
 
 
-def write_parquet(path: Path, rows: list[dict], columns: list[str]) -> bool:
-    """``runs.parquet`` (the same table as runs.csv) if pyarrow is installed; returns whether it was written."""
+def flat_columns(stored: dict[str, list], params: list) -> dict[str, list]:
+    """The columns of runs.csv (:func:`table_columns`) from the store's columns
+    (:meth:`CampaignStore.columns`): each row's :func:`flat`, by column."""
+    out = {k: stored[k] for k in ROW_COLUMNS}
+    draws: dict = {}
+    for column, key, j in params:
+        if key not in draws:
+            draws[key] = [p.get(key) for p in stored["params"]]
+        out[column] = draws[key] if j is None else [None if v is None else v[j] for v in draws[key]]
+    return out
+
+
+def write_parquet(path: Path, table, columns: list[str]) -> bool:
+    """``runs.parquet`` (the same table as runs.csv: ``table[c]``, the value of column c in every
+    row) if pyarrow is installed; returns whether it was written."""
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -70,11 +83,10 @@ def write_parquet(path: Path, rows: list[dict], columns: list[str]) -> bool:
     ints = {"run", "seed", "funnel_exits"}
     arrays = {}
     for c in columns:
-        values = [row[c] for row in rows]
         kind = pa.string() if c in text else pa.int64() if c in ints else pa.float64()
         if c == "seed":
             kind = pa.uint64()
-        arrays[c] = pa.array(values, type=kind)
+        arrays[c] = pa.array(table[c], type=kind)
     with atomic_path(path) as tmp:
         pq.write_table(pa.table(arrays), tmp)
     return True
@@ -84,38 +96,70 @@ def _slug(key: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", key).strip("_")
 
 
-def controller_summary(rows: list[dict]) -> list[dict]:
+def controller_summary(rows) -> list[dict]:
     """Per controller: the rates (:func:`exosmc.metrics.campaign_rates`) and the quantiles of each
-    axis's MSE over its finished runs."""
+    axis's MSE over its finished runs (``rows``: a list of row dicts or :class:`CampaignColumns`)."""
+    table = CampaignColumns.of(rows)
     out = []
-    for entry in campaign_rates(rows):
-        mine = [r for r in rows if r["controller"] == entry["controller"] and r["status"] == "ok"]
+    for entry, (_, index) in zip(campaign_rates(table), table.groups):
+        finished = index[table.ok[index]]
         for a in AXES:
-            values = np.array([r[f"mse_{a}"] for r in mine if r[f"mse_{a}"] is not None], dtype=float)
-            entry[f"mse_{a}"] = {f"q{round(q * 100)}": (float(np.quantile(values, q)) if values.size else None)
-                                 for q in QUANTILES}
+            column = f"mse_{a}"
+            values = table.floats(column)[finished[~table.missing(column)[finished]]]
+            entry[column] = {f"q{round(q * 100)}": (float(np.quantile(values, q)) if values.size else None)
+                             for q in QUANTILES}
         out.append(entry)
     return out
 
 
-def sensitivity(rows: list[dict], params: list) -> list[dict]:
+def _ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks of ``x`` from 1, ties given their average (exact: halves), as scipy's ``rankdata``."""
+    order = np.argsort(x, kind="stable")
+    ordered = x[order]
+    first = np.concatenate(([True], ordered[1:] != ordered[:-1]))
+    starts = np.flatnonzero(first)
+    ends = np.append(starts[1:], x.size)
+    ranks = np.empty(x.size)
+    ranks[order] = ((starts + 1 + ends) / 2.0)[np.cumsum(first) - 1]
+    return ranks
+
+
+def spearman_rho(x_ranks: np.ndarray, y_ranks: np.ndarray) -> float:
+    """Spearman's rho from the ranks of x and y, computed as ``scipy.stats.spearmanr`` does (the
+    correlation of the ranks), so that it gives the same float."""
+    return float(np.corrcoef(np.column_stack((x_ranks, y_ranks)), rowvar=False)[1, 0])
+
+
+def sensitivity(rows, params: list) -> list[dict]:
     """Per controller and axis, over its finished runs: the sampled parameter (a column of
     :func:`parameter_columns`) whose draws rank-correlate most with the MSE (Spearman's rho), and
-    rho; None where fewer than 10 runs finished or nothing varies."""
-    from scipy.stats import spearmanr
-
+    rho; None where fewer than 10 runs finished or nothing varies (``rows``: a list of row dicts
+    or :class:`CampaignColumns`)."""
+    table = CampaignColumns.of(rows)
+    draws, columns = {}, {}
+    for column, key, j in params:
+        if key not in draws:
+            draws[key] = [p.get(key) for p in table.columns["params"]]
+        columns[column] = np.array(draws[key] if j is None else [None if v is None else v[j] for v in draws[key]],
+                                   dtype=float)
     out = []
-    for name in dict.fromkeys(r["controller"] for r in rows):
-        mine = [flat(r, params) for r in rows if r["controller"] == name and r["status"] == "ok"]
+    for name, index in table.groups:
+        mine = index[table.ok[index]]
         entry = {"controller": name}
+        x_ranks: dict = {}
         for a in AXES:
             best = None
             if len(mine) >= 10:
-                y = np.array([r[f"mse_{a}"] for r in mine], dtype=float)
+                y = table.floats(f"mse_{a}")[mine]
+                y_ranks = None
                 for column, _, _ in params:
-                    x = np.array([r[column] for r in mine], dtype=float)
+                    x = columns[column][mine]
                     if np.ptp(x) > 0 and np.ptp(y) > 0:
-                        rho = float(spearmanr(x, y)[0])
+                        if column not in x_ranks:
+                            x_ranks[column] = _ranks(x)
+                        if y_ranks is None:
+                            y_ranks = _ranks(y)
+                        rho = spearman_rho(x_ranks[column], y_ranks)
                         if np.isfinite(rho) and (best is None or abs(rho) > abs(best[1])):
                             best = (column, rho)
             entry[f"mse_{a}"] = None if best is None else {"parameter": best[0], "rho": best[1]}
@@ -123,13 +167,15 @@ def sensitivity(rows: list[dict], params: list) -> list[dict]:
     return out
 
 
-def failure_reasons(rows: list[dict]) -> list[tuple[str, str, int]]:
-    """(controller, status and reason, count) of every run that did not go to its end, most frequent first."""
+def failure_reasons(rows) -> list[tuple[str, str, int]]:
+    """(controller, status and reason, count) of every run that did not go to its end, most frequent
+    first (``rows``: a list of row dicts or :class:`CampaignColumns`)."""
+    columns = CampaignColumns.of(rows).columns
     counts: dict = {}
-    for r in rows:
-        if r["status"] != "ok":
-            reason = re.sub(r"t = [0-9.]+ s", "t = ... s", r["stop_reason"] or "")
-            key = (r["controller"], f"{r['status']}: {reason}" if reason else r["status"])
+    for controller, status, why in zip(columns["controller"], columns["status"], columns["stop_reason"]):
+        if status != "ok":
+            reason = re.sub(r"t = [0-9.]+ s", "t = ... s", why or "")
+            key = (controller, f"{status}: {reason}" if reason else status)
             counts[key] = counts.get(key, 0) + 1
     return sorted(((c, why, k) for (c, why), k in counts.items()), key=lambda e: (-e[2], e[0], e[1]))
 
@@ -156,7 +202,7 @@ def export_campaign(out, *, timings: dict | None = None) -> list[str]:
     with _phase(timings, "read rows"), CampaignStore(out / DATABASE) as store:
         record, runs = store.meta("campaign"), store.meta("runs")
         campaign = Campaign.from_record(record)
-        rows = store.rows(campaign.names)
+        stored = store.columns(campaign.names)
         shares = store.shares()
     clear_marker(out)
     base = Config.from_dict(campaign.document)
@@ -164,9 +210,10 @@ def export_campaign(out, *, timings: dict | None = None) -> list[str]:
     params = parameter_columns(campaign, n)
     columns = table_columns(campaign, n)
     with _phase(timings, "table"):
-        table = [flat(r, params) for r in rows]
+        table = flat_columns(stored, params)
+        rows = CampaignColumns({**table, "params": stored["params"]})
     with _phase(timings, "runs.csv"):
-        files = [write_text(out / "runs.csv", csv_table(table, columns))]
+        files = [write_text(out / "runs.csv", csv_columns(table, columns))]
     with _phase(timings, "runs.parquet"):
         if write_parquet(out / "runs.parquet", table, columns):
             files.append(out / "runs.parquet")
@@ -291,7 +338,7 @@ def _interval(entry: dict, key: str) -> str:
     return f"{100 * rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
-def _sections(campaign: Campaign, rows: list[dict], summary: dict, figures: dict, out: Path) -> list:
+def _sections(campaign: Campaign, rows: CampaignColumns, summary: dict, figures: dict, out: Path) -> list:
     sections = [Heading("What was run"), Paragraph(
         f"Each run draws a plant (and its sensors, drives and initial error) from the distributions below, "
         f"with its own seed from numpy.random.SeedSequence({campaign.seed}).spawn; every controller of a run "

@@ -140,6 +140,25 @@ class CampaignStore:
         rank = {name: i for i, name in enumerate(order)}
         return sorted(rows, key=lambda r: (r["run"], rank.get(r["controller"], len(rank)), r["controller"]))
 
+    def columns(self, order: tuple = ()) -> dict[str, list]:
+        """Every row as columns, in the order of :meth:`rows`: ``{column: [value of each row]}`` for
+        :data:`ROW_COLUMNS` and ``params`` (decoded: rows that follow one another with the same draws, those
+        of a run, share one dict, to be read, not changed)."""
+        names = (*ROW_COLUMNS, "params")
+        values = self._db.execute(f"SELECT {', '.join(names)} FROM rows").fetchall()
+        rank = {name: i for i, name in enumerate(order)}
+        run, controller = ROW_COLUMNS.index("run"), ROW_COLUMNS.index("controller")
+        values.sort(key=lambda v: (v[run], rank.get(v[controller], len(rank)), v[controller]))
+        columns = {name: list(column) for name, column in zip(names, zip(*values))} if values else \
+            {name: [] for name in names}
+        params, last, draws = [], None, None
+        for text in columns["params"]:
+            if text != last:  # the rows of a run follow one another, each with the run's draws
+                last, draws = text, json.loads(text)
+            params.append(draws)
+        columns["params"] = params
+        return columns
+
     def shares(self) -> list[dict]:
         """Every share's worker, rows and wall time (s), in the order they finished."""
         return [dict(zip(("worker", "rows", "wall", "finished"), v))

@@ -1,0 +1,243 @@
+"""A campaign's export from its columns, against independent references: runs.csv against the
+row-by-row writer it replaced, the summary's quantiles, rates, Wilson intervals, Spearman's rho and
+failures against oracles written here, the ECDF's vertices against the full staircase, and the
+export of a store of 5000 rows (every file written, every figure a PNG)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from exosmc.experiments.campaign import Campaign, CampaignStore, run_seed
+from exosmc.experiments.campaign.export import (controller_summary, export_campaign, failure_reasons, flat,
+                                                flat_columns, parameter_columns, sensitivity, table_columns)
+from exosmc.experiments.campaign.store import DATABASE
+from exosmc.experiments.campaign.worker import ROW_COLUMNS
+from exosmc.experiments.compare import csv_columns, csv_table
+from exosmc.metrics import CampaignColumns, campaign_rates
+from exosmc.plots.campaign import ecdf_steps, plot_mse_ecdf
+
+CONTROLLERS = ("ppf-ftsmc", "conventional-smc", "computed-torque", "nftsmc", "sta-tde")
+
+
+# -- oracles: the row-by-row code the export had ------------------------------------------------------
+def old_cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool) or isinstance(value, str):
+        return str(value)
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    return repr(float(value))
+
+
+def old_csv(rows: list[dict], columns) -> str:
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([old_cell(row[k]) for k in columns])
+    return text.getvalue()
+
+
+def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
+
+
+# -- a synthetic campaign ------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def campaign() -> Campaign:
+    return Campaign.create(seed=3, controllers=CONTROLLERS, scenario="paper")
+
+
+def synthetic_rows(campaign: Campaign, runs: int, seed: int = 0) -> list[dict]:
+    """Rows as a campaign's workers make them: most ok with a lognormal MSE, some diverged or stopped
+    (no MSE, a stop reason), funnel exits for the controller with a funnel, the runs' own draws."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for run in range(runs):
+        draws = campaign.draws(run)
+        for i, name in enumerate(campaign.names):
+            u = rng.random()
+            status = "diverged" if u < 0.03 * i else "protective-stop" if u < 0.05 * i + 0.01 else "ok"
+            row = {c: None for c in ROW_COLUMNS}
+            row.update(run=run, controller=name, seed=run_seed(campaign.seed, run), status=status,
+                       torque_rms=float(rng.lognormal(2.0, 0.3)), chattering=float(rng.lognormal(6.0, 1.0)),
+                       funnel_exits=int(rng.poisson(0.2)) if name == "ppf-ftsmc" else None, params=draws)
+            if status == "ok":
+                row.update({f"mse_{a}": float(rng.lognormal(-13 + i, 1.0) * draws["plant.wearer.body_mass"])
+                            for a in "xyz"}, time_in_band=float(rng.uniform(0, 8)))
+            else:
+                t = float(rng.uniform(0, 8))
+                row.update(stop_time=t, stop_reason=f"the state diverged at t = {t:.4f} s: joint(s) [3], \"fast\""
+                           if status == "diverged" else f"joint {rng.integers(1, 8)} error")
+            rows.append(row)
+    return rows
+
+
+def stored(tmp_path, campaign: Campaign, rows: list[dict], runs: int):
+    out = tmp_path / "campaign"
+    out.mkdir()
+    with CampaignStore(out / DATABASE) as store:
+        store.define(campaign.record(), runs)
+        store.add(rows, "test:1", 0.0)
+    return out
+
+
+# -- runs.csv --------------------------------------------------------------------------------------------
+def test_csv_of_columns_is_the_row_by_row_csv_for_every_kind_of_cell():
+    columns = ["i", "f", "s", "mixed", "empty", "b", "np"]
+    one = 0.1 + 0.2
+    table = {
+        "i": [1, None, -(2 ** 63), 0, 7],
+        "f": [one, one, float("inf"), -0.0, None],  # the same object twice in a row, as a run's draws
+        "s": ["ok", 'say "hi", then\nleave', "", None, "a,b"],
+        "mixed": [1, 2.5, True, "x", None],
+        "empty": [None] * 5,
+        "b": [True, False, None, True, True],
+        "np": [np.float64(1e-7), np.int64(3), np.float32(0.5), 1e16, 12345678901234567.0],
+    }
+    rows = [{k: table[k][i] for k in columns} for i in range(5)]
+    assert csv_columns(table, columns) == old_csv(rows, columns) == csv_table(rows, columns)
+    assert csv_columns({"s": ["", "a"]}, ["s"]) == old_csv([{"s": ""}, {"s": "a"}], ["s"])  # one column: ""
+    assert csv_columns({k: [] for k in columns}, columns) == old_csv([], columns)
+
+
+def test_runs_csv_and_the_summary_equal_those_of_the_rows_one_by_one(tmp_path, campaign):
+    rows = synthetic_rows(campaign, 40)
+    rows[3]["params"] = {k: v for k, v in rows[3]["params"].items() if k != "plant.wearer.height"}  # no draw
+    out = stored(tmp_path, campaign, rows, 40)
+    with CampaignStore(out / DATABASE) as store:
+        one_by_one, columns = store.rows(campaign.names), store.columns(campaign.names)
+    assert [dict(zip(columns, values)) for values in zip(*columns.values())] == one_by_one
+    params, header = parameter_columns(campaign, campaign.n), table_columns(campaign, campaign.n)
+    table = flat_columns(columns, params)
+    assert csv_columns(table, header) == old_csv([flat(r, params) for r in one_by_one], header)
+    export_campaign(out)
+    assert (out / "runs.csv").read_text() == old_csv([flat(r, params) for r in one_by_one], header)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["controllers"] == json.loads(json.dumps(controller_summary(one_by_one)))
+    assert summary["sensitivity"] == json.loads(json.dumps(sensitivity(one_by_one, params)))
+    assert [[f["controller"], f["reason"], f["count"]] for f in summary["failures"]] == [
+        list(f) for f in failure_reasons(one_by_one)]
+
+
+# -- the summary -----------------------------------------------------------------------------------------
+def test_rates_and_quantiles_equal_numpy_and_wilson_computed_here(campaign):
+    rows = synthetic_rows(campaign, 60, seed=1)
+    rows[7]["mse_y"] = None  # a finished run without a Y value
+    summary = controller_summary(rows)
+    assert [e["controller"] for e in summary] == list(campaign.names)
+    assert controller_summary(CampaignColumns.of(rows)) == summary == controller_summary(list(rows))
+    for entry in summary:
+        mine = [r for r in rows if r["controller"] == entry["controller"]]
+        ok = sum(r["status"] == "ok" for r in mine)
+        assert (entry["runs"], entry["ok"], entry["success_rate"]) == (len(mine), ok, ok / len(mine))
+        assert entry["success_interval"] == pytest.approx(wilson(ok, len(mine)), abs=1e-15)
+        funnel = [r["funnel_exits"] for r in mine if r["funnel_exits"] is not None]
+        if funnel:
+            exits = sum(k > 0 for k in funnel)
+            assert (entry["exits"], entry["exit_rate"]) == (exits, exits / len(funnel))
+            assert entry["exit_interval"] == pytest.approx(wilson(exits, len(funnel)), abs=1e-15)
+        else:
+            assert entry["exits"] is entry["exit_rate"] is entry["exit_interval"] is None
+        for a in "xyz":
+            values = [r[f"mse_{a}"] for r in mine if r["status"] == "ok" and r[f"mse_{a}"] is not None]
+            assert entry[f"mse_{a}"] == {f"q{round(100 * q)}": float(np.quantile(values, q)) for q in (0.5, 0.9, 0.99)}
+    assert campaign_rates(rows) == [{k: e[k] for k in e if not k.startswith("mse_")} for e in summary]
+
+
+def test_sensitivity_equals_scipys_spearman_rho_over_every_parameter(campaign):
+    rows = synthetic_rows(campaign, 80, seed=2)
+    for r in rows[::7]:  # ties: the ranks are averaged as SciPy averages them
+        if r["mse_x"] is not None:
+            r["mse_x"] = 1e-6
+    params = parameter_columns(campaign, campaign.n)
+    found = sensitivity(rows, params)
+    for entry in found:
+        mine = [flat(r, params) for r in rows if r["controller"] == entry["controller"] and r["status"] == "ok"]
+        for a in "xyz":
+            y = np.array([r[f"mse_{a}"] for r in mine], dtype=float)
+            rho = {c: float(stats.spearmanr(np.array([r[c] for r in mine], dtype=float), y)[0]) for c, _, _ in params}
+            best = max(rho, key=lambda c: abs(rho[c]))  # the first of equals, as the export keeps it
+            assert entry[f"mse_{a}"] == {"parameter": best, "rho": rho[best]}  # the same float
+    few = [r for r in rows if r["controller"] == "sta-tde"][:9]
+    assert sensitivity(few, params)[0]["mse_x"] is None  # fewer than 10 finished runs
+
+
+def test_failures_are_counted_with_their_times_left_out(campaign):
+    rows = synthetic_rows(campaign, 50, seed=3)
+    expected: dict = {}
+    for r in rows:
+        if r["status"] != "ok":
+            why = re.sub(r"t = [0-9.]+ s", "t = ... s", r["stop_reason"])
+            key = (r["controller"], f"{r['status']}: {why}")
+            expected[key] = expected.get(key, 0) + 1
+    found = failure_reasons(rows)
+    assert sorted(found) == sorted((c, w, k) for (c, w), k in expected.items())
+    assert [k for _, _, k in found] == sorted((k for _, _, k in found), reverse=True)
+
+
+# -- the figures -----------------------------------------------------------------------------------------
+@pytest.mark.parametrize("size", [1, 5, 2000, 2001, 50_000])
+def test_an_ecdf_curve_keeps_exact_points_of_the_staircase_and_its_ends(size):
+    values = np.sort(np.random.default_rng(size).lognormal(size=size))
+    runs = size + 3  # three runs without a value: the curve stops below 1
+    x, y = ecdf_steps(values, runs, most=2000)
+    full_x = np.concatenate([[values[0]], values])
+    full_y = np.concatenate([[0.0], np.arange(1, size + 1) / runs])
+    if size <= 2000:
+        assert np.array_equal(x, full_x) and np.array_equal(y, full_y)
+        return
+    assert x.size <= 2001 and (x[0], y[0], x[-1], y[-1]) == (values[0], 0.0, values[-1], size / runs)
+    index = np.searchsorted(values, x[1:], side="right")  # each vertex is a point of the full ECDF
+    assert np.array_equal(y[1:], index / runs)
+    # the drawn post-step curve is below the full one by less than 1/2000 of the fraction axis
+    probe = np.sort(np.random.default_rng(0).choice(values, 5000))
+    drawn = y[np.searchsorted(x, probe, side="right") - 1]
+    full = np.searchsorted(values, probe, side="right") / runs
+    assert np.all(drawn <= full) and np.max(full - drawn) < 1 / 1999
+
+
+def test_the_ecdf_figure_draws_each_controllers_curve_from_its_runs(campaign):
+    from exosmc.plots.style import display_name
+
+    rows = synthetic_rows(campaign, 30, seed=4)
+    fig = plot_mse_ecdf(rows)
+    for ax, a in zip(fig.axes, "xyz"):
+        lines = {line.get_label(): line for line in ax.get_lines()}
+        assert list(lines) == [display_name(n) for n in campaign.names]
+        for name in campaign.names:
+            values = sorted(r[f"mse_{a}"] for r in rows if r["controller"] == name and r[f"mse_{a}"] is not None)
+            x, y = lines[display_name(name)].get_data()
+            assert np.array_equal(x, [values[0], *values]) and np.array_equal(y, np.arange(len(values) + 1) / 30)
+
+
+# -- the whole export --------------------------------------------------------------------------------------
+def test_the_export_of_5000_rows_writes_every_file(tmp_path, campaign):
+    from PIL import Image
+
+    out = stored(tmp_path, campaign, synthetic_rows(campaign, 1000, seed=5), 1000)
+    timings: dict = {}
+    files = export_campaign(out, timings=timings)
+    figures = [f for f in files if f.endswith(".png")]
+    assert len(figures) == 2 + len(campaign.distributions)
+    for name in figures:
+        with Image.open(out / name) as image:
+            image.verify()
+            assert image.format == "PNG"
+    for name in ("runs.csv", "summary.json", "config.toml", "report.html", "COMPLETE.json"):
+        assert (out / name).stat().st_size > 500, name
+    assert sum(1 for _ in open(out / "runs.csv")) == 5001
+    assert {"read rows", "runs.csv", "fig_mse_ecdf.png", "summary.json", "report.html"} <= set(timings)
+    assert json.loads((out / "summary.json").read_text())["rows"] == 5000
+    assert not list(out.glob(".*tmp*"))  # every file written whole: no temporary left

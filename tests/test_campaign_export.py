@@ -21,7 +21,7 @@ from exosmc.experiments.campaign.store import DATABASE
 from exosmc.experiments.campaign.worker import ROW_COLUMNS
 from exosmc.experiments.compare import csv_columns, csv_table
 from exosmc.metrics import CampaignColumns, campaign_rates
-from exosmc.plots.campaign import ecdf_steps, plot_mse_ecdf
+from exosmc.plots.campaign import MseAgainst, ecdf_steps, plot_mse_against, plot_mse_ecdf
 
 CONTROLLERS = ("ppf-ftsmc", "conventional-smc", "computed-torque", "nftsmc", "sta-tde")
 
@@ -220,6 +220,91 @@ def test_the_ecdf_figure_draws_each_controllers_curve_from_its_runs(campaign):
             values = sorted(r[f"mse_{a}"] for r in rows if r["controller"] == name and r[f"mse_{a}"] is not None)
             x, y = lines[display_name(name)].get_data()
             assert np.array_equal(x, [values[0], *values]) and np.array_equal(y, np.arange(len(values) + 1) / 30)
+
+
+def pixels(fig, path):
+    from PIL import Image
+
+    from exosmc.plots.style import save
+
+    save(fig, path)
+    with Image.open(path) as image:
+        return np.asarray(image.convert("RGB"))
+
+
+def old_against(rows, key, label):
+    """The figure as plot_mse_against drew it: a Figure per parameter, matplotlib's own minor ticks."""
+    from exosmc.plots.campaign import AXES, _legend, _mark_empty
+    from exosmc.plots.style import controller_color, display_name, new_figure, style_axes, styled
+
+    @styled
+    def draw():
+        fig = new_figure(height=3.6)
+        axes = fig.subplots(1, 3, sharex=True)
+        drawn = set()
+        for name in dict.fromkeys(r["controller"] for r in rows):
+            mine = [r for r in rows if r["controller"] == name]
+            x = np.array([np.max(np.abs(v)) if isinstance(v := r["params"][key], list) else v for r in mine])
+            for ax, a in zip(axes, AXES):
+                mse = np.array([np.nan if r[f"mse_{a}"] is None else r[f"mse_{a}"] for r in mine], dtype=float)
+                good = np.isfinite(mse) & (mse > 0)
+                if np.any(good):
+                    drawn.add(a)
+                ax.scatter(x[good], mse[good], s=6, color=controller_color(name), label=display_name(name),
+                           alpha=0.6, linewidths=0)
+                if np.any(~good):
+                    ax.plot(x[~good], np.zeros(int(np.sum(~good))), "|", color=controller_color(name), markersize=8,
+                            transform=ax.get_xaxis_transform(), gid="not-finished")
+        for ax, a in zip(axes, AXES):
+            ax.set_yscale("log")
+            if a not in drawn:
+                _mark_empty(ax, "y")
+            ax.set_xlabel(label)
+            ax.set_title(f"MSE {a.upper()} (m$^2$)")
+            style_axes(ax)
+        _legend(fig, axes, markerscale=2)
+        return fig
+
+    return draw()
+
+
+def test_one_figure_drawn_against_each_parameter_in_turn_is_each_figure_as_before(tmp_path, campaign):
+    rows = synthetic_rows(campaign, 60, seed=6)
+    keys = ["plant.wearer.height", "sim.initial_error", "plant.friction.viscous"]
+    drawer = MseAgainst(rows)
+    for i, key in enumerate(keys):  # a wider label in between: the layout starts again from the grid
+        again = pixels(drawer.plot(key, label=f"{key} {'(a long label for the layout) ' * i}"), tmp_path / "a.png")
+        before = pixels(old_against(rows, key, f"{key} {'(a long label for the layout) ' * i}"), tmp_path / "b.png")
+        assert np.array_equal(again, before), key
+    fig = plot_mse_against(rows, keys[0])
+    marks = [line for ax in fig.axes for line in ax.get_lines() if line.get_gid() == "not-finished"]
+    assert sum(len(line.get_xdata()) for line in marks) == sum(r[f"mse_{a}"] is None for r in rows for a in "xyz")
+
+
+def test_light_minor_ticks_are_matplotlibs_own_marks(tmp_path):
+    from exosmc.plots.style import new_figure
+    from exosmc.plots.ticks import light_minor_ticks
+
+    def figure(light, low, high):
+        fig = new_figure(height=3.0)
+        axes = fig.subplots(1, 2)
+        axes[0].plot([1, 2], [low, high])
+        axes[1].plot([low, high], [1, 2])
+        axes[0].set_yscale("log")
+        axes[1].set_xscale("log")
+        if light:
+            light_minor_ticks(axes[0].yaxis)
+            light_minor_ticks(axes[1].xaxis)
+        return fig
+
+    for low, high in ((3e-9, 2e-4), (2e-6, 7e-6), (1e-3, 1e3)):  # six decades; labelled minor ticks; a grid
+        light, plain = figure(True, low, high), figure(False, low, high)
+        if low == 1e-3:
+            for fig in (light, plain):
+                fig.axes[0].grid(True, which="minor")
+        assert np.array_equal(pixels(light, tmp_path / "l.png"), pixels(plain, tmp_path / "p.png")), (low, high)
+        counted = len(light.axes[0].yaxis.get_minorticklocs())
+        assert (counted == 0) == (low == 3e-9)  # the axis keeps minor ticks where they are labelled or gridded
 
 
 # -- the whole export --------------------------------------------------------------------------------------

@@ -133,6 +133,7 @@ class CampaignColumns:
         self.columns = columns
         self._floats: dict = {}
         self._missing: dict = {}
+        self._draws: dict = {}
 
     @classmethod
     def of(cls, rows) -> "CampaignColumns":
@@ -174,6 +175,30 @@ class CampaignColumns:
     def draws(self, key: str) -> list:
         """The draw of parameter ``key`` in each row (a list for a per-joint draw; None for none)."""
         return [params.get(key) for params in self.columns["params"]]
+
+    def draw_array(self, key: str) -> np.ndarray | None:
+        """The draws of ``key`` as floats: ``(rows,)`` where each is a number or None (NaN),
+        ``(rows, joints)`` where each is a list of as many numbers; None where they are neither."""
+        if key not in self._draws:
+            runs, row_run = self._runs
+            try:
+                values = np.array([params.get(key) for params in runs], dtype=float)
+            except (TypeError, ValueError):
+                values = None
+            self._draws[key] = values[row_run] if values is not None and values.ndim in (1, 2) else None
+        return self._draws[key]
+
+    @functools.cached_property
+    def _runs(self) -> tuple[list, np.ndarray]:
+        """The rows' ``params``, each dict once where rows that follow one another share it (the rows
+        of a run), and the index of each row's among them."""
+        runs, row_run, last = [], [], None
+        for params in self.columns["params"]:
+            if params is not last:
+                runs.append(params)
+                last = params
+            row_run.append(len(runs) - 1)
+        return runs, np.array(row_run, dtype=np.intp)
 
 
 class _RowColumns:

@@ -4,17 +4,24 @@ success and funnel-exit rates with their Wilson intervals, and MSE against each 
 Every function takes the campaign's rows (plain dicts: ``controller``, ``status``, ``mse_x``,
 ``mse_y``, ``mse_z``, ``funnel_exits``, ``params``; or the same as
 :class:`~exosmc.metrics.CampaignColumns`) and draws a run that did not go to its end nowhere on an
-MSE axis (it has no MSE); the rates count it. Each reads the rows' columns once, whatever the
-number of controllers; a curve of many runs is drawn with as few vertices as shows it exactly.
+MSE axis (it has no MSE); the rates count it.
+
+For campaigns of many rows: each figure reads the rows' columns once, whatever the number of
+controllers; an ECDF curve of many runs keeps a few thousand of its exact points; the unlabelled
+minor ticks of a log axis are one artist (:mod:`exosmc.plots.ticks`); :class:`MseAgainst` draws
+one figure against each parameter in turn. The figures are those drawn before, pixel for pixel
+(an ECDF of more than :data:`ECDF_POINTS` runs within anti-aliasing).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.transforms import Bbox
 
 from exosmc.metrics import CampaignColumns, campaign_rates
 from exosmc.plots.style import controller_color, display_name, new_figure, save, style_axes, styled
+from exosmc.plots.ticks import light_minor_ticks
 
 AXES = ("x", "y", "z")
 
@@ -49,8 +56,10 @@ def _positive(values: np.ndarray) -> np.ndarray:
 
 #: Most vertices of an ECDF curve: beyond, the curve keeps about every ``m/ECDF_POINTS``-th step,
 #: each an exact point of the ECDF, so that it is below the full staircase by less than
-#: 1/(ECDF_POINTS - 1) of the fraction axis (a fraction of a pixel), and ends where the full one does.
-ECDF_POINTS = 2000
+#: 1/(ECDF_POINTS - 1) of the fraction axis, and ends where the full one does. Its steps are then a
+#: tenth of a pixel or less, which matplotlib's path simplification merges as it merges the full
+#: staircase's: the curve is drawn as before, within anti-aliasing.
+ECDF_POINTS = 5000
 
 
 def ecdf_steps(values: np.ndarray, runs: int, most: int = ECDF_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -81,6 +90,7 @@ def plot_mse_ecdf(rows: list[dict], path=None) -> Figure:
                         label=display_name(name), linewidth=1.2)
     for ax, a in zip(axes, AXES):
         ax.set_xscale("log")
+        light_minor_ticks(ax.xaxis)
         if a not in drawn:
             _mark_empty(ax, "x")
         ax.set_xlabel(f"MSE {a.upper()} (m$^2$)")
@@ -122,41 +132,74 @@ def plot_rates(rows: list[dict], path=None) -> Figure:
 
 def parameter_values(rows, key: str) -> np.ndarray:
     """The draw of ``key`` in each row; a per-joint draw as its largest magnitude."""
-    draws = CampaignColumns.of(rows).draws(key)
-    if draws and all(isinstance(v, list) for v in draws) and len({len(v) for v in draws}) == 1 and draws[0]:
-        return np.max(np.abs(np.array(draws, dtype=float)), axis=1)
-    return np.array([np.max(np.abs(v)) if isinstance(v, list) else v for v in draws], dtype=float)
+    table = CampaignColumns.of(rows)
+    values = table.draw_array(key)
+    if values is not None and values.ndim == 1:
+        return values
+    if values is not None and values.shape[1]:
+        return np.max(np.abs(values), axis=1)
+    return np.array([np.max(np.abs(v)) if isinstance(v, list) else v for v in table.draws(key)], dtype=float)
 
 
-@styled
+class MseAgainst:
+    """The figures of :func:`plot_mse_against` for one campaign's rows, one parameter after the
+    other: they differ only in the draws along x and the label, so the MSE axes, their ticks, titles
+    and legend are made once, and only the points and their x range are made again for each
+    parameter (by matplotlib itself, as for a new figure): the same figures, faster."""
+
+    @styled
+    def __init__(self, rows):
+        self.table = table = CampaignColumns.of(rows)
+        self.fig = fig = new_figure(height=3.6)
+        self.axes = axes = fig.subplots(1, 3, sharex=True)
+        self.series = []  # (axes, colour, name, its rows, which of them have an MSE, that MSE)
+        drawn = set()
+        for name, index in table.groups:
+            for ax, a in zip(axes, AXES):
+                mse = table.floats(f"mse_{a}")[index]
+                good = np.isfinite(mse) & (mse > 0)
+                if np.any(good):
+                    drawn.add(a)
+                self.series.append((ax, controller_color(name), display_name(name), index, good, mse[good]))
+        for ax, a in zip(axes, AXES):
+            ax.set_yscale("log")
+            light_minor_ticks(ax.yaxis)
+            if a not in drawn:
+                _mark_empty(ax, "y")
+            ax.set_title(f"MSE {a.upper()} (m$^2$)")
+            style_axes(ax)
+        self.legend = False
+
+    @styled
+    def plot(self, key: str, path=None, *, label: str | None = None) -> Figure:
+        """The figure against the draws of ``key`` (the same Figure each call, now for ``key``),
+        its x axis labelled ``label`` (default: the key), saved to ``path`` if given."""
+        every = parameter_values(self.table, key)
+        for ax in self.axes:
+            # as a new Axes: the layout starts from the grid's place, the limits from the points alone
+            ax.set_position(ax.get_subplotspec().get_position(self.fig))
+            ax.set_in_layout(True)  # (set_position takes an Axes out of the layout)
+            for artist in [*ax.collections, *ax.get_lines()]:
+                artist.remove()
+            ax.dataLim.set_points(Bbox.null().get_points())
+            ax.ignore_existing_data_limits = True
+        for ax, color, name, index, good, mse in self.series:
+            x = every[index]
+            ax.scatter(x[good], mse, s=6, color=color, label=name, alpha=0.6, linewidths=0)
+            if not np.all(good):
+                ax.plot(x[~good], np.zeros(int(np.sum(~good))), "|", color=color, markersize=8,
+                        transform=ax.get_xaxis_transform(), gid="not-finished")
+        for ax in self.axes:
+            ax.set_xlabel(label or key)
+        if not self.legend:
+            _legend(self.fig, self.axes, markerscale=2)
+            self.legend = True
+        save(self.fig, path)
+        return self.fig
+
+
 def plot_mse_against(rows: list[dict], key: str, path=None, *, label: str | None = None) -> Figure:
     """Workspace MSE on X, Y and Z (three log-y panels) against the draws of parameter ``key``,
-    one colour per controller; runs that did not go to their end are ticks along the bottom."""
-    fig = new_figure(height=3.6)
-    axes = fig.subplots(1, 3, sharex=True)
-    drawn = set()
-    table = CampaignColumns.of(rows)
-    every = parameter_values(table, key)
-    for name, index in table.groups:
-        x = every[index]
-        for ax, a in zip(axes, AXES):
-            mse = table.floats(f"mse_{a}")[index]
-            good = np.isfinite(mse) & (mse > 0)
-            if np.any(good):
-                drawn.add(a)
-            ax.scatter(x[good], mse[good], s=6, color=controller_color(name), label=display_name(name), alpha=0.6,
-                       linewidths=0)
-            if np.any(~good):
-                ax.plot(x[~good], np.zeros(int(np.sum(~good))), "|", color=controller_color(name), markersize=8,
-                        transform=ax.get_xaxis_transform(), gid="not-finished")
-    shown = label or key
-    for ax, a in zip(axes, AXES):
-        ax.set_yscale("log")
-        if a not in drawn:
-            _mark_empty(ax, "y")
-        ax.set_xlabel(shown)
-        ax.set_title(f"MSE {a.upper()} (m$^2$)")
-        style_axes(ax)
-    _legend(fig, axes, markerscale=2)
-    save(fig, path)
-    return fig
+    one colour per controller; runs that did not go to their end are ticks along the bottom
+    (for many parameters of the same rows, :class:`MseAgainst` draws them faster)."""
+    return MseAgainst(rows).plot(key, path, label=label)

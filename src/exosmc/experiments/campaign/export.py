@@ -25,7 +25,8 @@ from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.versions import versions
 from exosmc.files import INCOMPLETE, atomic_path, clear_marker, mark_complete, write_text
 from exosmc.metrics import CampaignColumns, campaign_rates
-from exosmc.plots import plot_mse_against, plot_mse_ecdf, plot_rates
+from exosmc.plots import plot_mse_ecdf, plot_rates
+from exosmc.plots.campaign import MseAgainst
 from exosmc.report import BulletList, Figure, Heading, Paragraph, Preformatted, Table, format_number, write_report
 
 AXES = ("x", "y", "z")
@@ -226,13 +227,14 @@ def export_campaign(out, *, timings: dict | None = None) -> list[str]:
             plot_mse_ecdf(rows, out / "fig_mse_ecdf.png")
         with _phase(timings, "fig_rates.png"):
             plot_rates(rows, out / "fig_rates.png")
+        against = MseAgainst(rows)  # one figure, drawn against each parameter in turn
         for dist in campaign.distributions:
             name = f"fig_mse_vs_{_slug(dist.key)}.png"
             unit = key_spec(dist.key).unit
             label = dist.key + (" (factor)" if dist.apply == "scale" else f" ({unit})" if unit else "") + (
                 ", largest |.| over joints" if dist.joints else "")
             with _phase(timings, name):
-                plot_mse_against(rows, dist.key, out / name, label=label)
+                against.plot(dist.key, out / name, label=label)
             figures[name] = f"Workspace MSE against {label}; ticks at the bottom: runs that did not go to their end."
     else:
         figures = {}

@@ -1,0 +1,100 @@
+"""The unlabelled minor ticks of a log axis, drawn by one artist.
+
+Matplotlib keeps one :class:`~matplotlib.axis.Tick` (two lines, two texts) per minor tick and
+updates each on every layout pass and draw: on a log axis over six decades, 48 of them per axis,
+most of the time a figure of three such panels takes. :func:`light_minor_ticks` leaves the axis
+its locator and formatter but, whenever the formatter gives every minor tick an empty label (as it
+does once the axis spans more than a decade or so) and draws no minor grid, the axis gets no minor tick and one artist
+draws the same marks, with the axis's own minor tick as the stamp: the same positions (those the
+axis would draw) and the same lines. Where the formatter labels minor ticks (a narrow axis), the
+axis draws them itself, as before.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib import artist as martist
+from matplotlib.ticker import Locator
+
+
+class _Unlabelled(Locator):
+    """The axis's minor locator, giving the axis no location where every label would be empty."""
+
+    def __init__(self, real: Locator, axis):
+        self.real, self.axis, self.every = real, axis, False
+        self._known: tuple = (None, False)  # (the view and locations last judged, the judgement)
+
+    def set_axis(self, axis):
+        self.axis = axis
+        self.real.set_axis(axis)
+
+    def tick_values(self, vmin, vmax):
+        return self.real.tick_values(vmin, vmax)
+
+    def unlabelled(self, locs) -> bool:
+        """Whether the axis would draw ``locs`` as bare marks: no label, no grid line."""
+        if not len(locs) or self.axis.get_minor_ticks(1)[0].gridline.get_visible():
+            return False
+        seen = (tuple(self.axis.get_view_interval()), np.asarray(locs, dtype=float).tobytes())
+        if self._known[0] != seen:  # the labels depend on the view and the locations only
+            labels = self.axis.get_minor_formatter().format_ticks(locs)
+            self._known = (seen, all(label == "" for label in labels))
+        return self._known[1]
+
+    def __call__(self):
+        locs = self.real()
+        return locs if self.every or not self.unlabelled(locs) else []
+
+    def marks(self) -> np.ndarray:
+        """Where the axis would draw its minor ticks: none on a major tick (``get_minorticklocs``)
+        and none outside the view, with the tolerance of ``Axis._update_ticks``; none where the axis
+        draws them itself."""
+        self.every = True
+        try:
+            locs = np.asarray(self.axis.get_minorticklocs(), dtype=float)
+        finally:
+            self.every = False
+        if not self.unlabelled(locs):
+            return locs[:0]
+        transform = self.axis.get_transform()
+        low, high = sorted(transform.transform(self.axis.get_view_interval()))
+        tolerance = (high - low) * 1e-10
+        at = transform.transform(locs)
+        return locs[(at >= low - tolerance) & (at <= high + tolerance)]
+
+
+class _MinorMarks(martist.Artist):
+    """The axis's unlabelled minor ticks, each its first minor tick's lines moved there."""
+
+    def __init__(self, axis, locator: _Unlabelled):
+        super().__init__()
+        self.axis, self.locator = axis, locator
+        self.set_in_layout(False)  # as tick lines: the layout does not see them
+        self.set_zorder(axis.get_zorder())
+
+    @martist.allow_rasterization
+    def draw(self, renderer):
+        if not (self.get_visible() and self.axis.get_visible()):
+            return
+        locs = self.locator.marks()
+        if not locs.size:
+            return
+        tick = self.axis.get_minor_ticks(1)[0]
+        along = np.zeros(locs.size)
+        for line in (tick.tick1line, tick.tick2line):
+            if line.get_visible():
+                kept = line.get_data()
+                line.set_data((locs, along) if self.axis.axis_name == "x" else (along, locs))
+                try:
+                    line.draw(renderer)
+                finally:
+                    line.set_data(*kept)
+        self.stale = False
+
+
+def light_minor_ticks(axis) -> None:
+    """Let one artist draw the unlabelled minor ticks of ``axis`` (an ``ax.xaxis`` or ``ax.yaxis``,
+    after its scale is set), the same marks at the same places; see the module docstring."""
+    locator = _Unlabelled(axis.get_minor_locator(), axis)
+    axis.set_minor_locator(locator)
+    axis.axes.add_artist(_MinorMarks(axis, locator))

@@ -115,7 +115,7 @@ def controller_summary(rows) -> list[dict]:
 
 def _ranks(x: np.ndarray) -> np.ndarray:
     """Ranks of ``x`` from 1, ties given their average (exact: halves), as scipy's ``rankdata``."""
-    order = np.argsort(x, kind="stable")
+    order = np.argsort(x)  # the order among ties does not matter: they share their average
     ordered = x[order]
     first = np.concatenate(([True], ordered[1:] != ordered[:-1]))
     starts = np.flatnonzero(first)
@@ -137,33 +137,35 @@ def sensitivity(rows, params: list) -> list[dict]:
     rho; None where fewer than 10 runs finished or nothing varies (``rows``: a list of row dicts
     or :class:`CampaignColumns`)."""
     table = CampaignColumns.of(rows)
-    draws, columns = {}, {}
-    for column, key, j in params:
-        if key not in draws:
-            draws[key] = [p.get(key) for p in table.columns["params"]]
-        columns[column] = np.array(draws[key] if j is None else [None if v is None else v[j] for v in draws[key]],
-                                   dtype=float)
+    columns = {}
+    for column, key, j in params:  # each row's flat(...)[column], as floats
+        values = table.draw_array(key)
+        if values is not None and values.ndim == (1 if j is None else 2):
+            columns[column] = values if j is None else values[:, j]
+        else:
+            draws = table.draws(key)
+            columns[column] = np.array(draws if j is None else [None if v is None else v[j] for v in draws],
+                                       dtype=float)
     out = []
     for name, index in table.groups:
         mine = index[table.ok[index]]
-        entry = {"controller": name}
-        x_ranks: dict = {}
-        for a in AXES:
-            best = None
-            if len(mine) >= 10:
+        entry = {"controller": name, **{f"mse_{a}": None for a in AXES}}
+        if len(mine) >= 10:
+            x = {column: columns[column][mine] for column, _, _ in params}
+            varying = [column for column, _, _ in params if np.ptp(x[column]) > 0]
+            x_ranks: dict = {}  # each column ranked once, for the three axes
+            for a in AXES:
                 y = table.floats(f"mse_{a}")[mine]
-                y_ranks = None
-                for column, _, _ in params:
-                    x = columns[column][mine]
-                    if np.ptp(x) > 0 and np.ptp(y) > 0:
-                        if column not in x_ranks:
-                            x_ranks[column] = _ranks(x)
-                        if y_ranks is None:
-                            y_ranks = _ranks(y)
-                        rho = spearman_rho(x_ranks[column], y_ranks)
-                        if np.isfinite(rho) and (best is None or abs(rho) > abs(best[1])):
-                            best = (column, rho)
-            entry[f"mse_{a}"] = None if best is None else {"parameter": best[0], "rho": best[1]}
+                if not np.ptp(y) > 0:  # constant, or NaN in it
+                    continue
+                y_ranks, best = _ranks(y), None
+                for column in varying:
+                    if column not in x_ranks:
+                        x_ranks[column] = _ranks(x[column])
+                    rho = spearman_rho(x_ranks[column], y_ranks)
+                    if np.isfinite(rho) and (best is None or abs(rho) > abs(best[1])):
+                        best = (column, rho)
+                entry[f"mse_{a}"] = None if best is None else {"parameter": best[0], "rho": best[1]}
         out.append(entry)
     return out
 

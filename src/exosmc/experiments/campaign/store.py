@@ -13,6 +13,8 @@ per (run, controller): seed, status, stop reason, metrics, the sampled parameter
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import json
 import sqlite3
 import time
@@ -145,17 +147,19 @@ class CampaignStore:
         :data:`ROW_COLUMNS` and ``params`` (decoded: rows that follow one another with the same draws, those
         of a run, share one dict, to be read, not changed)."""
         names = (*ROW_COLUMNS, "params")
-        values = self._db.execute(f"SELECT {', '.join(names)} FROM rows").fetchall()
-        rank = {name: i for i, name in enumerate(order)}
-        run, controller = ROW_COLUMNS.index("run"), ROW_COLUMNS.index("controller")
-        values.sort(key=lambda v: (v[run], rank.get(v[controller], len(rank)), v[controller]))
-        columns = {name: list(column) for name, column in zip(names, zip(*values))} if values else \
-            {name: [] for name in names}
-        params, last, draws = [], None, None
-        for text in columns["params"]:
-            if text != last:  # the rows of a run follow one another, each with the run's draws
-                last, draws = text, json.loads(text)
-            params.append(draws)
+        with _without_cyclic_gc():
+            values = self._db.execute(f"SELECT {', '.join(names)} FROM rows").fetchall()
+            rank = {name: i for i, name in enumerate(order)}
+            run, controller = ROW_COLUMNS.index("run"), ROW_COLUMNS.index("controller")
+            values.sort(key=lambda v: (v[run], rank.get(v[controller], len(rank)), v[controller]))
+            columns = {name: list(column) for name, column in zip(names, zip(*values))} if values else \
+                {name: [] for name in names}
+            del values
+            params, last, draws = [], None, None
+            for text in columns["params"]:
+                if text != last:  # the rows of a run follow one another, each with the run's draws
+                    last, draws = text, json.loads(text)
+                params.append(draws)
         columns["params"] = params
         return columns
 
@@ -166,6 +170,19 @@ class CampaignStore:
 
     def _transaction(self):
         return _Transaction(self._db)
+
+
+@contextlib.contextmanager
+def _without_cyclic_gc():
+    """No cyclic garbage collection in the block: building millions of tuples and lists (none of
+    them in a cycle) would set it off again and again, each time over everything built so far."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 class _Transaction:

@@ -10,13 +10,18 @@ parameters of each run its own :meth:`Campaign.draws`, and plausible cells drawn
 Generator (most runs ``ok`` with a lognormal MSE, some ``diverged`` or ``protective-stop`` with a
 stop reason and no MSE, funnel exits for the controller with a funnel). Nothing is simulated.
 
-Then it times :func:`export_campaign` end to end and per phase (its ``timings``) and prints them.
-Target: a few seconds for 100 000 rows.
+Then it times :func:`export_campaign` end to end and per phase (its ``timings``), in a fresh
+process as ``exosmc campaign --export`` would (``--in-process``: in this one), and prints them,
+with a reference time of plain Python work: the speed of a shared machine varies. Target: a few
+seconds for 100 000 rows.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -86,11 +91,35 @@ def build_store(out: Path, rows: int, controllers: int, seed: int) -> int:
     return runs * controllers
 
 
+#: Run in a fresh process, as ``exosmc campaign --export`` runs: the export of DIR, its timings as JSON.
+CHILD = """
+import json, sys, time
+start = time.perf_counter()
+from exosmc.experiments.campaign.export import export_campaign
+imported = time.perf_counter()
+timings = {}
+files = export_campaign(sys.argv[1], timings=timings)
+done = time.perf_counter()
+print(json.dumps({"timings": timings, "export": done - imported, "process": done - start, "files": files}))
+"""
+
+
+def reference_seconds() -> float:
+    """A fixed amount of plain Python work (repr of 10^6 floats), s: how fast the machine is now."""
+    values = np.random.default_rng(0).lognormal(size=1_000_000).tolist()
+    start = time.perf_counter()
+    for value in values:
+        repr(value)
+    return time.perf_counter() - start
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, default=100_000)
     parser.add_argument("--controllers", type=int, default=5, choices=range(1, len(CONTROLLERS) + 1))
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--in-process", action="store_true",
+                        help="export in this process (warm: robot, caches) rather than in a fresh one")
     args = parser.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -99,15 +128,23 @@ def main() -> int:
         stored = build_store(out, args.rows, args.controllers, args.seed)
         print(f"synthetic store: {stored} rows ({args.controllers} controllers) built in "
               f"{time.perf_counter() - start:.1f} s")
-        timings: dict = {}
-        start = time.perf_counter()
-        files = export_campaign(out, timings=timings)
-        total = time.perf_counter() - start
+        print(f"machine reference: 10^6 float reprs in {reference_seconds():.2f} s")
+        if args.in_process:
+            timings: dict = {}
+            start = time.perf_counter()
+            files = export_campaign(out, timings=timings)
+            total, process = time.perf_counter() - start, None
+        else:
+            child = subprocess.run([sys.executable, "-c", CHILD, str(out)], capture_output=True, text=True, check=True)
+            report = json.loads(child.stdout.splitlines()[-1])
+            timings, files, total, process = report["timings"], report["files"], report["export"], report["process"]
         width = max(map(len, timings))
         for name, seconds in timings.items():
             print(f"  {name:<{width}}  {seconds:8.3f} s")
-        print(f"  {'total':<{width}}  {total:8.3f} s  ({len(files)} files, "
+        print(f"  {'export_campaign':<{width}}  {total:8.3f} s  ({len(files)} files, "
               f"{sum((out / f).stat().st_size for f in files) / 1e6:.1f} MB)")
+        if process is not None:
+            print(f"  {'with the imports':<{width}}  {process:8.3f} s  (a fresh process, as exosmc campaign --export)")
     return 0
 
 

@@ -19,13 +19,14 @@ from exosmc.control import registry
 from exosmc.experiments.campaign.definition import Campaign, key_spec
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore
 from exosmc.experiments.campaign.worker import ROW_COLUMNS
-from exosmc.experiments.compare import csv_table
+from exosmc.experiments.compare import csv_columns
 from exosmc.experiments.config import Config
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.versions import versions
 from exosmc.files import INCOMPLETE, atomic_path, clear_marker, mark_complete, write_text
-from exosmc.metrics import campaign_rates
-from exosmc.plots import plot_mse_against, plot_mse_ecdf, plot_rates
+from exosmc.metrics import CampaignColumns, campaign_rates
+from exosmc.plots import plot_mse_ecdf, plot_rates
+from exosmc.plots.campaign import MseAgainst
 from exosmc.report import BulletList, Figure, Heading, Paragraph, Preformatted, Table, format_number, write_report
 
 AXES = ("x", "y", "z")
@@ -59,8 +60,21 @@ def flat(row: dict, params: list) -> dict:
     return out
 
 
-def write_parquet(path: Path, rows: list[dict], columns: list[str]) -> bool:
-    """``runs.parquet`` (the same table as runs.csv) if pyarrow is installed; returns whether it was written."""
+def flat_columns(stored: dict[str, list], params: list) -> dict[str, list]:
+    """The columns of runs.csv (:func:`table_columns`) from the store's columns
+    (:meth:`CampaignStore.columns`): each row's :func:`flat`, by column."""
+    out = {k: stored[k] for k in ROW_COLUMNS}
+    draws: dict = {}
+    for column, key, j in params:
+        if key not in draws:
+            draws[key] = [p.get(key) for p in stored["params"]]
+        out[column] = draws[key] if j is None else [None if v is None else v[j] for v in draws[key]]
+    return out
+
+
+def write_parquet(path: Path, table, columns: list[str]) -> bool:
+    """``runs.parquet`` (the same table as runs.csv: ``table[c]``, the value of column c in every
+    row) if pyarrow is installed; returns whether it was written."""
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -70,11 +84,10 @@ def write_parquet(path: Path, rows: list[dict], columns: list[str]) -> bool:
     ints = {"run", "seed", "funnel_exits"}
     arrays = {}
     for c in columns:
-        values = [row[c] for row in rows]
         kind = pa.string() if c in text else pa.int64() if c in ints else pa.float64()
         if c == "seed":
             kind = pa.uint64()
-        arrays[c] = pa.array(values, type=kind)
+        arrays[c] = pa.array(table[c], type=kind)
     with atomic_path(path) as tmp:
         pq.write_table(pa.table(arrays), tmp)
     return True
@@ -84,120 +97,189 @@ def _slug(key: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", key).strip("_")
 
 
-def controller_summary(rows: list[dict]) -> list[dict]:
+def controller_summary(rows) -> list[dict]:
     """Per controller: the rates (:func:`exosmc.metrics.campaign_rates`) and the quantiles of each
-    axis's MSE over its finished runs."""
+    axis's MSE over its finished runs (``rows``: a list of row dicts or :class:`CampaignColumns`)."""
+    table = CampaignColumns.of(rows)
     out = []
-    for entry in campaign_rates(rows):
-        mine = [r for r in rows if r["controller"] == entry["controller"] and r["status"] == "ok"]
+    for entry, (_, index) in zip(campaign_rates(table), table.groups):
+        finished = index[table.ok[index]]
         for a in AXES:
-            values = np.array([r[f"mse_{a}"] for r in mine if r[f"mse_{a}"] is not None], dtype=float)
-            entry[f"mse_{a}"] = {f"q{round(q * 100)}": (float(np.quantile(values, q)) if values.size else None)
-                                 for q in QUANTILES}
+            column = f"mse_{a}"
+            values = table.floats(column)[finished[~table.missing(column)[finished]]]
+            entry[column] = {f"q{round(q * 100)}": (float(np.quantile(values, q)) if values.size else None)
+                             for q in QUANTILES}
         out.append(entry)
     return out
 
 
-def sensitivity(rows: list[dict], params: list) -> list[dict]:
+def _ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks of ``x`` from 1, ties given their average (exact: halves), as scipy's ``rankdata``."""
+    order = np.argsort(x)  # the order among ties does not matter: they share their average
+    ordered = x[order]
+    first = np.concatenate(([True], ordered[1:] != ordered[:-1]))
+    starts = np.flatnonzero(first)
+    ends = np.append(starts[1:], x.size)
+    ranks = np.empty(x.size)
+    ranks[order] = ((starts + 1 + ends) / 2.0)[np.cumsum(first) - 1]
+    return ranks
+
+
+def spearman_rho(x_ranks: np.ndarray, y_ranks: np.ndarray) -> float:
+    """Spearman's rho from the ranks of x and y, computed as ``scipy.stats.spearmanr`` does (the
+    correlation of the ranks), so that it gives the same float."""
+    return float(np.corrcoef(np.column_stack((x_ranks, y_ranks)), rowvar=False)[1, 0])
+
+
+def sensitivity(rows, params: list) -> list[dict]:
     """Per controller and axis, over its finished runs: the sampled parameter (a column of
     :func:`parameter_columns`) whose draws rank-correlate most with the MSE (Spearman's rho), and
-    rho; None where fewer than 10 runs finished or nothing varies."""
-    from scipy.stats import spearmanr
-
+    rho; None where fewer than 10 runs finished or nothing varies (``rows``: a list of row dicts
+    or :class:`CampaignColumns`)."""
+    table = CampaignColumns.of(rows)
+    columns = {}
+    for column, key, j in params:  # each row's flat(...)[column], as floats
+        values = table.draw_array(key)
+        if values is not None and values.ndim == (1 if j is None else 2):
+            columns[column] = values if j is None else values[:, j]
+        else:
+            draws = table.draws(key)
+            columns[column] = np.array(draws if j is None else [None if v is None else v[j] for v in draws],
+                                       dtype=float)
     out = []
-    for name in dict.fromkeys(r["controller"] for r in rows):
-        mine = [flat(r, params) for r in rows if r["controller"] == name and r["status"] == "ok"]
-        entry = {"controller": name}
-        for a in AXES:
-            best = None
-            if len(mine) >= 10:
-                y = np.array([r[f"mse_{a}"] for r in mine], dtype=float)
-                for column, _, _ in params:
-                    x = np.array([r[column] for r in mine], dtype=float)
-                    if np.ptp(x) > 0 and np.ptp(y) > 0:
-                        rho = float(spearmanr(x, y)[0])
-                        if np.isfinite(rho) and (best is None or abs(rho) > abs(best[1])):
-                            best = (column, rho)
-            entry[f"mse_{a}"] = None if best is None else {"parameter": best[0], "rho": best[1]}
+    for name, index in table.groups:
+        mine = index[table.ok[index]]
+        entry = {"controller": name, **{f"mse_{a}": None for a in AXES}}
+        if len(mine) >= 10:
+            x = {column: columns[column][mine] for column, _, _ in params}
+            varying = [column for column, _, _ in params if np.ptp(x[column]) > 0]
+            x_ranks: dict = {}  # each column ranked once, for the three axes
+            for a in AXES:
+                y = table.floats(f"mse_{a}")[mine]
+                if not np.ptp(y) > 0:  # constant, or NaN in it
+                    continue
+                y_ranks, best = _ranks(y), None
+                for column in varying:
+                    if column not in x_ranks:
+                        x_ranks[column] = _ranks(x[column])
+                    rho = spearman_rho(x_ranks[column], y_ranks)
+                    if np.isfinite(rho) and (best is None or abs(rho) > abs(best[1])):
+                        best = (column, rho)
+                entry[f"mse_{a}"] = None if best is None else {"parameter": best[0], "rho": best[1]}
         out.append(entry)
     return out
 
 
-def failure_reasons(rows: list[dict]) -> list[tuple[str, str, int]]:
-    """(controller, status and reason, count) of every run that did not go to its end, most frequent first."""
+def failure_reasons(rows) -> list[tuple[str, str, int]]:
+    """(controller, status and reason, count) of every run that did not go to its end, most frequent
+    first (``rows``: a list of row dicts or :class:`CampaignColumns`)."""
+    columns = CampaignColumns.of(rows).columns
     counts: dict = {}
-    for r in rows:
-        if r["status"] != "ok":
-            reason = re.sub(r"t = [0-9.]+ s", "t = ... s", r["stop_reason"] or "")
-            key = (r["controller"], f"{r['status']}: {reason}" if reason else r["status"])
+    for controller, status, why in zip(columns["controller"], columns["status"], columns["stop_reason"]):
+        if status != "ok":
+            reason = re.sub(r"t = [0-9.]+ s", "t = ... s", why or "")
+            key = (controller, f"{status}: {reason}" if reason else status)
             counts[key] = counts.get(key, 0) + 1
     return sorted(((c, why, k) for (c, why), k in counts.items()), key=lambda e: (-e[2], e[0], e[1]))
 
 
-def export_campaign(out) -> list[str]:
-    """Write the export of the campaign in ``out`` (see the module docstring); returns the files written."""
+@contextlib.contextmanager
+def _phase(timings: dict | None, name: str):
+    """Add the wall time of the ``with`` block to ``timings[name]`` (nothing if ``timings`` is None)."""
+    start = time.perf_counter()
+    try:
+        yield
+    finally:
+        if timings is not None:
+            timings[name] = timings.get(name, 0.0) + time.perf_counter() - start
+
+
+def export_campaign(out, *, timings: dict | None = None) -> list[str]:
+    """Write the export of the campaign in ``out`` (see the module docstring); returns the files written.
+
+    ``timings``, if given, receives the wall time (s) of each phase of the export, by name (the
+    rows read, each file written, the summary): for the export's benchmark.
+    """
     out = Path(out).absolute()
     started = time.perf_counter()
-    with CampaignStore(out / DATABASE) as store:
+    with _phase(timings, "read rows"), CampaignStore(out / DATABASE) as store:
         record, runs = store.meta("campaign"), store.meta("runs")
         campaign = Campaign.from_record(record)
-        rows = store.rows(campaign.names)
+        stored = store.columns(campaign.names)
         shares = store.shares()
     clear_marker(out)
     base = Config.from_dict(campaign.document)
     n = campaign.n
     params = parameter_columns(campaign, n)
     columns = table_columns(campaign, n)
-    table = [flat(r, params) for r in rows]
-    files = [write_text(out / "runs.csv", csv_table(table, columns))]
-    if write_parquet(out / "runs.parquet", table, columns):
-        files.append(out / "runs.parquet")
+    with _phase(timings, "table"):
+        table = flat_columns(stored, params)
+        rows = CampaignColumns({**table, "params": stored["params"]})
+    with _phase(timings, "runs.csv"):
+        files = [write_text(out / "runs.csv", csv_columns(table, columns))]
+    with _phase(timings, "runs.parquet"):
+        if write_parquet(out / "runs.parquet", table, columns):
+            files.append(out / "runs.parquet")
     figures = {"fig_mse_ecdf.png": "Empirical CDF of the workspace MSE per axis over the runs of each controller "
                                    "(a curve that stops below 1: runs that did not go to their end).",
                "fig_rates.png": "Success rate (runs that went to their end) and funnel-exit rate of each "
                                 "controller, with 95 % Wilson intervals."}
     if rows:
-        plot_mse_ecdf(rows, out / "fig_mse_ecdf.png")
-        plot_rates(rows, out / "fig_rates.png")
+        with _phase(timings, "fig_mse_ecdf.png"):
+            plot_mse_ecdf(rows, out / "fig_mse_ecdf.png")
+        with _phase(timings, "fig_rates.png"):
+            plot_rates(rows, out / "fig_rates.png")
+        against = MseAgainst(rows)  # one figure, drawn against each parameter in turn
         for dist in campaign.distributions:
             name = f"fig_mse_vs_{_slug(dist.key)}.png"
             unit = key_spec(dist.key).unit
             label = dist.key + (" (factor)" if dist.apply == "scale" else f" ({unit})" if unit else "") + (
                 ", largest |.| over joints" if dist.joints else "")
-            plot_mse_against(rows, dist.key, out / name, label=label)
+            with _phase(timings, name):
+                against.plot(dist.key, out / name, label=label)
             figures[name] = f"Workspace MSE against {label}; ticks at the bottom: runs that did not go to their end."
     else:
         figures = {}
     files += [out / f for f in figures]
     expected = runs * len(campaign.controllers)
-    summary = {
-        "campaign": record, "runs": runs, "rows": len(rows), "expected_rows": expected,
-        "complete": len(rows) == expected, "controllers": controller_summary(rows),
-        "failures": [{"controller": c, "reason": why, "count": k} for c, why, k in failure_reasons(rows)],
-        "sensitivity": sensitivity(rows, params),
-        "findings": [],
-        "workers": _workers(shares), "versions": versions(),
-        "columns": columns, "wall_time_s": {"export": time.perf_counter() - started},
-    }
-    summary["findings"] = findings(summary)
-    files.append(write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
-    merged = base.merged(n, campaign.names)
-    merged["campaign"] = {"distributions": {d.key: d.to_table() for d in campaign.distributions},
-                          **({"batch": campaign.batch} if campaign.batch is not None else {})}
-    files.append(write_text(out / "config.toml", dumps(merged)))
-    files.append(write_report(out / "report.html", title="Robustness campaign",
-                              subtitle=f"{len(rows)} of {expected} rows: {runs} sampled plants × "
-                                       f"{len(campaign.controllers)} controllers, seed {campaign.seed}, "
-                                       f"scenario {campaign.scenario}",
-                              sections=_sections(campaign, rows, summary, figures, out)))
-    if summary["complete"]:
-        with contextlib.suppress(FileNotFoundError):
-            (out / INCOMPLETE).unlink()
-        mark_complete(out, kind="campaign", runs=runs, rows=len(rows))
-    else:
-        write_text(out / INCOMPLETE, json.dumps({"complete": False, "rows": len(rows), "expected_rows": expected,
-                                                 "reason": "rows missing; continue with exosmc campaign --resume"},
-                                                indent=2) + "\n")
+    with _phase(timings, "summary: controllers"):
+        per_controller = controller_summary(rows)
+    with _phase(timings, "summary: failures"):
+        failures = failure_reasons(rows)
+    with _phase(timings, "summary: sensitivity"):
+        drivers = sensitivity(rows, params)
+    with _phase(timings, "summary.json"):
+        summary = {
+            "campaign": record, "runs": runs, "rows": len(rows), "expected_rows": expected,
+            "complete": len(rows) == expected, "controllers": per_controller,
+            "failures": [{"controller": c, "reason": why, "count": k} for c, why, k in failures],
+            "sensitivity": drivers,
+            "findings": [],
+            "workers": _workers(shares), "versions": versions(),
+            "columns": columns, "wall_time_s": {"export": time.perf_counter() - started},
+        }
+        summary["findings"] = findings(summary)
+        files.append(write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
+    with _phase(timings, "config.toml"):
+        merged = base.merged(n, campaign.names)
+        merged["campaign"] = {"distributions": {d.key: d.to_table() for d in campaign.distributions},
+                              **({"batch": campaign.batch} if campaign.batch is not None else {})}
+        files.append(write_text(out / "config.toml", dumps(merged)))
+    with _phase(timings, "report.html"):
+        files.append(write_report(out / "report.html", title="Robustness campaign",
+                                  subtitle=f"{len(rows)} of {expected} rows: {runs} sampled plants × "
+                                           f"{len(campaign.controllers)} controllers, seed {campaign.seed}, "
+                                           f"scenario {campaign.scenario}",
+                                  sections=_sections(campaign, rows, summary, figures, out)))
+    with _phase(timings, "marker"):
+        if summary["complete"]:
+            with contextlib.suppress(FileNotFoundError):
+                (out / INCOMPLETE).unlink()
+            mark_complete(out, kind="campaign", runs=runs, rows=len(rows))
+        else:
+            write_text(out / INCOMPLETE, json.dumps({"complete": False, "rows": len(rows), "expected_rows": expected,
+                                                     "reason": "rows missing; continue with exosmc campaign --resume"},
+                                                    indent=2) + "\n")
     return [str(Path(f).relative_to(out)) for f in files]
 
 
@@ -260,7 +342,7 @@ def _interval(entry: dict, key: str) -> str:
     return f"{100 * rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
-def _sections(campaign: Campaign, rows: list[dict], summary: dict, figures: dict, out: Path) -> list:
+def _sections(campaign: Campaign, rows: CampaignColumns, summary: dict, figures: dict, out: Path) -> list:
     sections = [Heading("What was run"), Paragraph(
         f"Each run draws a plant (and its sensors, drives and initial error) from the distributions below, "
         f"with its own seed from numpy.random.SeedSequence({campaign.seed}).spawn; every controller of a run "

@@ -175,3 +175,21 @@ def test_simulate_batch_checks_its_lane_width(robot, task):
     for bad in (0, 257, 2.5, True):
         with pytest.raises(ValueError, match=r"lanes = .* allowed: integers in \[1, 256\]"):
             exosmc.simulate_batch([plant], controller, task, lanes=bad, duration=0.01)
+
+
+@pytest.mark.parametrize("scenario", ["paper", "device"])
+def test_a_campaign_row_from_its_lane_equals_the_row_from_its_whole_result(scenario):
+    """The rows a worker makes in lanes, without a Result (lane_row), against the rows made by
+    simulate and Result.metrics (what --only does), for every built-in controller: equal, every
+    cell, with runs that stop early among them on the device."""
+    from exosmc.experiments.campaign.worker import rows_alone, run_share
+
+    campaign = Campaign.create(seed=7, controllers=list(registry.builtin_names()), scenario=scenario)
+    record = campaign.record()
+    runs = [0, 1, 2, 3]
+    share = run_share(record, [(r, list(campaign.controllers)) for r in runs])["rows"]
+    alone = [row for r in runs for row in rows_alone(record, r)]
+    key = lambda row: (row["run"], row["controller"])  # noqa: E731
+    assert sorted(share, key=key) == sorted(alone, key=key)
+    if scenario == "device":
+        assert any(row["status"] != "ok" for row in share)

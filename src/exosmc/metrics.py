@@ -36,6 +36,28 @@ def settling_time(t: np.ndarray, e: np.ndarray, band: float) -> np.ndarray:
     return held_from(t, np.abs(e) <= band)
 
 
+def tracking_metrics(t, e, tau, x, x_d, band: float = DEFAULT_BAND) -> dict:
+    """The metrics of a run's row in a table (a campaign's, ``compare``'s) from its arrays: t (m,)
+    s, e = q - q_d and tau (m, n), x and x_d (m, 3); the same numbers :func:`compute_metrics`
+    gives (it calls this), without the rest."""
+    mse = workspace_mse(x, x_d)
+    settle = settling_time(t, e, band)
+    chatter = chattering_index(t, tau)
+    return {
+        "mse_x": float(mse[0]),
+        "mse_y": float(mse[1]),
+        "mse_z": float(mse[2]),
+        "joint_rms": np.sqrt(np.mean(e**2, axis=0)).tolist(),
+        "joint_max": np.abs(e).max(axis=0).tolist(),
+        "torque_rms": np.sqrt(np.mean(tau**2, axis=0)).tolist(),
+        "torque_peak": np.abs(tau).max(axis=0).tolist(),
+        "chattering_index": chatter.tolist(),
+        "chattering_total": float(chatter.sum()),
+        "time_in_band": [None if np.isnan(v) else float(v) for v in settle],
+        "time_in_band_all": None if np.isnan(settle).any() else float(settle.max()),
+    }
+
+
 def compute_metrics(result, transient: float = DEFAULT_TRANSIENT, band: float = DEFAULT_BAND) -> dict:
     """All metrics of one run, as plain data (lists per joint).
 
@@ -59,37 +81,30 @@ def compute_metrics(result, transient: float = DEFAULT_TRANSIENT, band: float = 
     """
     t, e, tau = result.t, result.e, result.tau
     x_err = result.workspace_error
-    mse = workspace_mse(result.x, result.x_d)
+    core = tracking_metrics(t, e, tau, result.x, result.x_d, band)
     steady = t >= transient
     if not steady.any():
         steady = np.ones_like(t, dtype=bool)
-    settle = settling_time(t, e, band)
     counters = result.counters
     radial = np.linalg.norm(x_err, axis=1)
-    chatter = chattering_index(t, tau)
     return {
         "controller": result.controller,
         "duration": float(t[-1] - t[0]),
-        "mse_x": float(mse[0]),
-        "mse_y": float(mse[1]),
-        "mse_z": float(mse[2]),
+        **{k: core[k] for k in ("mse_x", "mse_y", "mse_z")},
         "workspace_rms": float(np.sqrt(np.mean(radial**2))),
         "workspace_max": float(radial.max()),
-        "joint_rms": np.sqrt(np.mean(e**2, axis=0)).tolist(),
-        "joint_max": np.abs(e).max(axis=0).tolist(),
+        "joint_rms": core["joint_rms"],
+        "joint_max": core["joint_max"],
         "steady_joint_rms": np.sqrt(np.mean(e[steady] ** 2, axis=0)).tolist(),
         "steady_joint_max": np.abs(e[steady]).max(axis=0).tolist(),
         "transient": transient,
         "has_funnel": result.funnel_bound is not None,
         "funnel_exits": int(counters.get("funnel_exits", 0) or 0),
         "first_exit_time": counters.get("first_exit_time"),
-        "torque_rms": np.sqrt(np.mean(tau**2, axis=0)).tolist(),
-        "torque_peak": np.abs(tau).max(axis=0).tolist(),
-        "chattering_index": chatter.tolist(),
-        "chattering_total": float(chatter.sum()),
+        **{k: core[k] for k in ("torque_rms", "torque_peak", "chattering_index", "chattering_total")},
         "band": band,
-        "time_in_band": [None if np.isnan(v) else float(v) for v in settle],
-        "time_in_band_all": None if np.isnan(settle).any() else float(settle.max()),
+        "time_in_band": core["time_in_band"],
+        "time_in_band_all": core["time_in_band_all"],
         "saturated_samples": int(np.sum(counters.get("saturated_samples", 0))),
         "status": result.status,
         "events": list(getattr(result, "events", [])),

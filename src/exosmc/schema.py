@@ -79,6 +79,11 @@ class Spec:
 
     def in_range(self, value) -> bool:
         """True when every number of ``value`` is finite and inside the interval."""
+        if _is_number(value):  # one number: plain comparisons (a run's configuration checks hundreds)
+            v = float(value)
+            return (math.isfinite(v)
+                    and (self.low is None or (v > self.low if self.low_open else v >= self.low))
+                    and (self.high is None or (v < self.high if self.high_open else v <= self.high)))
         arr = np.asarray(value, dtype=float)
         ok = np.isfinite(arr)
         if self.low is not None:
@@ -143,6 +148,12 @@ def check(key: str, value, spec: Spec):
             raise OptionError(f"{key}: {value!r} is unknown (allowed: {', '.join(spec.choices)})")
         return
     if spec.kind == "bool" or (spec.kind == "limit" and (value is None or isinstance(value, str))):
+        return
+    if _is_number(value):
+        if (spec.low is not None or spec.high is not None) and not spec.in_range(value):
+            raise OptionError(f"{key} = {_show(value)} is out of range; allowed: {spec.interval()}")
+        if not math.isfinite(float(value)):
+            raise OptionError(f"{key} = {_show(value)} is not finite")
         return
     try:
         numbers = np.asarray(value, dtype=float)

@@ -221,9 +221,22 @@ def prepare(plant, controller, task, *, options: SimOptions, components: dict | 
                        shared)
 
 
-def finish(prepared: PreparedRun, loop) -> Result:
-    """The Result of a prepared run once its lane has ended (``loop``: its
-    :class:`~exosmc.sim.assembly.LaneView`); raises :class:`SimulationDiverged` where asked."""
+@dataclass(frozen=True)
+class Outcome:
+    """How a run ended, read from its lane: its status, message and stop time (None: it went to its
+    end), the samples it kept, its events and its counters."""
+
+    status: str
+    message: str
+    stop_time: float | None
+    samples: int
+    events: list
+    counters: dict
+
+
+def outcome(prepared: PreparedRun, loop) -> tuple[Outcome, Stop | None]:
+    """The :class:`Outcome` of a prepared run once its lane has ended (``loop``: its
+    :class:`~exosmc.sim.assembly.LaneView`), and its Stop (None when it went to its end)."""
     p, t = prepared, prepared.times
     steps = len(t) - 1
     code, k = loop.end
@@ -240,11 +253,25 @@ def finish(prepared: PreparedRun, loop) -> Result:
     if stop is None and event is not None:
         stop = Stop(PROTECTIVE_STOP, f"protective stop at t = {event['t']:.4f} s: joint {event['joint']} "
                     f"{event['kind']} ({event['detail']:.4g})", event["t"], (event["joint"],))
-    if "positions" not in p.shared:
-        p.shared["positions"] = np.asarray(p.task.position(t)).reshape(-1, 3)
-    result = _result(loop, p.controller, p.actuator, p.plant, p.task, p.info, p.funnel, upto, stop,
-                     fault_events(p.faults, float(t[upto - 1]) if upto else -1.0) + ([] if event is None else [event]),
-                     p.shared["positions"])
+    events = fault_events(p.faults, float(t[upto - 1]) if upto else -1.0) + ([] if event is None else [event])
+    return Outcome(OK if stop is None else stop.status, "" if stop is None else stop.message,
+                   None if stop is None else stop.time, upto, sorted(events, key=lambda e: e["t"]),
+                   _counters(loop, p.controller, p.actuator)), stop
+
+
+def positions(prepared: PreparedRun) -> np.ndarray:
+    """The task's desired end-effector path on the run's sample grid, (m, 3) m (once per batch)."""
+    if "positions" not in prepared.shared:
+        prepared.shared["positions"] = np.asarray(prepared.task.position(prepared.times)).reshape(-1, 3)
+    return prepared.shared["positions"]
+
+
+def finish(prepared: PreparedRun, loop) -> Result:
+    """The Result of a prepared run once its lane has ended (``loop``: its
+    :class:`~exosmc.sim.assembly.LaneView`); raises :class:`SimulationDiverged` where asked."""
+    p = prepared
+    end, stop = outcome(p, loop)
+    result = _result(loop, p.controller, p.plant, p.info, p.funnel, end, positions(p))
     if stop is not None and stop.status == DIVERGED and p.options.on_divergence == "raise":
         raise SimulationDiverged(stop.message, stop.time, list(stop.joints), result)
     return result
@@ -259,26 +286,31 @@ def _monitor_stop(loop, t: float) -> Stop:
     return monitor.stop_of(loop.monitor_state(j), code, t)
 
 
-def _result(loop, controller, actuator, plant, task, info, funnel, upto: int, stop, events, positions) -> Result:
-    """The run's Result from the loop's record and final states."""
+def _counters(loop, controller, actuator) -> dict:
+    """The run's end-of-run counters: the law's (from its final state) and the actuator's."""
     n = loop.buffers[0].shape[0]
     if isinstance(controller, HasKernel) and controller.law_kernel.compiled:
         # an outside law kernel need not come from CompiledLaw, which reads its counters from a state
         counters = dict(controller.counters_of(loop.state("law"))) if hasattr(controller, "counters_of") else {}
+    else:
+        counters = dict(controller.counters()) if isinstance(controller, HasCounters) else {}
+    return counters | (actuator.counters_of(loop.state("actuator"), n)
+                       if callable(getattr(actuator, "counters_of", None)) else actuator.counters())
+
+
+def _result(loop, controller, plant, info, funnel, end: Outcome, desired) -> Result:
+    """The run's Result from the loop's record and final states."""
+    if isinstance(controller, HasKernel) and controller.law_kernel.compiled:
         names = controller.law_kernel.signal_names
         signals = {name: loop.record[6][:, r, :] for r, name in enumerate(names)}
     else:
-        counters = dict(controller.counters()) if isinstance(controller, HasCounters) else {}
         signals = loop.law_adapter.signals or {}
-    counters |= (actuator.counters_of(loop.state("actuator"), n) if callable(getattr(actuator, "counters_of", None))
-                 else actuator.counters())
     q_rec, dq_rec, q_m, dq_m, command, tau, _ = loop.record
     recorder = Recorder(*loop.reference, q=q_rec, dq=dq_rec, tau=tau, q_meas=q_m, dq_meas=dq_m, tau_cmd=command,
                         signals=signals)
-    return recorder.result(upto, robot=plant.robot, positions=positions, info=info, counters=counters,
-                           funnel_bound=funnel,
-                           status=OK if stop is None else stop.status, message="" if stop is None else stop.message,
-                           stop_time=None if stop is None else stop.time, events=sorted(events, key=lambda e: e["t"]))
+    return recorder.result(end.samples, robot=plant.robot, positions=desired, info=info, counters=end.counters,
+                           funnel_bound=funnel, status=end.status, message=end.message, stop_time=end.stop_time,
+                           events=end.events)
 
 
 def resolve_options(options: SimOptions | None, **given) -> SimOptions:
@@ -382,5 +414,5 @@ def _describe(component) -> dict:
     return describe() if callable(describe) else {"kind": type(component).__name__}
 
 
-__all__ = ["PreparedRun", "ReferenceLoopWarning", "SimulationDiverged", "finish", "funnel_violation", "prepare",
-           "resolve_options", "sample_times", "simulate"]
+__all__ = ["Outcome", "PreparedRun", "ReferenceLoopWarning", "SimulationDiverged", "finish", "funnel_violation",
+           "outcome", "positions", "prepare", "resolve_options", "sample_times", "simulate"]

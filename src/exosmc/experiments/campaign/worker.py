@@ -21,7 +21,8 @@ from exosmc.experiments.campaign.definition import Campaign, run_seed
 from exosmc.experiments.compare import compare_row
 from exosmc.experiments.config import Config, Setup, build, build_plant
 from exosmc.sim import simulate, simulate_batch
-from exosmc.sim.loop import finish
+from exosmc.metrics import tracking_metrics
+from exosmc.sim.loop import outcome, positions
 
 #: Columns of a row, in order, before the sampled parameters (``params``).
 ROW_COLUMNS = ("run", "controller", "seed", "status", "mse_x", "mse_y", "mse_z", "joint_rms_max", "joint_max",
@@ -76,21 +77,46 @@ class Run:
 
 
 def row(run: Run, name: str, result=None, error: BaseException | None = None) -> dict:
-    """The row of ``run`` under controller ``name``: its seed, status, stop reason, metrics
-    (:func:`exosmc.experiments.compare.compare_row`: no MSE for a run that did not go to its end)
-    and draws."""
+    """The row of ``run`` under controller ``name`` from its whole Result (or the error it raised):
+    its seed, status, stop reason, metrics (:func:`exosmc.experiments.compare.compare_row`: no MSE
+    for a run that did not go to its end) and draws."""
+    if error is not None:
+        return _row(run, name, ERROR, f"{type(error).__name__}: {error}", 0, None)
+    return _row(run, name, result.status, result.message, len(result.t), result.metrics)
+
+
+def lane_row(run: Run, name: str, prepared_run, lane) -> dict:
+    """The same row as :func:`row` gives from the Result, made from the run's lane (its record and
+    final states) without a Result: only the arrays the row's metrics read
+    (:func:`exosmc.metrics.tracking_metrics`, the same function Result.metrics calls), the
+    end-effector path and the desired one (once per batch) among them."""
+    end, _ = outcome(prepared_run, lane)
+
+    def metrics() -> dict:
+        upto = end.samples
+        q, tau = lane.record[0][:upto], lane.record[5][:upto]
+        x = prepared_run.plant.robot.end_effector_path(q)
+        found = tracking_metrics(prepared_run.times[:upto], q - lane.reference[1][:upto], tau, x,
+                                 positions(prepared_run)[:upto])
+        return {**found, "controller": name, "status": end.status, "events": end.events, "stop_time": end.stop_time,
+                "has_funnel": prepared_run.funnel is not None,
+                "funnel_exits": int(end.counters.get("funnel_exits", 0) or 0)}
+
+    return _row(run, name, end.status, end.message, end.samples, metrics)
+
+
+def _row(run: Run, name: str, status: str, message: str, samples: int, metrics) -> dict:
     head = {"run": run.run, "controller": name, "seed": run.seed}
-    if error is not None or len(result.t) < 2:
+    if status == ERROR or samples < 2:
         cells = {k: None for k in ROW_COLUMNS[3:]}
-        if error is not None:  # where it raised is in the message, if anywhere
-            cells.update(status=ERROR, stop_reason=f"{type(error).__name__}: {error}".splitlines()[0])
+        if status == ERROR:  # where it raised is in the message, if anywhere
+            cells.update(status=ERROR, stop_reason=message.splitlines()[0])
         else:
-            cells.update(status=result.status, stop_time=0.0,
-                         stop_reason=f"{result.status} at t = 0: {result.message}".splitlines()[0])
+            cells.update(status=status, stop_time=0.0, stop_reason=f"{status} at t = 0: {message}".splitlines()[0])
         return {**head, **cells, "params": run.draws}
-    cells = compare_row(result.metrics())
+    cells = compare_row(metrics())
     if cells["status"] != "ok" and cells["stop_reason"] is None:
-        cells["stop_reason"] = result.message.splitlines()[0] if result.message else cells["status"]
+        cells["stop_reason"] = message.splitlines()[0] if message else cells["status"]
     return {**head, **{k: cells[k] for k in ROW_COLUMNS[3:]}, "params": run.draws}
 
 
@@ -102,8 +128,8 @@ def _run_all(runs: list[Run], ref: str) -> list[dict]:
     controller = base.controller(ref)
     keywords = [r.keywords() for r in runs]
 
-    def lean(i, prepared_run, lane):  # the row as soon as the run's lanes end: no Result is kept
-        return row(runs[i], name, lane if prepared_run is None else finish(prepared_run, lane))
+    def lean(i, prepared_run, lane):  # the row as soon as the run's lanes end, without a Result
+        return row(runs[i], name, lane) if prepared_run is None else lane_row(runs[i], name, prepared_run, lane)
 
     try:
         return simulate_batch([r.setup.plant for r in runs], controller, base.task, workers=1,

@@ -491,3 +491,47 @@ def test_a_full_disk_when_marking_complete_keeps_the_work_and_the_earlier_result
     kept = tmp_path / "r.incomplete"
     assert (kept / "a.txt").read_text() == "newer" and not is_complete(kept)
     assert not list(tmp_path.glob(".r.partial-*"))
+
+
+@pytest.mark.parametrize("change, fragments", [
+    (("offset = [0.08, 0.0, 0.0]", "offset = [0.0, 0.0, 0.0]"), ["end_effector.offset = [0, 0, 0]", "wearer"]),
+    (("d = 0.26 ", "d = 1e300 "), ["joint[2].d = 1e+300 m is out of range", "[-100, 100] m"]),
+], ids=["zero end-effector offset", "d = 1e300"])
+def test_a_robot_file_the_paper_scenario_cannot_wear_is_a_user_error(capsys, tmp_path, change, fragments):
+    """Issue 24, item 11: under the ``paper`` scenario such a robot file gave Pinocchio's "The 3d
+    inertia should be symmetric" traceback (the wearer's hand placed along a zero offset, or a link
+    of 1e300 m); now exit 2 and one line naming the key."""
+    from exosmc.robots import DEFAULT_ROBOT_FILE
+
+    text = Path(DEFAULT_ROBOT_FILE).read_text()
+    old, new = change
+    assert old in text
+    (tmp_path / "robot.toml").write_text(text.replace(old, new, 1))
+    (tmp_path / "config.toml").write_text('[plant]\nscenario = "paper"\n[robot]\nfile = "robot.toml"\n')
+    code, _, err = run_cli(capsys, "simulate", "--config", tmp_path / "config.toml", "--controller", "ppf-ftsmc",
+                           "--out", tmp_path / "out", "--no-progress")
+    one_line_error(code, err, *fragments)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("toml", [
+    "[sim]\ninitial_error = [0.01, 0.02]\n",
+    "[sim]\ninitial_error = [" + ", ".join(["0.001"] * 1000) + "]\n",
+    "[plant.friction]\nviscous = []\n",
+    "[plant.perturbation]\nsine_frequency = [" + ", ".join(["1.0"] * 5000) + "]\n",
+], ids=["initial_error of 2", "initial_error of 1000", "viscous = []", "5000 tau_p frequencies"])
+def test_a_campaign_checks_its_configuration_as_simulate_does(capsys, tmp_path, toml):
+    """Issue 24, item 3: these gave a broadcast traceback, or "a worker failed ... continue with
+    --resume" (which could never work) and a directory refused for a new campaign. Now the same one
+    line as ``simulate``, exit 2, before the directory is made."""
+    config = tmp_path / "config.toml"
+    config.write_text(toml)
+    code, _, simulate_err = run_cli(capsys, "simulate", "--config", config, "--controller", "ppf-ftsmc", "--out",
+                                    tmp_path / "sim", "--no-progress")
+    one_line_error(code, simulate_err)
+    out = tmp_path / "campaign"
+    code, _, err = run_cli(capsys, "campaign", "--config", config, "--runs", 2, "--controllers", "ppf-ftsmc",
+                           "--workers", 1, "--out", out, "--no-progress")
+    one_line_error(code, err)
+    assert err == simulate_err
+    assert not out.exists()

@@ -152,6 +152,17 @@ def _vector(value, length: int, key: str) -> np.ndarray:
     return np.array([_number(v, f"{key}[{i}]") for i, v in enumerate(value)])
 
 
+#: Largest length a robot file may give (a link, an offset, a centre of mass), m: a wearable robot's
+#: links are tens of centimetres; a length beyond this is a typo or a unit error, and its products
+#: (a link's inertia about a joint, the wearer's segments placed on it) overflow.
+MAX_LENGTH = 100.0
+
+
+def _within_reach(value: float, key: str) -> None:
+    if abs(value) > MAX_LENGTH:
+        raise RobotFileError(f"{key} = {value:g} m is out of range; allowed: [-{MAX_LENGTH:g}, {MAX_LENGTH:g}] m")
+
+
 def _refuse_unknown(table: dict, allowed, where: str) -> None:
     unknown = sorted(set(table) - set(allowed))
     if unknown:
@@ -199,6 +210,10 @@ def _link_from_table(table, index: int) -> LinkParameters:
             values[key] = _number(raw, where + key)
         else:
             values[key] = _vector(raw, kind[0], where + key)
+    for key in ("a", "d"):
+        _within_reach(values[key], where + key)
+    for i, value in enumerate(values["com"]):
+        _within_reach(value, f"{where}com[{i}]")
     if values["mass"] <= 0:
         raise RobotFileError(f"{where}mass: must be > 0 kg, got {values['mass']}")
     if values["effort"] <= 0:
@@ -237,6 +252,8 @@ def parse_robot(document: dict) -> RobotParameters:
     if "offset" not in ee:
         raise RobotFileError("end_effector.offset: missing key")
     ee_offset = _vector(ee["offset"], 3, "end_effector.offset")
+    for i, value in enumerate(ee_offset):
+        _within_reach(value, f"end_effector.offset[{i}]")
     joints = document["joint"]
     if not isinstance(joints, list) or len(joints) == 0:
         raise RobotFileError("joint: expected one or more [[joint]] tables")

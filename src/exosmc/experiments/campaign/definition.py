@@ -26,7 +26,7 @@ from exosmc.experiments.campaign.distributions import (DEFAULT_DISTRIBUTIONS, Di
 from exosmc.experiments.config import TABLE_CLASSES, Config, ConfigError, PlantConfig
 from exosmc.model import RobotFileError, load_robot
 from exosmc.plant import SCENARIOS, part_types
-from exosmc.schema import specs
+from exosmc.schema import OptionError, specs
 from exosmc.sim.loop import funnel_violation
 
 #: Second word of the seed of the parameters' Generator (the sensors' is 1: config.SENSOR_STREAM).
@@ -164,6 +164,10 @@ class Campaign:
                                             f"scale, and {dist.key} has none here (its part is off in this "
                                             'scenario); use apply = "set"') from None
             check_support(dist, spec, base_values.get(dist.key), robot.n)
+        try:  # the options against the robot's joints, before anything broadcasts them
+            base.sim.check_joints(robot.n)
+        except OptionError as error:
+            raise ConfigError(str(error)) from None
         campaign = cls(seed, controllers, document, distributions, batch, base_values, robot.n)
         campaign._check_funnels(base, robot)
         return campaign

@@ -22,7 +22,7 @@ from exosmc.experiments.campaign.definition import MAX_RUNS, Campaign
 from exosmc.experiments.campaign.executors import open_executor
 from exosmc.experiments.campaign.export import export_campaign
 from exosmc.experiments.campaign.store import DATABASE, CampaignStore
-from exosmc.experiments.campaign.worker import rows_alone, run_share
+from exosmc.experiments.campaign.worker import prepared, rows_alone, run_share
 from exosmc.sim.batch import DEFAULT_LANES
 from exosmc.experiments.versions import versions
 from exosmc.interrupts import wait_any
@@ -207,6 +207,8 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
     """
     out = Path(out).absolute()
     _check_directory(out)
+    if campaign is not None:
+        check_configuration(campaign)
     started = time.perf_counter()
     with claimed(out):
         store, campaign, runs = open_campaign(out, campaign, runs, resume)
@@ -232,6 +234,16 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
             files = export_campaign(out)
     return {"runs": runs, "rows": stored, "failed": failed, "new": total, "wall_s": time.perf_counter() - started,
             "executor": described, "files": files}
+
+
+def check_configuration(campaign: Campaign) -> None:
+    """The whole base configuration checked once, before any run and before the directory is made,
+    as ``exosmc simulate`` checks it (:func:`exosmc.experiments.config.build`: the robot, the
+    options against its joints, the faults, the plant, the task and every controller's gains):
+    ConfigError naming the key. A run whose own draws cannot make a plant is a row saying so, as
+    before. The base setup built here is the one this process's workers use (kept per process;
+    forked workers inherit it)."""
+    prepared(campaign.record())
 
 
 def _drive(executor, record: dict, batches: list, store: CampaignStore, workers: int, total: int, whole: int,
@@ -271,5 +283,5 @@ def _drive(executor, record: dict, batches: list, store: CampaignStore, workers:
             future.cancel()
 
 
-__all__ = ["CampaignError", "export_stored", "missing", "open_campaign", "repeat_run", "run_campaign", "shares", "stored_campaign",
+__all__ = ["CampaignError", "check_configuration", "export_stored", "missing", "open_campaign", "repeat_run", "run_campaign", "shares", "stored_campaign",
            "stored_rows"]

@@ -22,7 +22,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from exosmc.model.parameters import RobotParameters
+from exosmc.model.parameters import RobotFileError, RobotParameters
 from exosmc.plant.contract import PAPER_PLANT, register_part
 from exosmc.plant.inertia import combine_bodies
 from exosmc.schema import option, validate_options
@@ -113,7 +113,11 @@ class WearerArm:
             mass = row["mass_fraction"] * self.body_mass * self.scale
             length = row["length"] * scale
             if name == "hand":
-                axis = params.ee_offset / np.linalg.norm(params.ee_offset)
+                reach = float(np.linalg.norm(params.ee_offset))
+                if not reach > 0.0:  # the hand is laid along the offset: it needs a direction
+                    raise RobotFileError("end_effector.offset = [0, 0, 0]: the wearer's hand lies along it, so a "
+                                         "robot with the wearer's arm on it needs an offset of non-zero length")
+                axis = params.ee_offset / reach
                 com = row["com_fraction"] * length * axis
                 # longitudinal axis = hand axis (x7 for the default file); the others take the
                 # sagittal and transverse radii in frame order.

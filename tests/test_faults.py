@@ -163,9 +163,12 @@ def test_a_batch_injects_the_same_faults_in_every_run(robot, task):
         assert result.events == alone.events
 
 
-def test_faults_that_start_after_the_run_ended_are_no_events(robot, task):
-    run = _run(robot, task, [Fault("actuator-spike", 1, DURATION + 1.0, 0.1, 1.0)])
-    assert run.events == []
+def test_a_fault_that_starts_after_the_run_ends_is_refused(robot, task):
+    """It was accepted and did nothing (issue 24, item 13): a fault that never acts is a typo."""
+    from exosmc.schema import OptionError
+
+    with pytest.raises(OptionError, match=rf"faults\[0\]\.start = {DURATION + 1.0:g} s is out of range"):
+        _run(robot, task, [Fault("actuator-spike", 1, DURATION + 1.0, 0.1, 1.0)])
 
 
 def test_the_fault_tables_of_the_configuration(tmp_path):

@@ -535,3 +535,42 @@ def test_a_campaign_checks_its_configuration_as_simulate_does(capsys, tmp_path, 
     one_line_error(code, err)
     assert err == simulate_err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("toml, fragment", [
+    ('[[faults]]\nkind = "actuator-loss"\njoint = 2\nstart = 9.0\nsize = 0.5\n',
+     "faults[0].start = 9 s is out of range: the run ends at 8 s; allowed: [0, 8) s"),
+    ('[sim]\nduration = 2.0\n[[faults]]\nkind = "encoder-bias"\njoint = 1\nstart = 2.0\nsize = 0.01\n',
+     "faults[0].start = 2 s is out of range: the run ends at 2 s"),
+    ('[plant]\nscenario = "device"\n[actuators]\njitter = 0.002\n',
+     "actuators.jitter = 0.002 s is out of range: an update lands within its sample; allowed: [0, dt = 0.001] s"),
+], ids=["fault after the end", "fault at the end", "jitter above dt"])
+def test_a_fault_that_never_acts_and_a_jitter_longer_than_a_sample_are_refused(capsys, tmp_path, toml, fragment):
+    """Issue 24, item 13: a fault starting after the run's end was accepted without a word, and a
+    drive jitter above dt silently capped at one sample; both are now one line, exit 2, in
+    ``simulate`` and in a campaign (before its directory is made)."""
+    config = tmp_path / "config.toml"
+    config.write_text(toml)
+    code, _, err = run_cli(capsys, "simulate", "--config", config, "--controller", "computed-torque", "--out",
+                           tmp_path / "sim", "--no-progress")
+    one_line_error(code, err, fragment)
+    code, _, err = run_cli(capsys, "campaign", "--config", config, "--runs", 2, "--controllers", "computed-torque",
+                           "--workers", 1, "--out", tmp_path / "campaign", "--no-progress")
+    one_line_error(code, err, fragment)
+    assert not (tmp_path / "campaign").exists()
+
+
+def test_the_api_refuses_a_fault_after_the_run_and_a_jitter_above_dt(robot, task):
+    from exosmc.schema import OptionError
+    from exosmc.sim import DeviceActuator, Fault
+
+    plant = exosmc.make_plant(robot, "nominal")
+    controller = exosmc.make_controller("computed-torque", robot)
+    with pytest.raises(OptionError, match=r"faults\[0\]\.start = 0\.5 s is out of range"):
+        exosmc.simulate(plant, controller, task, duration=0.5, faults=[Fault("actuator-loss", 1, 0.5, 0.1, 0.5)])
+    with pytest.raises(OptionError, match=r"actuators\.jitter = 0\.003 s"):
+        exosmc.simulate(plant, controller, task, duration=0.1, dt=2e-3, actuator=DeviceActuator(jitter=0.003),
+                        rng=np.random.default_rng(0))
+    # a jitter of exactly dt is allowed
+    exosmc.simulate(plant, controller, task, duration=0.1, dt=2e-3, actuator=DeviceActuator(jitter=0.002),
+                    rng=np.random.default_rng(0))

@@ -452,6 +452,14 @@ def build(config: Config, controllers=(), progress=None) -> Setup:
                              **{k: v for k, v in to_table(config.task).items() if v is not None})
     except ValueError as error:
         raise ConfigError(str(error)) from None
+    try:  # the faults against the run's length, and the drives' timing against the sample period
+        check_faults(config.faults, robot.n, duration=task.duration if config.sim.duration is None
+                     else config.sim.duration)
+        check_timing = getattr(config.actuators, "check_timing", None)
+        if callable(check_timing):
+            check_timing(config.sim.dt)
+    except OptionError as error:
+        raise ConfigError(str(error)) from None
     setup = Setup(config=config, robot=robot, plant=plant, task=task, sim=config.sim)
     names = list(dict.fromkeys([*registry.builtin_names(), *controllers]))
     for name in names:

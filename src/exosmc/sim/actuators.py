@@ -16,7 +16,7 @@ import numpy as np
 
 from exosmc.jit import compile_kernel, ready
 from exosmc.packing import pack, table
-from exosmc.schema import option, validate_options
+from exosmc.schema import OptionError, option, validate_options
 from exosmc.sim.faults import drive_fault
 from exosmc.sim.slots import ACTUATOR_SIGNATURE
 
@@ -172,9 +172,17 @@ class DeviceActuator:
         out[0], out[1], out[2] = self.rate_limit, self.time_constant, self.jitter
         return out
 
+    def check_timing(self, dt: float) -> None:
+        """Refuse a jitter longer than the sample period ``dt`` s (OptionError): an update cannot land
+        later than the next sample's, and capping it there would change the option without a word."""
+        if self.jitter > dt:
+            raise OptionError(f"actuators.jitter = {self.jitter:g} s is out of range: an update lands within its "
+                              f"sample; allowed: [0, dt = {dt:g}] s")
+
     def slot(self, run) -> tuple:
         """(kernel, params, state) of the actuator slot for a run (:class:`~exosmc.sim.slots.RunFacts`):
         the jitter is drawn here from the run's generator, the drive faults packed."""
+        self.check_timing(run.dt)
         if self.jitter > 0.0 and run.rng is None:
             raise ValueError("actuators.jitter > 0 needs a numpy.random.Generator (simulate(..., rng=))")
         jitter = run.rng.random(run.samples) if self.jitter > 0.0 else np.zeros(1)

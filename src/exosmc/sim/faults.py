@@ -85,14 +85,19 @@ class Fault:
         return math.inf if self.duration is None else self.start + self.duration
 
 
-def check_faults(faults, n: int) -> tuple:
-    """``faults`` as a tuple of :class:`Fault`, each on one of the n joints (OptionError naming it)."""
+def check_faults(faults, n: int, duration: float | None = None) -> tuple:
+    """``faults`` as a tuple of :class:`Fault`, each on one of the n joints and, when the run's
+    ``duration`` (s) is given, starting before its end (OptionError naming it: a fault that never
+    acts is a typo, not a test)."""
     faults = tuple(faults)
     for i, fault in enumerate(faults):
         if not isinstance(fault, Fault):
             raise TypeError(f"faults[{i}]: expected an exosmc.sim.Fault, got {type(fault).__name__}")
         if fault.joint > n:
             raise OptionError(f"faults[{i}].joint = {fault.joint} is out of range; allowed: [1, {n}]")
+        if duration is not None and not fault.start < duration:
+            raise OptionError(f"faults[{i}].start = {fault.start:g} s is out of range: the run ends at "
+                              f"{duration:g} s; allowed: [0, {duration:g}) s")
     return faults
 
 

@@ -179,7 +179,7 @@ def prepare(plant, controller, task, *, options: SimOptions, components: dict | 
     dq = dq_d[0].copy()
 
     limit = options.torque_limits(plant.robot.effort_limits)
-    faults = check_faults(faults, n)
+    faults = check_faults(faults, n, duration=duration)
     plant = _with_loads(plant, faults)
     encoder_faults, drive_faults = fault_table(faults, ENCODER_KINDS), fault_table(faults, DRIVE_KINDS)
     sensor = IdealSensor() if sensor is None else sensor

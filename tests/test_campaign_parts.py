@@ -57,6 +57,21 @@ def test_the_truncated_normal_matches_scipys():
     assert stats.kstest(x, oracle.cdf).pvalue > 1e-3
 
 
+def test_a_normal_whose_mean_lies_far_outside_its_bounds_is_refused():
+    """Issue 24, item 13: mean 400 with std 15 in [45, 130] drew 130 every time (the inverse CDF
+    rounds the truncated mass away); now refused with the allowed means. Within 5 std it is a
+    truncated normal like any other, its draws spread (not all on the bound), against scipy."""
+    with pytest.raises(DistributionError, match=r"mean = 400 is out of range: .* allowed: \[-30, 205\]"):
+        _dist("normal", 400.0, 15.0, 45.0, 130.0)
+    with pytest.raises(DistributionError, match=r"mean = -31 is out of range"):
+        _dist("normal", -31.0, 15.0, 45.0, 130.0)
+    mean, std, low, high = 200.0, 15.0, 45.0, 130.0  # 4.7 std above the bound: allowed
+    x = _many(_dist("normal", mean, std, low, high), n=2000)
+    assert x.max() <= high and np.unique(x).size > 1900
+    oracle = stats.truncnorm((low - mean) / std, (high - mean) / std, loc=mean, scale=std)
+    assert stats.kstest(x, oracle.cdf).pvalue > 1e-3
+
+
 def test_uniform_loguniform_triangular_and_integers_have_their_moments():
     u = _many(_dist("uniform", 40.0, 100.0))
     assert u.min() >= 40 and u.max() <= 100 and abs(u.mean() - 70) < 4 * 60 / np.sqrt(12 * DRAWS)

@@ -12,7 +12,8 @@ Distributions (every one has a bounded support, so that each draw is a valid val
 - ``uniform``: ``low``, ``high``;
 - ``loguniform``: ``low > 0``, ``high``; uniform in log;
 - ``normal``: ``mean``, ``std``, truncated to [``low``, ``high``] (drawn by the inverse CDF, one
-  uniform per value);
+  uniform per value; the mean within 5 std of [``low``, ``high``], beyond which every draw would be
+  the bound);
 - ``triangular``: ``low``, ``mode``, ``high``;
 - ``integers``: ``low``, ``high``, inclusive, for integer keys (``sensors.encoder_counts``,
   ``actuators.delay_samples``).
@@ -38,6 +39,9 @@ from scipy.special import ndtr, ndtri
 from exosmc.schema import OptionError, Spec
 
 #: The parameters of each distribution, in order.
+#: How far outside [low, high] a normal's mean may lie, in standard deviations.
+NORMAL_REACH = 5.0
+
 DISTRIBUTIONS = {
     "uniform": ("low", "high"),
     "loguniform": ("low", "high"),
@@ -120,6 +124,14 @@ class Distribution:
             raise DistributionError(f"{where}.low = {p['low']:g} is out of range; allowed: > 0 for loguniform")
         if self.name == "normal" and p["std"] <= 0:
             raise DistributionError(f"{where}.std = {p['std']:g} is out of range; allowed: > 0")
+        if self.name == "normal":
+            # farther than 5 std outside its bounds, a truncated normal is a point on the bound (the
+            # inverse CDF loses it in rounding): every draw would be the bound
+            lo, hi = p["low"] - NORMAL_REACH * p["std"], p["high"] + NORMAL_REACH * p["std"]
+            if not lo <= p["mean"] <= hi:
+                raise DistributionError(f"{where}.mean = {p['mean']:g} is out of range: it lies so far outside "
+                                        f"[low, high] that every draw would be a bound; allowed: [{lo:g}, {hi:g}] "
+                                        f"(within {NORMAL_REACH:g} std of [low, high])")
         if self.name == "triangular" and not p["low"] <= p["mode"] <= p["high"]:
             raise DistributionError(f"{where}.mode = {p['mode']:g} is out of range; allowed: "
                                     f"[{p['low']:g}, {p['high']:g}]")

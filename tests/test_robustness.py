@@ -452,6 +452,8 @@ def test_a_node_spacing_that_would_take_minutes_is_refused(capsys, tmp_path):
 
 @pytest.mark.parametrize("returned, words", [
     (0.0, ["shape ()", "expected (7,)"]), (np.zeros(9), ["shape (9,)"]), (None, ["NoneType"]),
+    (["1.0"] * 7, ["strings", "expected 7 real numbers (N m)"]),  # issue 24, item 13: read as numbers before
+    ("1.0", ["strings"]), (np.full(7, 1 + 2j), ["complex numbers"]), ([True] * 7, ["booleans"]),
     ([0.0] * 7, None),  # a list of 7 numbers is taken as it is
 ])
 def test_a_controller_returning_the_wrong_shape_is_stopped_not_broadcast(robot, task, returned, words):
@@ -574,3 +576,27 @@ def test_the_api_refuses_a_fault_after_the_run_and_a_jitter_above_dt(robot, task
     # a jitter of exactly dt is allowed
     exosmc.simulate(plant, controller, task, duration=0.1, dt=2e-3, actuator=DeviceActuator(jitter=0.002),
                     rng=np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("returned, words", [
+    (["0.5"] * 7, ["Strings.joint_torque returned strings"]), (np.full(7, 1j), ["returned complex numbers"]),
+    (None, ["returned NoneType"]), (np.zeros(3), ["returned shape (3,)"]),
+])
+def test_a_plant_part_returning_strings_or_complex_numbers_is_stopped(robot, task, returned, words):
+    """Issue 24, item 13: a Python torque part's strings were read as numbers and its complex
+    numbers lost their imaginary part; now the run stops with a ValueError naming the part."""
+    from exosmc.plant import Plant
+
+    class Strings:
+        part_name = "strings"
+
+        def joint_torque(self, t, q, dq):
+            return returned
+
+        def describe(self):
+            return {}
+
+    plant = Plant.from_parts(robot, {"strings": Strings()})
+    with pytest.raises(ValueError) as error, pytest.warns(exosmc.sim.loop.ReferenceLoopWarning):
+        exosmc.simulate(plant, exosmc.make_controller("computed-torque", robot), task, duration=0.01)
+    assert all(w in str(error.value) for w in words), str(error.value)

@@ -153,3 +153,20 @@ def finite_time(name: str, t) -> float:
     if not math.isfinite(value):
         raise ValueError(f"{name}: not finite ({value!r})")
     return value
+
+
+def real_vector(value, n: int, what: str, t: float, unit: str) -> np.ndarray:
+    """What a Python component returned as a float64 (n,) array, or ValueError naming ``what`` and
+    what it returned: a scalar or a wrong length (it would be broadcast over the joints without a
+    word), None, strings ("1.5" would be read as a number), complex numbers (their imaginary part
+    dropped), booleans or objects."""
+    if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
+        return value
+    found = np.asarray(value) if value is not None else None
+    if found is None or found.dtype.kind not in "fiu":
+        kind = {"U": "strings", "S": "strings", "c": "complex numbers", "b": "booleans"}.get(
+            "O" if found is None else found.dtype.kind, type(value).__name__)
+        raise ValueError(f"{what} returned {kind} at t = {t:.4f} s; expected {n} real numbers ({unit})")
+    if found.shape != (n,):
+        raise ValueError(f"{what} returned shape {found.shape} at t = {t:.4f} s; expected ({n},)")
+    return found.astype(np.float64)

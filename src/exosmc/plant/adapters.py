@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from exosmc.checks import real_vector
 from exosmc.jit import interpreted
 from exosmc.plant import kernels
 from exosmc.plant.integrators import rk4_step_staged
@@ -28,11 +29,8 @@ def torque_part_adapter(part, n: int):
     name = type(part).__name__
 
     def joint_torque(params, state, t, q, dq, out):
-        value = np.asarray(part.joint_torque(float(t), np.array(q), np.array(dq)), dtype=float)
-        if value.shape != (n,):
-            raise ValueError(f"plant part {name}.joint_torque returned shape {value.shape} at t = {t:.4f} s; "
-                             f"expected ({n},)")
-        out[:] = value
+        out[:] = real_vector(part.joint_torque(float(t), np.array(q), np.array(dq)), n,
+                             f"plant part {name}.joint_torque", t, "N m")
 
     return joint_torque
 

@@ -16,26 +16,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from exosmc.checks import real_vector
 from exosmc.control.contract import HasSignals, NeedsAppliedTorque
 
 F64 = np.dtype(np.float64)
 
 
 def as_torque(controller, command, n: int, t: float) -> np.ndarray:
-    """A controller's torque as a float64 (n,) array, or ValueError saying what it returned (a
-    scalar or a wrong length would otherwise be broadcast over the joints without a word)."""
-    if type(command) is np.ndarray and command.shape == (n,) and command.dtype is F64:
-        return command
-    try:
-        if command is None:  # asarray would make it a NaN
-            raise TypeError
-        tau = np.asarray(command, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{controller.name}.torque returned {type(command).__name__} at t = {t:.4f} s; "
-                         f"expected {n} numbers (N m)") from None
-    if tau.shape != (n,):
-        raise ValueError(f"{controller.name}.torque returned shape {tau.shape} at t = {t:.4f} s; expected ({n},)")
-    return tau
+    """A controller's torque as a float64 (n,) array, or ValueError saying what it returned
+    (:func:`real_vector`)."""
+    return real_vector(command, n, f"{controller.name}.torque", t, "N m")
 
 
 class LawAdapter:
@@ -73,9 +63,13 @@ class LawAdapter:
 def sensor_adapter(sensor):
     """The sensor slot for a Python ``sensor`` (after its ``reset``)."""
 
+    name = type(sensor).__name__
+
     def measure(params, state, k, t, dt, q, dq, q_out, dq_out):
         q_m, dq_m = sensor.measure(float(t), np.array(q), np.array(dq))
-        q_out[:], dq_out[:] = q_m, dq_m
+        n = q_out.shape[0]
+        q_out[:] = real_vector(q_m, n, f"{name}.measure (the angles)", t, "rad")
+        dq_out[:] = real_vector(dq_m, n, f"{name}.measure (the velocities)", t, "rad/s")
 
     return measure
 
@@ -85,8 +79,11 @@ def actuator_adapter(actuator):
     sample, or its ``stage_torques()`` where it has them."""
     stages = getattr(actuator, "stage_torques", None)
 
+    name = type(actuator).__name__
+
     def apply(params, state, k, t, dt, command, stage_out, applied_out):
-        applied_out[:] = actuator.apply(float(t), np.array(command))
+        applied_out[:] = real_vector(actuator.apply(float(t), np.array(command)), applied_out.shape[0],
+                                     f"{name}.apply", t, "N m")
         if callable(stages):
             stage_out[:] = stages()
         else:

@@ -60,7 +60,6 @@ class Assembly:
     states: tuple
     grid: tuple
     reference: tuple
-    record: tuple
     buffers: tuple
     dt: float
     max_speed: float
@@ -214,7 +213,7 @@ def assemble(plant, controller, components: dict, run, grid: tuple, start: tuple
     q0, dq0 = start
     buffers = (np.array(q0, dtype=float), np.array(dq0, dtype=float), np.zeros(n := run.n), np.zeros(n), np.zeros(n),
                np.zeros((run.substeps, 3, n)))
-    return Assembly(slots, params, states, tuple(_frozen(a) for a in grid), grid, None, buffers, float(run.dt),
+    return Assembly(slots, params, states, tuple(_frozen(a) for a in grid), grid, buffers, float(run.dt),
                     float(options.max_speed), why_not, law_adapter=adapter, monitors=monitor_objects,
                     own_law=law_arrays if own_law_arrays and adapter is None else None)
 

@@ -193,3 +193,66 @@ def test_a_campaign_row_from_its_lane_equals_the_row_from_its_whole_result(scena
     assert sorted(share, key=key) == sorted(alone, key=key)
     if scenario == "device":
         assert any(row["status"] != "ok" for row in share)
+
+
+def test_one_compiled_controller_on_two_threads_gives_each_run_its_own_bits(robot, task):
+    """Issue 24, item 8: two threads running one controller gave two "ok" runs off by 8e-3 rad. A
+    compiled law now runs on arrays of each run's own: the same bits as each run alone."""
+    import threading
+
+    plants = [exosmc.make_plant(robot, "paper", rng=s) for s in (1, 2)]
+    controller = exosmc.make_controller("ppf-ftsmc", robot)
+    alone = [exosmc.simulate(p, controller, task, duration=2.0) for p in plants]
+    for _ in range(3):
+        out = [None, None]
+
+        def go(i):
+            out[i] = exosmc.simulate(plants[i], controller, task, duration=2.0)
+
+        threads = [threading.Thread(target=go, args=(i,)) for i in range(2)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        for a, b in zip(alone, out):
+            _same(a, b)
+
+
+def test_a_python_controller_on_a_second_thread_is_refused(robot, task):
+    """A Python controller holds its run's state in itself: a second thread running it while a
+    first does is refused in one line, and the first run is untouched."""
+    import threading
+
+    started, release = threading.Event(), threading.Event()
+
+    class Slow:
+        name = "slow"
+
+        def reset(self):
+            pass
+
+        def torque(self, t, q, dq, q_d, dq_d, ddq_d):
+            started.set()
+            release.wait(10.0)
+            return np.zeros(7)
+
+    controller = Slow()
+    plant = exosmc.make_plant(robot, "nominal")
+    first: dict = {}
+
+    def go():
+        with pytest.warns(exosmc.sim.loop.ReferenceLoopWarning):
+            first["result"] = exosmc.simulate(plant, controller, task, duration=0.005)
+
+    thread = threading.Thread(target=go)
+    thread.start()
+    assert started.wait(10.0)
+    try:
+        with pytest.raises(RuntimeError, match="controller 'slow' is running on another thread"):
+            exosmc.simulate(plant, controller, task, duration=0.005)
+    finally:
+        release.set()
+        thread.join()
+    assert first["result"].status == "ok"
+    with pytest.warns(exosmc.sim.loop.ReferenceLoopWarning):  # free again once the first run ended
+        assert exosmc.simulate(plant, controller, task, duration=0.005).status == "ok"

@@ -97,18 +97,21 @@ def why_not_compiled(plant, controller, components: dict) -> str | None:
 
 
 def _law(controller, run, own_arrays: bool):
-    """(kernel, model, gains, (state, signals, applied, work), adapter or None)."""
+    """(kernel, model, gains, (state, signals, applied, work), adapter or None, the controller's own
+    arrays or None). A compiled law always runs on arrays of its own, made from its initial state,
+    so that runs of one controller on several threads never read each other's; ``own_arrays``: the
+    controller's arrays are given back, to receive the run's final state."""
     n = run.n
     if isinstance(controller, HasKernel) and controller.law_kernel.compiled:
         k: LawKernel = controller.law_kernel
-        arrays = ((k.state, k.signals, k.applied, k.work) if own_arrays
-                  else k.run_arrays(controller.initial_state(n)))
-        return ready(k.function), k.model, k.gains, arrays, None
+        start = controller.initial_state(n) if callable(getattr(controller, "initial_state", None)) else k.state
+        own = (k.state, k.signals, k.applied, k.work) if own_arrays else None
+        return ready(k.function), k.model, k.gains, k.run_arrays(start), None, own
     adapter = LawAdapter(controller, n, run.samples, run.dt)
     nominal = getattr(controller, "robot", None)
     model = nominal.tables if nominal is not None else np.zeros((n + 1, 26))
     arrays = (np.zeros(1), np.zeros((0, n)), np.zeros(n), np.zeros(1))
-    return adapter, _frozen(model), _frozen(np.zeros((0, n))), arrays, adapter
+    return adapter, _frozen(model), _frozen(np.zeros((0, n))), arrays, adapter, None
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
@@ -196,7 +199,7 @@ def assemble(plant, controller, components: dict, run, grid: tuple, start: tuple
     and previous torque are copied back into the controller's own arrays after the run (a single
     run, so the controller reads it back), or not (a run of a batch).
     """
-    law, nominal, gains, law_arrays, adapter = _law(controller, run, own_law_arrays)
+    law, nominal, gains, law_arrays, adapter, own = _law(controller, run, own_law_arrays)
     sensor, feedback = _sensor(components["sensor"], run)
     actuator = _actuator(components["actuator"], run)
     safety, safety_work = _safety(components.get("safety"), run)
@@ -215,7 +218,7 @@ def assemble(plant, controller, components: dict, run, grid: tuple, start: tuple
                np.zeros((run.substeps, 3, n)))
     return Assembly(slots, params, states, tuple(_frozen(a) for a in grid), grid, buffers, float(run.dt),
                     float(options.max_speed), why_not, law_adapter=adapter, monitors=monitor_objects,
-                    own_law=law_arrays if own_law_arrays and adapter is None else None)
+                    own_law=own)
 
 
 def batch_key(assembly: Assembly) -> tuple:

@@ -9,7 +9,9 @@ component into its slot (:mod:`exosmc.sim.assembly`), runs the one loop body
 
 from __future__ import annotations
 
+import contextlib
 import os
+import threading
 import warnings
 from dataclasses import dataclass
 from typing import Callable
@@ -116,14 +118,44 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     ValueError
         For an out-of-range option or an initial error outside the funnel.
     """
-    prepared = prepare(plant, controller, task, options=resolve_options(
-        options, dt=dt, substeps=substeps, torque_limit=torque_limit, initial_error=initial_error, duration=duration,
-        max_speed=max_speed, on_divergence=on_divergence, loop=loop),
-        components={"sensor": sensor, "actuator": actuator, "monitors": monitors, "safety": safety, "faults": faults},
-        rng=rng, reference=reference, own_law_arrays=own_law_arrays)
-    lanes = Lanes([prepared.assembly])
-    run_lanes(lanes, progress)
-    return finish(prepared, lanes.lane(0))
+    options = resolve_options(options, dt=dt, substeps=substeps, torque_limit=torque_limit, initial_error=initial_error,
+                              duration=duration, max_speed=max_speed, on_divergence=on_divergence, loop=loop)
+    with _one_thread(controller):
+        prepared = prepare(plant, controller, task, options=options, components={
+            "sensor": sensor, "actuator": actuator, "monitors": monitors, "safety": safety, "faults": faults},
+            rng=rng, reference=reference, own_law_arrays=own_law_arrays)
+        lanes = Lanes([prepared.assembly])
+        run_lanes(lanes, progress)
+        return finish(prepared, lanes.lane(0))
+
+
+_RUNNING: dict = {}  # id of a Python controller -> the thread running it
+_RUNNING_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _one_thread(controller):
+    """A controller without a compiled law holds its run's state in itself: refuse to run it on a
+    second thread while a first runs it (a compiled law runs on arrays of each run's own, so any
+    number of threads may share it)."""
+    if isinstance(controller, HasKernel) and controller.law_kernel.compiled:
+        yield
+        return
+    me = threading.get_ident()
+    with _RUNNING_LOCK:
+        other = _RUNNING.get(id(controller))
+        if other is not None and other != me:
+            raise RuntimeError(f"controller {getattr(controller, 'name', '?')!r} is running on another thread; a "
+                               "Python controller holds its run's state, so give each thread a controller of its "
+                               "own (a compiled law may be shared)")
+        mine = other is None
+        _RUNNING[id(controller)] = me
+    try:
+        yield
+    finally:
+        if mine:
+            with _RUNNING_LOCK:
+                _RUNNING.pop(id(controller), None)
 
 
 @dataclass

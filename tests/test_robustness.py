@@ -600,3 +600,17 @@ def test_a_plant_part_returning_strings_or_complex_numbers_is_stopped(robot, tas
     with pytest.raises(ValueError) as error, pytest.warns(exosmc.sim.loop.ReferenceLoopWarning):
         exosmc.simulate(plant, exosmc.make_controller("computed-torque", robot), task, duration=0.01)
     assert all(w in str(error.value) for w in words), str(error.value)
+
+
+def test_one_controller_file_under_two_references_is_one_line_not_a_database_error(capsys, tmp_path, monkeypatch):
+    """Issue 24, item 13: ``my_pd.py:MyPD`` and ``./my_pd.py:MyPD`` together ended in SQLite's
+    "UNIQUE constraint failed" traceback (two references, one controller name); now one line."""
+    (tmp_path / "my_pd.py").write_text(
+        "import numpy as np\n\n\nclass MyPD:\n    name = 'my-pd'\n\n    def __init__(self, robot):\n"
+        "        self.robot = robot\n\n    def reset(self):\n        pass\n\n"
+        "    def torque(self, t, q, dq, q_d, dq_d, ddq_d):\n        return np.zeros(self.robot.n)\n")
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli(capsys, "campaign", "--controllers", "my_pd.py:MyPD,./my_pd.py:MyPD", "--runs", 1,
+                           "--workers", 1, "--out", tmp_path / "c", "--no-progress")
+    one_line_error(code, err, "'my_pd.py:MyPD' and './my_pd.py:MyPD' are both controller 'my-pd'", "list it once")
+    assert not (tmp_path / "c").exists()

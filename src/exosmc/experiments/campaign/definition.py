@@ -143,8 +143,13 @@ class Campaign:
         controllers = tuple(record["controllers"])
         if not controllers:
             raise ConfigError("--controllers: a campaign needs at least one controller")
+        named: dict = {}
         for ref in controllers:
-            registry.controller_class(ref)
+            name = registry.controller_class(ref).name
+            if name in named:  # two references to one class (my_pd.py:MyPD, ./my_pd.py:MyPD), or two of one name
+                raise ConfigError(f"--controllers: {named[name]!r} and {ref!r} are both controller {name!r}; a "
+                                  "campaign stores one row per run and controller name, so list it once")
+            named[name] = ref
         document = copy.deepcopy(record["document"])
         base = Config.from_dict(document)
         try:

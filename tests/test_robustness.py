@@ -614,3 +614,26 @@ def test_one_controller_file_under_two_references_is_one_line_not_a_database_err
                            "--workers", 1, "--out", tmp_path / "c", "--no-progress")
     one_line_error(code, err, "'my_pd.py:MyPD' and './my_pd.py:MyPD' are both controller 'my-pd'", "list it once")
     assert not (tmp_path / "c").exists()
+
+
+def test_a_full_disk_during_a_campaigns_export_says_the_rows_are_stored_and_how_to_finish(capsys, tmp_path,
+                                                                                        monkeypatch):
+    """Issue 24, item 13: it said only "No space left on device"; every row is in the store, and
+    ``--export`` finishes the export once the disk has room (tested: it then writes the files)."""
+    from exosmc.experiments.campaign import run as campaign_run
+
+    real = campaign_run.export_campaign
+
+    def full(out):
+        raise OSError(errno.ENOSPC, "No space left on device", str(out / "runs.csv"))
+
+    monkeypatch.setattr(campaign_run, "export_campaign", full)
+    out = tmp_path / "c"
+    code, _, err = run_cli(capsys, "campaign", "--controllers", "computed-torque", "--scenario", "nominal", "--runs", 2,
+                           "--workers", 1, "--out", out, "--no-progress")
+    one_line_error(code, err, "the export failed", "No space left on device", "every row is stored",
+                   f"exosmc campaign --export --out {out}")
+    monkeypatch.setattr(campaign_run, "export_campaign", real)
+    code, _, err = run_cli(capsys, "campaign", "--export", "--out", out, "--no-progress")
+    assert code == 0, err
+    assert (out / "runs.csv").read_text().count("\n") == 3 and is_complete(out)

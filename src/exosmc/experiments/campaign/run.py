@@ -231,7 +231,13 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
             store.close()
         files = []
         if export:
-            files = export_campaign(out)
+            try:
+                files = export_campaign(out)
+            except OSError as error:  # a full disk, say: the rows are safe in the store
+                where = f"{error.filename}: " if error.filename else ""
+                raise CampaignError(f"the export failed ({where}{error.strerror or error}); every row is stored in "
+                                    f"{out / DATABASE}: once it can be written, finish it with exosmc campaign "
+                                    f"--export --out {out}") from None
     return {"runs": runs, "rows": stored, "failed": failed, "new": total, "wall_s": time.perf_counter() - started,
             "executor": described, "files": files}
 

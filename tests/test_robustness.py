@@ -606,13 +606,15 @@ def test_one_controller_file_under_two_references_is_one_line_not_a_database_err
     """Issue 24, item 13: ``my_pd.py:MyPD`` and ``./my_pd.py:MyPD`` together ended in SQLite's
     "UNIQUE constraint failed" traceback (two references, one controller name); now one line."""
     (tmp_path / "my_pd.py").write_text(
-        "import numpy as np\n\n\nclass MyPD:\n    name = 'my-pd'\n\n    def __init__(self, robot):\n"
+        "import numpy as np\n\n\nclass MyPD:\n    name = 'twice-referenced'\n\n    def __init__(self, robot):\n"
         "        self.robot = robot\n\n    def reset(self):\n        pass\n\n"
         "    def torque(self, t, q, dq, q_d, dq_d, ddq_d):\n        return np.zeros(self.robot.n)\n")
     monkeypatch.chdir(tmp_path)
     code, _, err = run_cli(capsys, "campaign", "--controllers", "my_pd.py:MyPD,./my_pd.py:MyPD", "--runs", 1,
                            "--workers", 1, "--out", tmp_path / "c", "--no-progress")
-    one_line_error(code, err, "'my_pd.py:MyPD' and './my_pd.py:MyPD' are both controller 'my-pd'", "list it once")
+    # (a name of its own: the registry is the process's, and other tests load other classes named my-pd)
+    one_line_error(code, err, "'my_pd.py:MyPD' and './my_pd.py:MyPD' are both controller 'twice-referenced'",
+                   "list it once")
     assert not (tmp_path / "c").exists()
 
 

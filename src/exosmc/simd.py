@@ -238,20 +238,19 @@ def _put(a, i, value):
     return scalar
 
 
-@overload(cosine)
-def _cosine(x):
-    if x == float64x4:
-        return lambda x: pack4(math.cos(lane(x, 0)), math.cos(lane(x, 1)), math.cos(lane(x, 2)),
-                               math.cos(lane(x, 3)))
-    return lambda x: math.cos(x)
+def _lane_by_lane(function):
+    """An overload of ``function``'s helper: the scalar function, or it on each of a vector's lanes."""
+    def overloaded(x):
+        if x == float64x4:
+            return lambda x: pack4(function(lane(x, 0)), function(lane(x, 1)), function(lane(x, 2)),
+                                   function(lane(x, 3)))
+        return lambda x: function(x)
+
+    return overloaded
 
 
-@overload(sine)
-def _sine(x):
-    if x == float64x4:
-        return lambda x: pack4(math.sin(lane(x, 0)), math.sin(lane(x, 1)), math.sin(lane(x, 2)),
-                               math.sin(lane(x, 3)))
-    return lambda x: math.sin(x)
+overload(cosine)(_lane_by_lane(math.cos))
+overload(sine)(_lane_by_lane(math.sin))
 
 
 @overload(inverse_root)

@@ -100,6 +100,16 @@ def _drive(stage_tau, tau_p, j, row, stage, live, u):
 _drive = compile_kernel(_drive, inline="always")
 
 
+def _stages(q, dq, v_prev, a_prev, c, x_out, v_out, live):
+    """:func:`~exosmc.plant.integrators.rk4_stage` of every live lane (rows of the (lanes, n) arrays)."""
+    for l in range(q.shape[0]):
+        if live[l] != 0.0:
+            rk4_stage(q[l], dq[l], v_prev[l], a_prev[l], c, x_out[l], v_out[l])
+
+
+_stages = compile_kernel(_stages, inline="always")
+
+
 def rk4_plant_step(models, parts, used, part_params, part_states, t, q, dq, stage_tau, j, tau_p, row, h, live, work):
     """One Runge-Kutta step of every live lane from t s, in place on q, dq (lanes, n).
 
@@ -110,25 +120,18 @@ def rk4_plant_step(models, parts, used, part_params, part_states, t, q, dq, stag
     vectors = work[0]
     u, x, v2, v3, v4 = vectors[_U], vectors[_X], vectors[_V2], vectors[_V3], vectors[_V4]
     a1, a2, a3, a4 = vectors[_A1], vectors[_A2], vectors[_A3], vectors[_A4]
-    lanes = q.shape[0]
     half = 0.5 * h
     _drive(stage_tau, tau_p, j, row, 0, live, u)
     plant_accelerations(models, parts, used, part_params, part_states, t, q, dq, u, live, work, a1)
-    for l in range(lanes):
-        if live[l] != 0.0:
-            rk4_stage(q[l], dq[l], dq[l], a1[l], half, x[l], v2[l])
+    _stages(q, dq, dq, a1, half, x, v2, live)
     _drive(stage_tau, tau_p, j, row, 1, live, u)
     plant_accelerations(models, parts, used, part_params, part_states, t + half, x, v2, u, live, work, a2)
-    for l in range(lanes):
-        if live[l] != 0.0:
-            rk4_stage(q[l], dq[l], v2[l], a2[l], half, x[l], v3[l])
+    _stages(q, dq, v2, a2, half, x, v3, live)
     plant_accelerations(models, parts, used, part_params, part_states, t + half, x, v3, u, live, work, a3)
-    for l in range(lanes):
-        if live[l] != 0.0:
-            rk4_stage(q[l], dq[l], v3[l], a3[l], h, x[l], v4[l])
+    _stages(q, dq, v3, a3, h, x, v4, live)
     _drive(stage_tau, tau_p, j, row, 2, live, u)
     plant_accelerations(models, parts, used, part_params, part_states, t + h, x, v4, u, live, work, a4)
-    for l in range(lanes):
+    for l in range(q.shape[0]):
         if live[l] != 0.0:
             rk4_combine(q[l], dq[l], v2[l], v3[l], v4[l], a1[l], a2[l], a3[l], a4[l], h, q[l], dq[l])
 

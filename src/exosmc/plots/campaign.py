@@ -50,6 +50,14 @@ def _mark_empty(ax, axis: str) -> None:
             fontsize="small", color="#777777", gid="no-mse")
 
 
+def _log_axis(ax, axis: str, drawn: bool) -> None:
+    """An MSE axis ("x" or "y"): log-scaled, light minor ticks, and marked empty where nothing was drawn."""
+    getattr(ax, f"set_{axis}scale")("log")
+    light_minor_ticks(getattr(ax, f"{axis}axis"))
+    if not drawn:
+        _mark_empty(ax, axis)
+
+
 def _positive(values: np.ndarray) -> np.ndarray:
     return values[np.isfinite(values) & (values > 0)]
 
@@ -89,10 +97,7 @@ def plot_mse_ecdf(rows: list[dict], path=None) -> Figure:
                 ax.step(*ecdf_steps(values, len(index)), where="post", color=controller_color(name),
                         label=display_name(name), linewidth=1.2)
     for ax, a in zip(axes, AXES):
-        ax.set_xscale("log")
-        light_minor_ticks(ax.xaxis)
-        if a not in drawn:
-            _mark_empty(ax, "x")
+        _log_axis(ax, "x", a in drawn)
         ax.set_xlabel(f"MSE {a.upper()} (m$^2$)")
         ax.set_ylim(0, 1.02)
         style_axes(ax)
@@ -162,10 +167,7 @@ class MseAgainst:
                     drawn.add(a)
                 self.series.append((ax, controller_color(name), display_name(name), index, good, mse[good]))
         for ax, a in zip(axes, AXES):
-            ax.set_yscale("log")
-            light_minor_ticks(ax.yaxis)
-            if a not in drawn:
-                _mark_empty(ax, "y")
+            _log_axis(ax, "y", a in drawn)
             ax.set_title(f"MSE {a.upper()} (m$^2$)")
             style_axes(ax)
         self.legend = False

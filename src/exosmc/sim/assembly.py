@@ -22,8 +22,8 @@ from numba.core.errors import NumbaExperimentalFeatureWarning
 
 from exosmc.control.kernel import HasKernel, LawKernel
 from exosmc.interrupts import checkpoint
-from exosmc.jit import ready
-from exosmc.packing import lane_rows, pack
+from exosmc.jit import python_function, ready
+from exosmc.packing import lane_rows, pack, row
 from exosmc.plant import kernels as plant_kernels
 from exosmc.plant.adapters import interpreted_plant_step, plant_step_adapter
 from exosmc.plant.kernels import no_perturbation, pack_perturbation
@@ -267,8 +267,6 @@ class Lanes:
                        lane_rows(column[8], writable=False), tuple(lane_rows(c, writable=False) for c in monitors),
                        np.array([_in_use(first.slots[6], no_torque), _in_use(first.slots[7], no_monitor)]))
         column = list(zip(*(a.states for a in assemblies)))
-        self._sizes = {place: [len(a.states[place]) for a in assemblies] for place in (4, 5, 6, 7, 8)}
-        self._monitor_sizes = [[len(a.states[12][j]) for a in assemblies] for j in range(len(first.states[12]))]
         self.states = (_stacked(column[0]), _stacked(column[1]), _stacked(column[2]), _stacked(column[3]),
                        *(lane_rows(c) for c in column[4:9]), _stacked(column[9]),
                        tuple(lane_rows(c) for c in zip(*column[10])), plant_kernels.workspace(count, n),
@@ -343,10 +341,8 @@ def _in_use(kernels: tuple, filler) -> int:
     return used
 
 
-def row_of(rows: tuple, l: int) -> np.ndarray:
-    """Lane l's array of lane rows (Python side of :func:`exosmc.packing.row`)."""
-    flat, offsets = rows
-    return flat[offsets[l]:offsets[l + 1]]
+#: Lane l's array of lane rows, on the Python side: :func:`exosmc.packing.row`'s own code.
+row_of = python_function(row)
 
 
 def run(lanes: Lanes, progress=None, on_end=None) -> None:

@@ -6,6 +6,7 @@ the export; one-line refusals."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -28,7 +29,8 @@ from exosmc.experiments.campaign.worker import ROW_COLUMNS
 from exosmc.experiments.compare import compare_row
 from exosmc.experiments.runs import run_controller
 from exosmc.experiments.versions import versions
-from exosmc.files import COMPLETE, INCOMPLETE, is_complete
+from exosmc import files as output_files
+from exosmc.files import COMPLETE, INCOMPLETE, OutputBusy, is_complete
 from exosmc.model import load_robot
 
 # Ctrl-C's handler installed even where this test runs with SIGINT ignored (a background job)
@@ -262,6 +264,75 @@ def test_a_killed_campaign_resumes_with_every_row_exactly_once(serial, files, ca
     with CampaignStore(out / "campaign.sqlite") as store:
         assert sum(s["rows"] for s in store.shares()) == 120  # no share stored twice
     assert is_complete(out) and not (out / INCOMPLETE).exists()
+
+
+def _children(pid: int) -> list[int]:
+    """The pids of the processes whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry.name))
+        except (OSError, IndexError, ValueError):
+            continue
+    return found
+
+
+def _alive(pids: list[int], within: float) -> list[int]:
+    """Those of ``pids`` still running (not zombies) after at most ``within`` s."""
+    deadline = time.time() + within
+    while True:
+        alive = []
+        for pid in pids:
+            with contextlib.suppress(OSError):
+                if (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+                    alive.append(pid)
+        if not alive or time.time() > deadline:
+            return alive
+        time.sleep(0.1)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process table in /proc")
+def test_a_driver_killed_with_sigkill_leaves_no_worker_and_no_lock_behind(serial, files, capsys, tmp_path):
+    # Issue 24, item 1: the pool's workers inherited the directory's lock and outlived their
+    # driver, so --resume was refused ("process <dead pid> is writing") until they were killed by hand.
+    out = tmp_path / "orphaned"
+    child = _start(out, files, "--workers", 2, "--batch", 1)
+    _wait_for_rows(child, out, 3)
+    workers = _children(child.pid)
+    assert len(workers) >= 2, workers
+    os.kill(child.pid, signal.SIGKILL)  # the driver alone, as the OOM killer would
+    child.wait(timeout=30)
+    assert _alive(workers, 5.0) == []  # the workers saw their driver go, and went
+    assert _count(out) < 120, "the campaign finished before it was killed"
+    code, text, err = cli(capsys, "campaign", "--resume", "--out", out, "--no-progress", "--workers", 2)
+    assert code == 0, err
+    rows = rows_of(out)
+    assert len(rows) == 120 and len({(r["run"], r["controller"]) for r in rows}) == 120
+    assert [r for r in rows if r["run"] < RUNS] == rows_of(serial)
+
+
+def test_a_forked_child_does_not_hold_its_parents_directory_lock(tmp_path):
+    out = tmp_path / "held"
+    fd = output_files.claim(out)
+    try:
+        pid = os.fork()
+        if pid == 0:  # the child: its copy of the lock is closed; it must not be able to release the parent's
+            code = 0 if output_files._HELD == set() else 3
+            try:
+                os.fstat(fd)
+                code = 4
+            except OSError:
+                pass
+            os._exit(code)
+        _, status = os.waitpid(pid, 0)
+        assert os.waitstatus_to_exitcode(status) == 0
+        with pytest.raises(OutputBusy):  # still this process's
+            output_files.claim(out)
+    finally:
+        output_files.release(fd)
+    output_files.release(output_files.claim(out))  # released: free again
 
 
 @pytest.mark.slow

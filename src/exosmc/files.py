@@ -136,6 +136,62 @@ def _read_pid(lock: Path) -> int | None:
         return None
 
 
+_HELD: set[int] = set()  # descriptors of the locks this process holds
+
+
+def claim(out: Path) -> int:
+    """Take ``out``'s lock (an exclusive ``flock`` on ``.<name>.lock`` beside it) for this process,
+    the pid written in it; the descriptor, for :func:`release`.
+
+    The lock is this process's alone: a forked child (a pool worker) closes its copy of the
+    descriptor at once, so that workers orphaned by a driver killed with SIGKILL cannot keep the
+    directory claimed.
+
+    Raises
+    ------
+    OutputBusy
+        If another process holds it (with that process's pid, when it wrote one).
+    """
+    out.parent.mkdir(parents=True, exist_ok=True)
+    lock = out.parent / f".{out.name}.lock"
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as error:
+        os.close(fd)  # the holder's pid stays in the file
+        if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise OutputBusy(out, _read_pid(lock)) from None
+        raise
+    _HELD.add(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    except BaseException:
+        release(fd)
+        raise
+    return fd
+
+
+def release(fd: int) -> None:
+    """Give up a lock taken by :func:`claim` (its pid cleared)."""
+    _HELD.discard(fd)
+    with contextlib.suppress(OSError):
+        os.ftruncate(fd, 0)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+    os.close(fd)
+
+
+def _close_held_in_child() -> None:
+    # Close, never unlock: flock(LOCK_UN) on the child's copy would release the parent's lock.
+    for fd in list(_HELD):
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _HELD.clear()
+
+
+os.register_at_fork(after_in_child=_close_held_in_child)
+
+
 class ResultDirectory:
     """Claim ``out``, write into a fresh staging directory, swap it in when complete.
 
@@ -165,18 +221,7 @@ class ResultDirectory:
                                                   not any((out / m).exists() for m in RESULT_MARKERS))):
             raise OutputRefused(f"{out}: exists and is not an exosmc result directory (it would be replaced); "
                                 "choose another --out")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = out.parent / f".{out.name}.lock"
-        self._fd = os.open(self._lock, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as error:
-            os.close(self._fd)
-            if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise OutputBusy(out, _read_pid(self._lock)) from None
-            raise
-        os.ftruncate(self._fd, 0)
-        os.write(self._fd, f"{os.getpid()}\n".encode())
+        self._fd = claim(out)
         self.staging = out.parent / f".{out.name}.partial-{os.getpid()}"
         shutil.rmtree(self.staging, ignore_errors=True)
         try:
@@ -225,7 +270,4 @@ class ResultDirectory:
             self.kept = kept
 
     def _release(self) -> None:
-        with contextlib.suppress(OSError):
-            os.ftruncate(self._fd, 0)
-            fcntl.flock(self._fd, fcntl.LOCK_UN)
-        os.close(self._fd)
+        release(self._fd)

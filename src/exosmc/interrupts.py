@@ -13,7 +13,9 @@ Outside :func:`deferred` nothing changes: Ctrl-C raises where it lands, and :fun
 one comparison.
 
 Forked children (the sweep's and the campaign's worker processes) start with the default
-handlers and no pending interrupt: the driver stops them, they do not defer.
+handlers and no pending interrupt: the driver stops them, they do not defer. Their pools start
+them with :func:`worker_started` (Ctrl-C left to the driver; a worker whose driver is gone, even
+killed with SIGKILL, exits) and end them with :func:`stop_pool`.
 """
 
 from __future__ import annotations
@@ -104,6 +106,50 @@ def wait_any(futures, timeout: float | None = None):
             return done, not_done
 
 
+#: How often a worker looks whether its driver is still there, s.
+PARENT_POLL = 0.5
+
+
+def worker_started() -> None:
+    """A pool worker's initializer: Ctrl-C is the driver's to handle (it stops the workers itself),
+    and the worker dies with its driver. A driver killed by SIGKILL runs no handler, so a worker
+    that outlived it would go on (a share's CPU and memory) and keep a campaign directory claimed:
+    on Linux the kernel sends the worker SIGKILL when the driver dies (``PR_SET_PDEATHSIG``), and
+    everywhere a thread sees the driver gone (the worker re-parented) within :data:`PARENT_POLL` s."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+    _kill_with_parent()
+    if os.getppid() != parent or parent == 1:  # the driver died before the kernel could be told
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL)
+        os._exit(1)  # nothing to save: rows are stored by the driver only
+
+    threading.Thread(target=watch, name="exosmc-parent-watch", daemon=True).start()
+
+
+def _kill_with_parent() -> None:
+    with contextlib.suppress(OSError, AttributeError, ImportError):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+
+
+def stop_pool(pool) -> None:
+    """Cancel what has not started and end a process pool's workers now (an interrupt must not
+    leave them running)."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public terminate()
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(timeout=5)
+
+
 def _after_fork_in_child() -> None:
     global _installed, _pending
     if not _installed:
@@ -116,4 +162,5 @@ def _after_fork_in_child() -> None:
 
 os.register_at_fork(after_in_child=_after_fork_in_child)
 
-__all__ = ["POLL", "Terminated", "checkpoint", "deferred", "pending", "request", "wait_any"]
+__all__ = ["PARENT_POLL", "POLL", "Terminated", "checkpoint", "deferred", "pending", "request", "stop_pool", "wait_any",
+           "worker_started"]

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import csv
 import io
-import signal
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -18,7 +17,7 @@ from exosmc.experiments.paper_reference import PAPER_CONTROLLERS, paper_levels
 from exosmc.experiments.runs import run_batch, run_controller
 from exosmc.experiments.toml_writer import dumps
 from exosmc.files import ResultDirectory, write_text
-from exosmc.interrupts import wait_any
+from exosmc.interrupts import stop_pool, wait_any, worker_started
 from exosmc.sim.result import DIVERGED
 
 DEFAULT_SCALES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0)
@@ -97,20 +96,6 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
     write_text(path, text.getvalue())
 
 
-def _ignore_interrupts() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers itself)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _stop(pool) -> None:
-    """Cancel what has not started and end the workers now (an interrupt must not leave them running)."""
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in list((getattr(pool, "_processes", None) or {}).values()):  # no public terminate()
-        process.terminate()
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        process.join(timeout=5)
-
-
 def _in_order(pool, work, batch):
     """``map(work, batch)``, on ``pool`` when there is one, each wait a safe point for a flagged
     Ctrl-C (``pool.map`` would block until the point it waits for is done)."""
@@ -165,7 +150,7 @@ def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS
     totals = {"scale": len(scales) * len(controllers), "dt": len(dts) * len(controllers)}
     rows: dict[str, list] = {kind: [] for kind in jobs}
     with ResultDirectory(out_dir, kind="sweep") as out:
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts) if workers > 1 else None
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_started) if workers > 1 else None
         try:
             for kind, (work, batch) in jobs.items():
                 for done_rows in _in_order(pool, work, batch):
@@ -174,7 +159,7 @@ def run_sweep(config: Config, out_dir, *, scales=DEFAULT_SCALES, dts=DEFAULT_DTS
                         progress(f"sweep {kind}", len(rows[kind]), totals[kind])
         except BaseException:
             if pool is not None:
-                _stop(pool)
+                stop_pool(pool)
                 pool = None
             for kind in jobs:  # every finished point is kept (in <out>.incomplete)
                 _write_csv(out / f"sweep_{kind}.csv", rows[kind])

@@ -16,6 +16,8 @@ import logging
 import signal
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
+from exosmc.interrupts import stop_pool, worker_started
+
 #: What to install for the Dask executors.
 CLUSTER_EXTRA = "pip install 'exosmc[cluster]'"
 
@@ -36,11 +38,6 @@ class InlineExecutor(Executor):
         return future
 
 
-def _ignore_interrupts() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers itself)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 @contextlib.contextmanager
 def _interrupts_ignored():
     """SIGINT ignored while the block starts processes, which inherit it (a Ctrl-C at the terminal
@@ -55,16 +52,6 @@ def _interrupts_ignored():
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
-
-
-def _stop_processes(pool: ProcessPoolExecutor) -> None:
-    """Cancel what has not started and end the workers now (an interrupt must not leave them running)."""
-    pool.shutdown(wait=False, cancel_futures=True)
-    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public terminate()
-    for process in processes:
-        process.terminate()
-    for process in processes:
-        process.join(timeout=5)
 
 
 def _distributed():
@@ -100,11 +87,11 @@ def open_executor(workers: int = 1, *, scheduler: str | None = None, cluster: st
         if workers == 1:
             yield InlineExecutor(), "in this process", 1
             return
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts)
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_started)
         try:
             yield pool, f"{workers} local processes", workers
         except BaseException:
-            _stop_processes(pool)
+            stop_pool(pool)
             raise
         else:
             pool.shutdown()

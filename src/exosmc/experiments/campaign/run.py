@@ -9,8 +9,6 @@ killed campaign keeps every share committed; ``resume=True`` runs what is missin
 from __future__ import annotations
 
 import contextlib
-import errno
-import fcntl
 import json
 import math
 import os
@@ -26,7 +24,7 @@ from exosmc.experiments.campaign.worker import prepared, rows_alone, run_share
 from exosmc.sim.batch import DEFAULT_LANES
 from exosmc.experiments.versions import versions
 from exosmc.interrupts import wait_any
-from exosmc.files import INCOMPLETE, OutputBusy, OutputRefused, clear_marker, write_text
+from exosmc.files import INCOMPLETE, OutputRefused, claim, clear_marker, release, write_text
 
 #: Most runs in one share: a share's runs of one controller go side by side in one call (lanes).
 MAX_BATCH = DEFAULT_LANES
@@ -38,30 +36,14 @@ class CampaignError(RuntimeError):
 
 @contextlib.contextmanager
 def claimed(out: Path):
-    """Hold ``out`` for this process (an ``flock`` on ``.<name>.lock`` beside it): one campaign
-    writes a directory at a time (OutputBusy with the holder's pid otherwise)."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    lock = out.parent / f".{out.name}.lock"
-    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    """Hold ``out`` for this process (:func:`exosmc.files.claim`; the workers it forks do not
+    inherit the lock): one campaign writes a directory at a time (OutputBusy with the holder's pid
+    otherwise)."""
+    fd = claim(out)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError as error:
-        try:
-            pid = int(os.pread(fd, 32, 0).decode().strip() or 0) or None
-        except ValueError:
-            pid = None
-        os.close(fd)  # the holder's pid stays in the file
-        if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-            raise OutputBusy(out, pid) from None
-        raise
-    try:
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         yield
     finally:
-        with contextlib.suppress(OSError):
-            os.ftruncate(fd, 0)
-        os.close(fd)
+        release(fd)
 
 
 def _check_directory(out: Path) -> None:

@@ -238,7 +238,7 @@ def test_a_file_that_is_not_a_campaign_database_is_refused(tmp_path):
 
     path = tmp_path / "campaign.sqlite"
     path.write_bytes(b"not a database" * 100)
-    with pytest.raises(StoreError, match="not a campaign database"):
+    with pytest.raises(StoreError, match="not an exosmc campaign store"):
         CampaignStore(path)
 
 

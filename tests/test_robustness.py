@@ -639,3 +639,54 @@ def test_a_full_disk_during_a_campaigns_export_says_the_rows_are_stored_and_how_
     code, _, err = run_cli(capsys, "campaign", "--export", "--out", out, "--no-progress")
     assert code == 0, err
     assert (out / "runs.csv").read_text().count("\n") == 3 and is_complete(out)
+
+
+def _foreign_database(path: Path) -> None:
+    import sqlite3
+
+    db = sqlite3.connect(path)
+    db.execute("CREATE TABLE patients (name TEXT, visits INTEGER)")
+    db.execute("INSERT INTO patients VALUES ('A. N.', 3)")
+    db.commit()
+    db.close()
+
+
+@pytest.mark.parametrize("kind", ["another program's database", "not a database"])
+def test_a_foreign_campaign_store_is_refused_and_left_exactly_as_it_was(capsys, tmp_path, kind):
+    """Issue 24, item 4: a database from another program in --out gave tracebacks and was altered
+    in place (put in WAL mode, given the campaign's tables); now every command refuses it in one
+    line and not a byte of the directory changes."""
+    out = tmp_path / "c"
+    out.mkdir()
+    store = out / "campaign.sqlite"
+    if kind == "not a database":
+        store.write_bytes(np.random.default_rng(3).bytes(5000))
+    else:
+        _foreign_database(store)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    for argv in (["--resume"], ["--export"], ["--only", "0"], ["--runs", "1", "--controllers", "computed-torque"]):
+        code, _, err = run_cli(capsys, "campaign", *argv, "--out", out, "--no-progress")
+        one_line_error(code, err, str(store), "not an exosmc campaign store", "left as it is")
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before, argv
+
+
+@pytest.mark.parametrize("left", ["an empty file", "tables without a definition"])
+def test_a_store_killed_before_its_definition_is_recovered(capsys, tmp_path, left):
+    """Issue 24, item 4: a kill between creating the store and writing its definition left an
+    empty file that stuck the directory (tracebacks; "holds a campaign already"). --resume now says
+    there is nothing to resume, and a new campaign starts there."""
+    from exosmc.experiments.campaign import CampaignStore
+
+    out = tmp_path / "c"
+    out.mkdir()
+    if left == "an empty file":
+        (out / "campaign.sqlite").write_bytes(b"")
+    else:
+        CampaignStore(out / "campaign.sqlite").close()  # its tables and schema version, no campaign
+    for argv in (["--resume"], ["--export"]):
+        code, _, err = run_cli(capsys, "campaign", *argv, "--out", out, "--no-progress")
+        one_line_error(code, err, "holds no campaign", "stopped before writing it")
+    code, _, err = run_cli(capsys, "campaign", "--controllers", "computed-torque", "--scenario", "nominal", "--runs", 2,
+                           "--workers", 1, "--out", out, "--no-progress")
+    assert code == 0, err
+    assert (out / "runs.csv").read_text().count("\n") == 3 and is_complete(out)

@@ -19,7 +19,7 @@ from pathlib import Path
 from exosmc.experiments.campaign.definition import MAX_RUNS, Campaign
 from exosmc.experiments.campaign.executors import open_executor
 from exosmc.experiments.campaign.export import export_campaign
-from exosmc.experiments.campaign.store import DATABASE, CampaignStore
+from exosmc.experiments.campaign.store import DATABASE, DEFINED, CampaignStore, discard, inspect
 from exosmc.experiments.campaign.worker import prepared, rows_alone, run_share
 from exosmc.sim.batch import DEFAULT_LANES
 from exosmc.experiments.versions import versions
@@ -57,12 +57,15 @@ def open_campaign(out: Path, campaign: Campaign | None, runs: int | None, resume
     may grow it). Returns (store, campaign, runs)."""
     if runs is not None and not 1 <= runs <= MAX_RUNS:
         raise CampaignError(f"--runs: {runs} is out of range; allowed: [1, {MAX_RUNS}]")
-    exists = (out / DATABASE).exists()
+    exists = inspect(out / DATABASE) == DEFINED  # StoreError for a file that is not ours, left untouched
     if resume and not exists:
-        raise CampaignError(f"--resume: {out} holds no campaign ({DATABASE} is missing)")
+        raise CampaignError(f"--resume: {out} holds no campaign ({_none(out)}); start it with --runs, without "
+                            "--resume")
     if not resume and exists:
         raise CampaignError(f"--out {out}: holds a campaign already; continue it with --resume, export it with "
                             "--export, or choose another --out")
+    if not exists:  # an empty store left by a kill before its definition was written: start anew
+        discard(out / DATABASE)
     out.mkdir(parents=True, exist_ok=True)
     store = CampaignStore(out / DATABASE)
     try:
@@ -86,6 +89,12 @@ def open_campaign(out: Path, campaign: Campaign | None, runs: int | None, resume
     except BaseException:
         store.close()
         raise
+
+
+def _none(out: Path) -> str:
+    if (out / DATABASE).exists():
+        return f"{DATABASE} has no definition: it was stopped before writing it"
+    return f"{DATABASE} is missing"
 
 
 def _warn_versions(stored: dict, now: dict) -> None:
@@ -145,8 +154,8 @@ def export_stored(out) -> list[str]:
 def stored_campaign(out) -> tuple[Campaign, int]:
     """The campaign stored in ``out`` and its number of runs (CampaignError if there is none)."""
     out = Path(out).absolute()
-    if not (out / DATABASE).exists():
-        raise CampaignError(f"--out {out}: holds no campaign ({DATABASE} is missing)")
+    if inspect(out / DATABASE) != DEFINED:
+        raise CampaignError(f"--out {out}: holds no campaign ({_none(out)})")
     with CampaignStore(out / DATABASE) as store:
         return Campaign.from_record(store.meta("campaign")), store.meta("runs")
 
@@ -154,7 +163,7 @@ def stored_campaign(out) -> tuple[Campaign, int]:
 def stored_rows(out, run: int) -> list[dict]:
     """The rows stored in ``out`` for ``run`` (none if the directory holds no campaign)."""
     out = Path(out).absolute()
-    if not (out / DATABASE).exists():
+    if inspect(out / DATABASE) != DEFINED:
         return []
     with CampaignStore(out / DATABASE) as store:
         return store.rows(run=run)

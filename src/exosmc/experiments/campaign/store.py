@@ -45,6 +45,73 @@ class StoreError(RuntimeError):
     """The database is not a campaign of this version, or holds another campaign than asked."""
 
 
+#: The first 16 bytes of every SQLite 3 database file.
+_HEADER = b"SQLite format 3\x00"
+#: What :func:`inspect` finds: no campaign yet (no file, an empty one, or a store killed before its
+#: definition was written), or a defined campaign.
+NONE, DEFINED = "none", "defined"
+
+
+def inspect(path) -> str:
+    """What the file at ``path`` holds, read without writing anything to it: :data:`NONE` or
+    :data:`DEFINED` (a campaign store of this schema with its definition).
+
+    A file killed between its creation and its definition (empty, or with the tables and no
+    definition) is :data:`NONE`: a campaign may start there again.
+
+    Raises
+    ------
+    StoreError
+        If the file is anything else (another program's database, not a database at all, a
+        store of another schema version); the file is left as it is.
+    """
+    path = Path(path).absolute()
+    try:
+        if path.stat().st_size == 0:
+            return NONE
+        with open(path, "rb") as handle:
+            header = handle.read(len(_HEADER))
+    except FileNotFoundError:
+        return NONE
+    except OSError as error:
+        raise StoreError(f"{path}: cannot be read ({error.strerror or error})") from None
+    if header != _HEADER:
+        raise StoreError(f"{path}: not an exosmc campaign store (not an SQLite database); it is left as it is")
+    try:  # read-only: a foreign database is neither put in WAL mode nor given tables
+        db = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True, timeout=30.0)
+    except sqlite3.Error as error:
+        raise StoreError(f"{path}: cannot be opened ({error})") from None
+    try:
+        tables = {name for name, in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if not tables:
+            return NONE
+        if tables != {"meta", "rows", "shares"}:
+            raise StoreError(f"{path}: not an exosmc campaign store (another program's database, with tables "
+                             f"{', '.join(sorted(tables)[:5])}); it is left as it is")
+        meta = {key: value for key, value in db.execute("SELECT key, value FROM meta")}
+        if "schema_version" not in meta:
+            raise StoreError(f"{path}: not an exosmc campaign store (no schema version); it is left as it is")
+        if json.loads(meta["schema_version"]) != SCHEMA_VERSION:
+            raise StoreError(f"{path}: campaign database of schema version {meta['schema_version']}; this exosmc "
+                             f"reads version {SCHEMA_VERSION}")
+        columns = [row[1] for row in db.execute("PRAGMA table_info(rows)")]
+        if columns != [*ROW_COLUMNS, "params"]:
+            raise StoreError(f"{path}: not an exosmc campaign store (its rows have other columns); it is left as it is")
+        return DEFINED if {"campaign", "runs"} <= set(meta) else NONE
+    except sqlite3.DatabaseError as error:
+        raise StoreError(f"{path}: not a campaign database ({error}); it is left as it is") from None
+    finally:
+        db.close()
+
+
+def discard(path) -> None:
+    """Remove a store :func:`inspect` found :data:`NONE` (and its WAL files), to start anew."""
+    path = Path(path)
+    for name in (path.name, f"{path.name}-wal", f"{path.name}-shm"):
+        with contextlib.suppress(FileNotFoundError):
+            (path.parent / name).unlink()
+
+
 class CampaignStore:
     """The rows of one campaign; one writer (the process running the campaign) at a time.
 
@@ -52,10 +119,16 @@ class CampaignStore:
     ----------
     path : path
         The database file (created if missing).
+
+    Raises
+    ------
+    StoreError
+        If the file is not an exosmc campaign store (:func:`inspect`; it is then not written).
     """
 
     def __init__(self, path):
         self.path = Path(path)
+        inspect(self.path)  # before anything writes to it
         self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
         try:
             self._db.execute("PRAGMA journal_mode = WAL")

@@ -30,7 +30,7 @@ from exosmc.experiments.compare import compare_row
 from exosmc.experiments.runs import run_controller
 from exosmc.experiments.versions import versions
 from exosmc import files as output_files
-from exosmc.files import COMPLETE, INCOMPLETE, OutputBusy, is_complete
+from exosmc.files import COMPLETE, INCOMPLETE, OutputBusy, check_complete, is_complete
 from exosmc.model import load_robot
 
 # Ctrl-C's handler installed even where this test runs with SIGINT ignored (a background job)
@@ -131,7 +131,7 @@ def test_the_serial_campaign_has_every_row_and_its_export(serial, files):
     for r in rows:  # every controller of a run saw the same plant
         by_run.setdefault(r["run"], set()).add(json.dumps(r["params"], sort_keys=True) + str(r["seed"]))
     assert all(len(v) == 1 for v in by_run.values()) and len({r["seed"] for r in rows}) == RUNS
-    assert is_complete(serial)
+    check_complete(serial)  # every file whole, its content as marked
     with open(serial / "runs.csv", newline="") as f:
         table = list(csv.DictReader(f))
     header = list(table[0])

@@ -23,7 +23,7 @@ from conftest import each_task_solved_once
 
 from exosmc.cli import main
 from exosmc.control import controller_class, default_gains, registry
-from exosmc.files import COMPLETE, is_complete
+from exosmc.files import COMPLETE, check_complete, is_complete
 from exosmc.report import format_number
 
 COLUMNS = ["controller", "status", "mse_x", "mse_y", "mse_z", "joint_rms_max", "joint_max", "torque_rms",
@@ -139,8 +139,8 @@ def test_every_file_is_written_and_the_directory_is_complete(compared):
     for name in compared["expected"]:
         for file in RUN_FILES:
             assert (out / "runs" / name / file).is_file(), (name, file)
-        assert is_complete(out / "runs" / name)
-    assert is_complete(out)
+        check_complete(out / "runs" / name)  # every file there, its content as marked (SHA-256)
+    check_complete(out)
     assert json.loads((out / COMPLETE).read_text())["kind"] == "compare"
     on_disk = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
     assert sorted(compared["summary"]["files"]) == on_disk

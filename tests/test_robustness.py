@@ -690,3 +690,65 @@ def test_a_store_killed_before_its_definition_is_recovered(capsys, tmp_path, lef
                            "--workers", 1, "--out", out, "--no-progress")
     assert code == 0, err
     assert (out / "runs.csv").read_text().count("\n") == 3 and is_complete(out)
+
+
+def _same_size_edit(path: Path, old: bytes, new: bytes) -> None:
+    data = path.read_bytes()
+    assert len(old) == len(new) and old in data, (path.name, old)
+    path.write_bytes(data.replace(old, new, 1))
+
+
+@pytest.mark.parametrize("change", ["q replaced", "status xx", "MSE changed", "byte flipped", "no digests"])
+def test_result_load_refuses_a_file_changed_since_it_was_saved(robot, task, tmp_path, change):
+    """Issue 24, item 9: a same-size ``arrays.npz`` with ``q`` replaced, ``run.json`` with
+    ``"status": "xx"`` and ``metrics.json`` with a changed MSE loaded as complete (COMPLETE.json
+    held sizes only), and a flipped byte gave a raw BadZipFile. COMPLETE.json now holds each file's
+    SHA-256; a mismatch is a ValueError naming the file."""
+    plant = exosmc.make_plant(robot, "nominal")
+    result = exosmc.simulate(plant, exosmc.make_controller("computed-torque", robot), task, duration=0.05)
+    out = result.save(tmp_path / "run")
+    assert exosmc.Result.load(out).q.tobytes() == result.q.tobytes()  # unchanged: loads, bit for bit
+    if change == "q replaced":
+        arrays = dict(np.load(out / "arrays.npz"))
+        arrays["q"] = arrays["q"] + 0.01
+        size = (out / "arrays.npz").stat().st_size
+        np.savez(out / "arrays.npz", **arrays)
+        assert (out / "arrays.npz").stat().st_size == size
+        named = "arrays.npz"
+    elif change == "status xx":
+        _same_size_edit(out / "run.json", b'"status": "ok"', b'"status": "xx"')
+        named = "run.json"
+    elif change == "MSE changed":
+        text = (out / "metrics.json").read_text()
+        digit = text.index('"mse_x": ') + len('"mse_x": ') + 2
+        (out / "metrics.json").write_text(text[:digit] + str((int(text[digit]) + 1) % 10) + text[digit + 1:])
+        named = "metrics.json"
+    elif change == "byte flipped":
+        data = bytearray((out / "arrays.npz").read_bytes())
+        data[len(data) // 2] ^= 0xFF
+        (out / "arrays.npz").write_bytes(bytes(data))
+        named = "arrays.npz"
+    else:  # a marker of an earlier version: sizes only
+        marker = json.loads((out / COMPLETE).read_text())
+        del marker["sha256"]
+        (out / COMPLETE).write_text(json.dumps(marker))
+        named = "no content digests"
+    assert files.is_complete(out)  # the sizes alone cannot tell
+    with pytest.raises(ValueError, match=named.replace(".", r"\.")) as error:
+        exosmc.Result.load(out)
+    assert str(out) in str(error.value)
+
+
+def test_result_load_without_the_check_still_refuses_what_is_not_a_result(robot, task, tmp_path):
+    plant = exosmc.make_plant(robot, "nominal")
+    out = exosmc.simulate(plant, exosmc.make_controller("computed-torque", robot), task, duration=0.05).save(
+        tmp_path / "run")
+    _same_size_edit(out / "run.json", b'"status": "ok"', b'"status": "xx"')
+    with pytest.raises(ValueError, match=r"run\.json: status 'xx' is unknown \(allowed: ok, diverged"):
+        exosmc.Result.load(out, require_complete=False)
+    _same_size_edit(out / "run.json", b'"status": "xx"', b'"status": "ok"')
+    data = bytearray((out / "arrays.npz").read_bytes())
+    data[:4] = b"XXXX"  # the archive's first header: no longer a zip file
+    (out / "arrays.npz").write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"arrays\.npz: not the arrays of a result"):
+        exosmc.Result.load(out, require_complete=False)

@@ -5,7 +5,8 @@ complete.
   temporary name in the same directory, flushed, fsynced and renamed over the target; on any error
   (a full disk, an interrupt) the temporary file is removed and the target is left as it was.
 - :func:`mark_complete` writes ``COMPLETE.json`` last, listing every file of the directory with
-  its size; :func:`is_complete` checks it.
+  its size and SHA-256 digest; :func:`is_complete` checks the sizes, :func:`check_complete` the
+  contents too.
 - :class:`ResultDirectory`: one process at a time claims an output directory (an ``flock`` on a
   lock file beside it; a second writer gets :class:`OutputBusy` with the holder's pid), writes
   into a fresh staging directory, and swaps it in only when it is complete. An interrupted run
@@ -18,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import hashlib
 import json
 import os
 import shutil
@@ -103,23 +105,70 @@ def _listing(directory: Path) -> dict[str, int]:
             if p.is_file() and p.name not in (COMPLETE, INCOMPLETE)}
 
 
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def mark_complete(directory, **extra) -> Path:
-    """Write ``COMPLETE.json`` into ``directory``, last: every other file with its size, and ``extra``."""
+    """Write ``COMPLETE.json`` into ``directory``, last: every other file with its size and its
+    SHA-256 digest (``sha256``), and ``extra``."""
     directory = Path(directory)
-    record = {"complete": True, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **extra,
-              "files": _listing(directory)}
+    listing = _listing(directory)
+    record = {"complete": True, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **extra, "files": listing,
+              "sha256": {name: _sha256(directory / name) for name in listing}}
     return write_text(directory / COMPLETE, json.dumps(record, indent=2) + "\n")
 
 
 def is_complete(directory) -> bool:
-    """True when ``directory`` holds a ``COMPLETE.json`` whose every listed file exists with its size."""
+    """True when ``directory`` holds a ``COMPLETE.json`` whose every listed file exists with its
+    size (a quick look; :func:`check_complete` also compares every file's content)."""
     directory = Path(directory)
     try:
         record = json.loads((directory / COMPLETE).read_text())
         return record.get("complete") is True and all(
             (directory / name).stat().st_size == size for name, size in record["files"].items())
-    except (OSError, ValueError, KeyError, AttributeError):
+    except (OSError, ValueError, KeyError, AttributeError, TypeError):
         return False
+
+
+def check_complete(directory) -> None:
+    """Check that ``directory`` is whole and unchanged since it was marked complete: every file
+    ``COMPLETE.json`` lists is there with its size and its SHA-256 digest.
+
+    Raises
+    ------
+    ValueError
+        Naming the file that is missing, of another size or of other content (or the marker
+        that is missing, unreadable, or without digests: written before exosmc recorded them).
+    """
+    directory = Path(directory)
+    marker = directory / COMPLETE
+    try:
+        record = json.loads(marker.read_text())
+        files, digests = record["files"], record.get("sha256")
+        if record.get("complete") is not True or not isinstance(files, dict):
+            raise ValueError
+    except FileNotFoundError:
+        raise ValueError(f"{directory}: not a complete result ({COMPLETE} is missing: an interrupted save)") from None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        raise ValueError(f"{marker}: not a valid completion marker") from None
+    if not isinstance(digests, dict) or set(digests) != set(files):
+        raise ValueError(f"{marker}: lists no content digests (written by an earlier exosmc): its files cannot be "
+                         "checked")
+    for name, size in files.items():
+        path = directory / name
+        try:
+            actual = path.stat().st_size
+        except OSError:
+            raise ValueError(f"{path}: listed in {COMPLETE} but missing") from None
+        if actual != size:
+            raise ValueError(f"{path}: {actual} bytes where {COMPLETE} lists {size}: changed since it was saved")
+        if _sha256(path) != digests[name]:
+            raise ValueError(f"{path}: its content differs from what was saved (SHA-256 in {COMPLETE})")
 
 
 def clear_marker(directory) -> None:

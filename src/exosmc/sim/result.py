@@ -6,17 +6,24 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from exosmc.files import atomic_path, clear_marker, is_complete, mark_complete, write_text
+from exosmc.files import atomic_path, check_complete, clear_marker, mark_complete, write_text
 
 #: Status of a run that went to its end.
 OK = "ok"
 #: Status of a run stopped by the divergence monitor.
 DIVERGED = "diverged"
+#: Status of a run stopped by the safety monitor (:data:`exosmc.sim.safety.PROTECTIVE_STOP`).
+PROTECTIVE_STOP = "protective-stop"
+#: Status of a run whose controller or component raised or returned what it must not.
+ERROR = "error"
+#: Every status a run can end with.
+STATUSES = (OK, DIVERGED, PROTECTIVE_STOP, ERROR)
 
 _ARRAYS = ("t", "q", "dq", "q_d", "dq_d", "ddq_d", "tau", "x", "x_d")
 #: Arrays of what the controller saw and commanded (absent from results saved before them).
@@ -232,16 +239,33 @@ class Result:
         Raises
         ------
         ValueError
-            If ``directory`` does not pass :func:`exosmc.files.is_complete` (a save that was
-            interrupted, or files changed since), unless ``require_complete`` is false.
+            Naming the file, if ``directory`` does not pass :func:`exosmc.files.check_complete`
+            (a save that was interrupted, a file changed since: its size or its SHA-256 digest),
+            unless ``require_complete`` is false; and, either way, if a file cannot be read as a
+            result (a broken archive, a missing array, a status outside :data:`STATUSES`).
         """
         directory = Path(directory)
-        if require_complete and not is_complete(directory):
-            raise ValueError(f"{directory}: not a complete result (no valid COMPLETE.json: an interrupted save, "
-                             "or files changed since); Result.load(..., require_complete=False) reads it anyway")
-        record = json.loads((directory / "run.json").read_text())
-        with np.load(directory / "arrays.npz") as data:
-            arrays = {name: data[name] for name in data.files}
+        if require_complete:
+            try:
+                check_complete(directory)
+            except ValueError as error:
+                raise ValueError(f"{error}; Result.load(..., require_complete=False) reads it anyway") from None
+        try:
+            record = json.loads((directory / "run.json").read_text())
+            status = record["status"]
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise ValueError(f"{directory / 'run.json'}: not a run record ({type(error).__name__}: {error})") from None
+        if status not in STATUSES:
+            raise ValueError(f"{directory / 'run.json'}: status {status!r} is unknown (allowed: {', '.join(STATUSES)})")
+        try:
+            with np.load(directory / "arrays.npz", allow_pickle=False) as data:
+                arrays = {name: data[name] for name in data.files}
+            missing = [name for name in _ARRAYS if name not in arrays]
+            if missing:
+                raise KeyError(f"no array {missing[0]!r}")
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as error:
+            raise ValueError(f"{directory / 'arrays.npz'}: not the arrays of a result "
+                             f"({type(error).__name__}: {error})") from None
         signals = {name[len("signal_"):]: arrays.pop(name) for name in list(arrays) if name.startswith("signal_")}
         return cls(**{name: arrays[name] for name in _ARRAYS}, **{name: arrays.get(name) for name in _MEASURED_ARRAYS},
                    signals=signals, counters=record["counters"],

@@ -25,10 +25,9 @@ from exosmc.jit import compile_kernel, ready
 from exosmc.model import rbd_kernels
 from exosmc.packing import pack, table
 from exosmc.schema import check_length, option, validate_options
+from exosmc.sim.result import PROTECTIVE_STOP  # noqa: F401 - the status of a run the monitor stopped
 from exosmc.sim.slots import SAFETY_SIGNATURE
 
-#: Status of a run that the monitor stopped.
-PROTECTIVE_STOP = "protective-stop"
 #: The conditions, in the order they are checked (the event's code is the index + 1).
 CONDITIONS = ("position", "speed", "torque", "error", "funnel", "jump")
 ON_STOP = ("hold", "torque-off")

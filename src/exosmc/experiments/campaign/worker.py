@@ -23,13 +23,12 @@ from exosmc.experiments.config import Config, Setup, build, build_plant
 from exosmc.sim import simulate, simulate_batch
 from exosmc.metrics import tracking_metrics
 from exosmc.sim.loop import outcome, positions
+from exosmc.sim.result import ERROR  # a run that raised: the message is its stop reason
 
 #: Columns of a row, in order, before the sampled parameters (``params``).
 ROW_COLUMNS = ("run", "controller", "seed", "status", "mse_x", "mse_y", "mse_z", "joint_rms_max", "joint_max",
                "torque_rms", "torque_peak", "chattering", "time_in_band", "funnel_exits", "stop_time",
                "stop_reason")
-#: Status of a run that raised instead of returning (the message is its stop reason).
-ERROR = "error"
 
 _CACHE: dict = {}  # per process: the campaign and its base setup, so that the task's IK runs once
 

@@ -752,3 +752,77 @@ def test_result_load_without_the_check_still_refuses_what_is_not_a_result(robot,
     (out / "arrays.npz").write_bytes(bytes(data))
     with pytest.raises(ValueError, match=r"arrays\.npz: not the arrays of a result"):
         exosmc.Result.load(out, require_complete=False)
+
+
+_ITEM5_PD = ("import numpy as np\n\n\nclass Item5PD:\n    name = 'NAME'\n\n    def __init__(self, robot):\n"
+             "        self.robot = robot\n\n    def reset(self):\n        pass\n\n"
+             "    def torque(self, t, q, dq, q_d, dq_d, ddq_d):\n        return np.zeros(self.robot.n)\n")
+
+
+@pytest.fixture
+def named_files_campaign(capsys, tmp_path, monkeypatch):
+    """A 2-run campaign started in ``tmp_path/start`` naming a controller file and a robot file by
+    relative paths; the test then works from ``tmp_path/elsewhere``."""
+    start, elsewhere = tmp_path / "start", tmp_path / "elsewhere"
+    start.mkdir()
+    elsewhere.mkdir()
+    # a name of its own in each test: the registry is the process's (one class per name)
+    (start / "item5_pd.py").write_text(_ITEM5_PD.replace("NAME", f"item5-pd-{tmp_path.name}"))
+    (start / "arm.toml").write_text((Path(exosmc.__file__).parent / "robots" / "ets_marse.toml").read_text())
+    (start / "fast.toml").write_text('[robot]\nfile = "arm.toml"\n\n[sim]\nduration = 0.2\n')
+    monkeypatch.chdir(start)
+    code, _, err = run_cli(capsys, "campaign", "--controllers", "item5_pd.py:Item5PD,computed-torque", "--config",
+                           "fast.toml", "--scenario", "nominal", "--runs", 2, "--workers", 1, "--out", "../c",
+                           "--no-progress")
+    assert code == 0, err
+    monkeypatch.chdir(elsewhere)  # resumed, exported and checked from another directory
+    return {"start": start, "out": tmp_path / "c"}
+
+
+def _resume(capsys, out, *more):
+    return run_cli(capsys, "campaign", "--resume", "--runs", 3, "--workers", 1, "--out", out, "--no-progress", *more)
+
+
+def test_a_resumed_campaign_works_from_any_directory_and_takes_its_own_options_repeated(capsys, named_files_campaign):
+    """Issue 24, item 5: relative file references only worked from where the campaign started,
+    and --resume with the campaign's own --seed or --controllers was "another campaign"."""
+    out, start = named_files_campaign["out"], named_files_campaign["start"]
+    code, _, err = _resume(capsys, out, "--seed", 2023, "--controllers", f"{start / 'item5_pd.py'}:Item5PD,computed-torque")
+    assert code == 0, err
+    code, _, err = run_cli(capsys, "campaign", "--export", "--out", out)
+    assert code == 0 and (out / "runs.csv").read_text().count("\n") == 7, err
+    code, _, err = run_cli(capsys, "campaign", "--only", 2, "--out", out, "--no-progress")
+    assert code == 0, err
+    code, _, err = _resume(capsys, out, "--seed", 7)
+    one_line_error(code, err, "holds another campaign (different --seed)")
+
+
+@pytest.mark.parametrize("edited", ["controller file", "robot file", "exosmc source"])
+def test_a_campaign_refuses_to_resume_on_changed_files_unless_told_and_records_it(capsys, named_files_campaign,
+                                                                               monkeypatch, edited):
+    """Issue 24, item 5: editing the controller or the robot file between runs was not noticed
+    (resumed rows silently mixed code versions). Each named file and exosmc's own source are
+    stored by SHA-256; a change is refused naming it, or, with --accept-changes, recorded."""
+    import sqlite3
+
+    from exosmc.experiments.campaign import sources
+
+    out, start = named_files_campaign["out"], named_files_campaign["start"]
+    if edited == "exosmc source":  # as an edited editable install: the version is the same, the code is not
+        monkeypatch.setattr(sources, "package_digest", lambda: "0" * 64)
+        named = "exosmc's own source changed"
+    else:
+        path = start / ("item5_pd.py" if edited == "controller file" else "arm.toml")
+        path.write_text(path.read_text() + "# edited\n")
+        named = f"{path} changed"
+    code, _, err = _resume(capsys, out)
+    one_line_error(code, err, named, "--accept-changes")
+    code, _, err = _resume(capsys, out, "--accept-changes")
+    assert code == 0, err
+    meta = dict(sqlite3.connect(out / "campaign.sqlite").execute("SELECT key, value FROM meta"))
+    (accepted,) = json.loads(meta["accepted_changes"])
+    assert accepted["changes"] == [named.replace("exosmc's own source changed",
+                                                 "exosmc's own source changed (another version, or an edited install)")]
+    assert accepted["rows_before"] == 4 and json.loads(meta["sources"]) == accepted["sources"]
+    code, _, err = run_cli(capsys, "campaign", "--resume", "--runs", 4, "--workers", 1, "--out", out, "--no-progress")
+    assert code == 0, err  # the change accepted once: the campaign now goes on from the new files

@@ -105,7 +105,8 @@ def _listing(directory: Path) -> dict[str, int]:
             if p.is_file() and p.name not in (COMPLETE, INCOMPLETE)}
 
 
-def _sha256(path: Path) -> str:
+def file_digest(path) -> str:
+    """SHA-256 of a file's bytes, hex."""
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         for block in iter(lambda: handle.read(1 << 20), b""):
@@ -119,7 +120,7 @@ def mark_complete(directory, **extra) -> Path:
     directory = Path(directory)
     listing = _listing(directory)
     record = {"complete": True, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **extra, "files": listing,
-              "sha256": {name: _sha256(directory / name) for name in listing}}
+              "sha256": {name: file_digest(directory / name) for name in listing}}
     return write_text(directory / COMPLETE, json.dumps(record, indent=2) + "\n")
 
 
@@ -167,7 +168,7 @@ def check_complete(directory) -> None:
             raise ValueError(f"{path}: listed in {COMPLETE} but missing") from None
         if actual != size:
             raise ValueError(f"{path}: {actual} bytes where {COMPLETE} lists {size}: changed since it was saved")
-        if _sha256(path) != digests[name]:
+        if file_digest(path) != digests[name]:
             raise ValueError(f"{path}: its content differs from what was saved (SHA-256 in {COMPLETE})")
 
 

@@ -129,6 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="address the local Dask cluster binds to (default 127.0.0.1: this machine only)")
     p.add_argument("--batch", type=int, help="runs per task sent to a worker (default: from the campaign's size)")
     p.add_argument("--resume", action="store_true", help="continue the campaign stored in --out")
+    p.add_argument("--accept-changes", action="store_true",
+                   help="with --resume: go on although a file the campaign names (robot, controller, part) or "
+                        "exosmc's source changed since it started (recorded in the store)")
     p.add_argument("--only", type=int, metavar="RUN",
                    help="run RUN alone, print its rows and check them against the stored ones")
     p.add_argument("--export", action="store_true", help="only write the export of the campaign in --out")
@@ -313,18 +316,29 @@ def _campaign_args(args) -> bool:
     return any(v is not None for v in (args.controllers, args.seed, args.scenario, args.config))
 
 
-def _campaign_from_args(args):
+def _campaign_from_args(args, stored=None):
+    """The campaign the command line defines; with ``stored`` (the campaign being resumed), what
+    the command line leaves out is the stored campaign's (so that repeating its own --seed or
+    --controllers on --resume asks for the same campaign)."""
     from exosmc.control import registry
     from exosmc.experiments.campaign import Campaign
+    from exosmc.experiments.campaign.sources import absolute_reference
     from exosmc.experiments.compare import compare_controllers
     from exosmc.plant import DEFAULT_SEED
 
-    controllers = compare_controllers(args.controllers)
+    if stored is not None and args.controllers is None:
+        controllers = list(stored.controllers)
+    else:
+        controllers = compare_controllers(args.controllers)
     for ref in controllers:
         registry.controller_class(ref)
-    seed = DEFAULT_SEED if args.seed is None else args.seed
+    seed = (DEFAULT_SEED if stored is None else stored.seed) if args.seed is None else args.seed
     if seed < 0:
         raise UserError(f"--seed: {seed} is out of range; allowed: integers >= 0")
+    if stored is not None and args.config is None and args.scenario is None:
+        record = stored.record()
+        return Campaign.from_record({**record, "seed": seed, "controllers": [absolute_reference(r) for r in controllers],
+                                     "batch": record["batch"] if args.batch is None else args.batch})
     return Campaign.create(seed=seed, controllers=controllers, config=args.config, scenario=args.scenario,
                            batch=args.batch)
 
@@ -365,7 +379,7 @@ def _campaign_only(args) -> int:
 
 
 def cmd_campaign(args) -> int:
-    from exosmc.experiments.campaign import export_stored, run_campaign
+    from exosmc.experiments.campaign import export_stored, run_campaign, stored_campaign
     from exosmc.experiments.campaign.definition import MAX_RUNS
 
     if args.workers is not None and not 1 <= args.workers <= 64:
@@ -383,12 +397,20 @@ def cmd_campaign(args) -> int:
         return 0
     if not args.resume and args.runs is None:
         raise UserError("--runs: a new campaign needs the number of runs")
-    campaign = _campaign_from_args(args) if (_campaign_args(args) or not args.resume) else None
+    if args.accept_changes and not args.resume:
+        raise UserError("--accept-changes: only with --resume (a new campaign records what it is computed from)")
+    if not args.resume:
+        campaign = _campaign_from_args(args)
+    elif _campaign_args(args):  # compared with the stored campaign: what is left out is the stored one's
+        campaign = _campaign_from_args(args, stored_campaign(out)[0])
+    else:
+        campaign = None
     workers = args.workers or os.cpu_count() or 1
     bar = ProgressBar(enabled=not args.no_progress)
     try:
         summary = run_campaign(campaign, out, runs=args.runs, resume=args.resume, workers=workers,
-                               scheduler=args.scheduler, cluster=args.cluster, host=args.host, progress=bar)
+                               scheduler=args.scheduler, cluster=args.cluster, host=args.host, progress=bar,
+                               accept_changes=args.accept_changes)
     except (KeyboardInterrupt, Terminated) as stop:
         bar.close()
         said = "interrupted" if isinstance(stop, KeyboardInterrupt) else "terminated"

@@ -23,6 +23,7 @@ from exosmc.control import registry
 from exosmc.control.gains import GainError
 from exosmc.experiments.campaign.distributions import (DEFAULT_DISTRIBUTIONS, Distribution, DistributionError,
                                                        check_support, draw_all, read_distributions)
+from exosmc.experiments.campaign.sources import absolute_kinds, absolute_reference
 from exosmc.experiments.config import TABLE_CLASSES, Config, ConfigError, PlantConfig
 from exosmc.model import RobotFileError, load_robot
 from exosmc.plant import SCENARIOS, part_types
@@ -128,7 +129,16 @@ class Campaign:
         else:
             distributions = DEFAULT_DISTRIBUTIONS[base.plant.scenario]
         batch = table.get("batch") if batch is None else batch  # the command line's --batch wins
-        return cls.from_record({"seed": seed, "controllers": list(controllers), "document": document,
+        # files named as absolute paths: --resume, --export and --only work from any directory
+        absolute: dict = {}
+        for given in controllers:
+            ref = absolute_reference(given)
+            if ref in absolute:
+                raise ConfigError(f"--controllers: {absolute[ref]!r} and {given!r} are both controller "
+                                  f"{registry.controller_class(ref).name!r}; a campaign stores one row per run and "
+                                  "controller name, so list it once")
+            absolute[ref] = given
+        return cls.from_record({"seed": seed, "controllers": list(absolute), "document": absolute_kinds(document),
                                 "distributions": distributions, "batch": batch})
 
     @classmethod

@@ -19,6 +19,7 @@ from pathlib import Path
 from exosmc.experiments.campaign.definition import MAX_RUNS, Campaign
 from exosmc.experiments.campaign.executors import open_executor
 from exosmc.experiments.campaign.export import export_campaign
+from exosmc.experiments.campaign.sources import changes, digests
 from exosmc.experiments.campaign.store import DATABASE, DEFINED, CampaignStore, discard, inspect
 from exosmc.experiments.campaign.worker import prepared, rows_alone, run_share
 from exosmc.sim.batch import DEFAULT_LANES
@@ -51,10 +52,13 @@ def _check_directory(out: Path) -> None:
         raise OutputRefused(f"{out}: exists and is not a campaign directory; choose another --out")
 
 
-def open_campaign(out: Path, campaign: Campaign | None, runs: int | None, resume: bool) -> tuple:
-    """Open ``out``'s store and settle the campaign and its number of runs: a new one is stored;
-    a resumed one is read back (and, if ``campaign`` is given, must be the same campaign; ``runs``
-    may grow it). Returns (store, campaign, runs)."""
+def open_campaign(out: Path, campaign: Campaign | None, runs: int | None, resume: bool,
+                  accept_changes: bool = False) -> tuple:
+    """Open ``out``'s store and settle the campaign and its number of runs: a new one is stored
+    with the digests of what it is computed from (:mod:`~exosmc.experiments.campaign.sources`); a
+    resumed one is read back (and, if ``campaign`` is given, must be the same campaign; ``runs``
+    may grow it), its files unchanged unless ``accept_changes`` (the change is then recorded).
+    Returns (store, campaign, runs)."""
     if runs is not None and not 1 <= runs <= MAX_RUNS:
         raise CampaignError(f"--runs: {runs} is out of range; allowed: [1, {MAX_RUNS}]")
     exists = inspect(out / DATABASE) == DEFINED  # StoreError for a file that is not ours, left untouched
@@ -74,7 +78,9 @@ def open_campaign(out: Path, campaign: Campaign | None, runs: int | None, resume
                 raise CampaignError("a new campaign needs --runs")
             store.define(campaign.record(), runs)
             store.set_meta("versions", versions())
+            store.set_meta("sources", digests(campaign.record()))
             return store, campaign, runs
+        _check_sources(store, accept_changes)
         stored = Campaign.from_record(store.meta("campaign"))
         _warn_versions(store.meta("versions") or {}, versions())
         if campaign is not None and campaign.identity() != stored.identity():
@@ -89,6 +95,30 @@ def open_campaign(out: Path, campaign: Campaign | None, runs: int | None, resume
     except BaseException:
         store.close()
         raise
+
+
+def _check_sources(store: CampaignStore, accept: bool) -> None:
+    """Refuse to resume on files other than the campaign's first rows were computed from (or, if
+    ``accept``, record the change in the store's ``accepted_changes`` and go on)."""
+    record = store.meta("campaign")
+    stored, now = store.meta("sources"), digests(record)
+    if stored is None:  # a store of an earlier exosmc: nothing to compare with; from now on, these
+        warnings.warn("this campaign was started before exosmc recorded what it is computed from: its files cannot "
+                      "be checked; their digests are recorded now", stacklevel=3)
+        store.set_meta("sources", now)
+        return
+    changed = changes(stored, now)
+    if not changed:
+        return
+    if not accept:
+        raise CampaignError(f"--resume: {'; '.join(changed)} since the campaign started (SHA-256): its new rows would "
+                            "mix versions with the stored ones; restore it, start a new campaign, or resume with "
+                            "--accept-changes (the change is recorded in the store)")
+    accepted = store.meta("accepted_changes") or []
+    store.set_meta("accepted_changes", [*accepted, {"at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "rows_before":
+                                                    store.counts()[0], "changes": changed, "sources": now}])
+    store.set_meta("sources", now)
+    warnings.warn(f"resuming although {'; '.join(changed)} (--accept-changes: recorded in the store)", stacklevel=3)
 
 
 def _none(out: Path) -> str:
@@ -171,7 +201,7 @@ def stored_rows(out, run: int) -> list[dict]:
 
 def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, resume: bool = False,
                  workers: int = 1, scheduler: str | None = None, cluster: str | None = None,
-                 host: str = "127.0.0.1", progress=None, export: bool = True) -> dict:
+                 host: str = "127.0.0.1", progress=None, export: bool = True, accept_changes: bool = False) -> dict:
     """Run (or resume) a campaign into ``out``.
 
     Parameters
@@ -189,6 +219,9 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
         the campaign's totals, failures and rate.
     export : bool
         Write the export (:func:`exosmc.experiments.campaign.export.export_campaign`) at the end.
+    accept_changes : bool
+        Resume although a file the campaign names, or exosmc's source, changed since it started
+        (recorded in the store); otherwise that is a CampaignError naming the file.
 
     Returns
     -------
@@ -202,7 +235,7 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
         check_configuration(campaign)
     started = time.perf_counter()
     with claimed(out):
-        store, campaign, runs = open_campaign(out, campaign, runs, resume)
+        store, campaign, runs = open_campaign(out, campaign, runs, resume, accept_changes)
         try:
             clear_marker(out)  # a directory being added to never passes for complete, even if killed
             write_text(out / INCOMPLETE, json.dumps({

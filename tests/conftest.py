@@ -23,6 +23,20 @@ def robot():
     return exosmc.load_robot()
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _registry_as_it_was():
+    """Each test module leaves the controller registry (the process's) as it found it: a controller
+    a module loads from a file must not join another module's ``--controllers all``."""
+    from exosmc.control import registry
+
+    loaded, by_reference = dict(registry._loaded_refs), dict(registry._by_reference)
+    yield
+    registry._loaded_refs.clear()
+    registry._loaded_refs.update(loaded)
+    registry._by_reference.clear()
+    registry._by_reference.update(by_reference)
+
+
 @pytest.fixture
 def rng():
     """A seeded generator, fresh for each test so tests do not depend on their order."""

@@ -21,7 +21,6 @@ import pytest
 from conftest import each_task_solved_once, one_line_error, run_cli
 
 import exosmc
-from exosmc.control import registry
 from exosmc.experiments import build
 from exosmc.experiments.campaign import Campaign, CampaignStore, MissingExtra, open_executor, run_campaign
 from exosmc.experiments.campaign.export import table_columns
@@ -77,17 +76,6 @@ class Flaky(SlowPD):
 def _each_task_solved_once():
     with each_task_solved_once():
         yield
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _registry_as_it_was():
-    """Leave the registry as the other test modules expect it: without this module's controllers."""
-    loaded, by_reference = dict(registry._loaded_refs), dict(registry._by_reference)
-    yield
-    registry._loaded_refs.clear()
-    registry._loaded_refs.update(loaded)
-    registry._by_reference.clear()
-    registry._by_reference.update(by_reference)
 
 
 cli = run_cli

@@ -169,9 +169,37 @@ def test_a_run_is_the_base_document_with_its_draws_laid_over():
 def test_shares_cover_the_runs_once_in_order():
     todo = [(r, ["a"]) for r in range(37)]
     for batch, workers in ((None, 2), (1, 2), (5, 1), (None, 64)):
-        cut = shares(todo, batch, workers)
+        cut = list(shares(todo, batch, workers))
         assert [item for share in cut for item in share] == todo
         assert all(1 <= len(share) <= (batch or 16) for share in cut)
+
+
+def test_ten_million_runs_start_without_listing_them(tmp_path):
+    """Issue 24, item 13: a 10-million-run campaign held 2.4 GB in the driver before its first share
+    (every missing run listed, then every share). The missing runs are now a stream read from the
+    store a block at a time: the first shares of a campaign of MAX_RUNS runs, some rows already
+    stored, take a few MB, and the stream skips what is stored."""
+    import tracemalloc
+
+    from exosmc.experiments.campaign.definition import MAX_RUNS
+    from exosmc.experiments.campaign.run import BLOCK, missing
+
+    campaign = Campaign.create(seed=3, controllers=["ppf-ftsmc", "conventional-smc"])
+    with CampaignStore(tmp_path / "campaign.sqlite") as store:
+        store.define(campaign.record(), MAX_RUNS)
+        store.add([_row(r, c) for r in (0, 1, 2) for c in ("ppf-ftsmc", "conventional-smc")] +
+                  [_row(3, "ppf-ftsmc"), _row(BLOCK + 1, "conventional-smc")])
+        tracemalloc.start()
+        try:
+            stream = shares(missing(store, campaign, MAX_RUNS), None, 2, count=MAX_RUNS)
+            first = [next(stream) for _ in range(2 * BLOCK // 16 + 2)]  # past the first block
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert peak < 8 * 2**20, f"{peak / 2**20:.1f} MB"
+    runs = [item for share in first for item in share]
+    assert runs[0] == (3, ["conventional-smc"]) and runs[1] == (4, ["ppf-ftsmc", "conventional-smc"])
+    assert (BLOCK + 1, ["ppf-ftsmc"]) in runs and all(len(share) == 16 for share in first)
 
 
 # -- statistics ------------------------------------------------------------------------------------

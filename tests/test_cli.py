@@ -135,6 +135,7 @@ ERROR_CASES = [
     ("paper-out-under-a-file", ["paper", "--duration", "0.01", "--out", "{file}/sub"], None,
      ["--out", "cannot create directory"]),
     ("export-out-under-a-file", ["export", "urdf", "--out", "{file}/robot.urdf"], None, ["--out", "cannot write"]),
+    ("export-urdf-no-limits", ["export", "urdf", "--no-limits"], None, ["--no-limits", "only for mjcf"]),
     ("no-command", [], None, ["required"]),
 ]
 
@@ -407,6 +408,9 @@ def test_export_mjcf_loads_in_mujoco_with_seven_joints(capsys, tmp_path):
     assert (code, out, err) == (0, "", "")
     model = mujoco.MjModel.from_xml_string(path.read_text())
     assert model.njnt == model.nq == model.nv == 7
+    assert model.jnt_limited.all()  # as MuJoCo takes the URDF's limits
+    code, out, err = cli(capsys, "export", "mjcf", "--no-limits")
+    assert code == 0 and not mujoco.MjModel.from_xml_string(out).jnt_limited.any()
 
 
 # -- the installed console script -----------------------------------------------------------------

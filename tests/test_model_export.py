@@ -156,7 +156,7 @@ def test_exports_of_a_tilted_gravity_robot_still_match(robot, rng):
     other = robot.with_parameters(dataclasses.replace(robot.params, gravity=tilted))
     model = _urdf_model(other)
     data = model.createData()
-    mj = mujoco.MjModel.from_xml_string(other.to_mjcf())
+    mj = mujoco.MjModel.from_xml_string(other.to_mjcf(limited=False))
     for q, dq in random_states(robot, rng, 10):
         G = pin.computeGeneralizedGravity(model, data, q)
         np.testing.assert_allclose(G, other.gravity(q), rtol=0, atol=1e-10)
@@ -185,7 +185,8 @@ def test_matrix_to_rpy_round_trip(R):
 # -- MJCF through MuJoCo ---------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def mj_model(robot):
-    return mujoco.MjModel.from_xml_string(robot.to_mjcf())
+    """The rigid body alone, as exosmc's dynamics have it: no limits (the falling rollouts cross them)."""
+    return mujoco.MjModel.from_xml_string(robot.to_mjcf(limited=False))
 
 
 def _mj_state(mj_model, q, dq, ctrl=None):
@@ -221,6 +222,28 @@ def test_mjcf_structure(robot, mj_model):
     np.testing.assert_array_equal(m.jnt_limited, 0)
     np.testing.assert_array_equal(m.body_mass[2:], [link.mass for link in robot.params.links])
     np.testing.assert_array_equal(m.actuator_gear[:, 0], 1.0)
+
+
+def _comment(text: str) -> str:
+    return " ".join(line.strip() for line in text.split("<!--", 1)[1].split("-->", 1)[0].splitlines())
+
+
+def test_the_urdf_and_the_mjcf_agree_on_the_limits_and_say_what_they_mean(robot, tmp_path):
+    """Issue 24, item 13: the MJCF's joints were limited="false" while MuJoCo enforces the URDF's
+    limits. By default both are limited in MuJoCo, with the same ranges; each file says what the
+    limits are and that exosmc's end stops are the plant part [plant.hard_stops]; --no-limits gives
+    the rigid body alone."""
+    from_urdf = mujoco.MjModel.from_xml_string(robot.to_urdf())
+    from_mjcf = mujoco.MjModel.from_xml_string(robot.to_mjcf())
+    lower, upper = robot.joint_limits
+    for m in (from_urdf, from_mjcf):
+        np.testing.assert_array_equal(m.jnt_limited, 1)
+        np.testing.assert_allclose(m.jnt_range, np.column_stack([lower, upper]), rtol=0, atol=1e-12)
+    for text in (robot.to_urdf(), robot.to_mjcf(), robot.to_mjcf(limited=False)):
+        note = _comment(text)
+        assert "Joint limits (rad): each joint's travel" in note and "[plant.hard_stops]" in note, note
+    assert "not enforced" in _comment(robot.to_mjcf(limited=False))
+    np.testing.assert_array_equal(mujoco.MjModel.from_xml_string(robot.to_mjcf(limited=False)).jnt_limited, 0)
 
 
 def test_mjcf_dynamics_and_kinematics_match(robot, mj_model, R_world_base, rng):
@@ -291,7 +314,7 @@ def test_rollout_comparison_detects_a_tiny_model_change(robot, start):
     """Sensitivity of the comparison above: a 1e-6 relative change of the hand mass fails it."""
     link = robot.params.links[6]
     other = robot.with_parameters(robot.params.replace_link(6, mass=link.mass * (1 + 1e-6)))
-    m = mujoco.MjModel.from_xml_string(other.to_mjcf())
+    m = mujoco.MjModel.from_xml_string(other.to_mjcf(limited=False))
     q0, dq0 = start
     qm, dqm = _mujoco_rollout(m, q0, dq0, DURATION)
     x = rk4(state_derivative(robot), np.concatenate([q0, dq0]), m.opt.timestep, round(DURATION / m.opt.timestep))

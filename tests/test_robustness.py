@@ -471,9 +471,11 @@ def test_a_controller_returning_the_wrong_shape_is_stopped_not_broadcast(robot, 
         result = exosmc.simulate(plant, Sloppy(), task, duration=0.01)
         assert result.tau.shape == (11, 7) and not result.tau.any()
         return
-    with pytest.raises(ValueError) as error:
+    with pytest.raises(exosmc.ComponentError) as error:
         exosmc.simulate(plant, Sloppy(), task, duration=0.01)
-    assert all(w in str(error.value) for w in ["sloppy.torque returned", "t = 0.0000 s", *words])
+    assert isinstance(error.value.cause, ValueError) and error.value.partial.status == "error"
+    assert all(w in str(error.value) for w in ["controller 'sloppy' torque() failed", "sloppy.torque returned",
+                                               "t = 0.0000 s", *words])
 
 
 def test_a_full_disk_when_marking_complete_keeps_the_work_and_the_earlier_result(tmp_path, monkeypatch):
@@ -597,8 +599,9 @@ def test_a_plant_part_returning_strings_or_complex_numbers_is_stopped(robot, tas
             return {}
 
     plant = Plant.from_parts(robot, {"strings": Strings()})
-    with pytest.raises(ValueError) as error, pytest.warns(exosmc.sim.loop.ReferenceLoopWarning):
+    with pytest.raises(exosmc.ComponentError) as error, pytest.warns(exosmc.sim.loop.ReferenceLoopWarning):
         exosmc.simulate(plant, exosmc.make_controller("computed-torque", robot), task, duration=0.01)
+    assert isinstance(error.value.cause, ValueError) and "plant part Strings joint_torque() failed" in str(error.value)
     assert all(w in str(error.value) for w in words), str(error.value)
 
 
@@ -826,3 +829,85 @@ def test_a_campaign_refuses_to_resume_on_changed_files_unless_told_and_records_i
     assert accepted["rows_before"] == 4 and json.loads(meta["sources"]) == accepted["sources"]
     code, _, err = run_cli(capsys, "campaign", "--resume", "--runs", 4, "--workers", 1, "--out", out, "--no-progress")
     assert code == 0, err  # the change accepted once: the campaign now goes on from the new files
+
+
+_FAILING = '''import numpy as np
+
+
+class Failing:
+    name = "failing-MODE"
+
+    def __init__(self, robot):
+        self.robot = robot
+
+    def reset(self):
+        if "MODE" == "reset-raises":
+            raise RuntimeError("no calibration")
+
+    def torque(self, t, q, dq, q_d, dq_d, ddq_d):
+        if t >= 0.05:
+            if "MODE" == "wrong-shape":
+                return np.zeros(3)
+            if "MODE" == "none":
+                return None
+            if "MODE" == "raises":
+                raise RuntimeError("lost its calibration")
+            if "MODE" == "system-exit":
+                raise SystemExit(0)
+        v = ddq_d + 100.0 * (q_d - q) + 20.0 * (dq_d - dq)  # computed torque on the nominal model
+        return self.robot.mass_matrix(q) @ v + self.robot.bias(q, dq)
+
+    def signals(self):
+        return ["not", "a", "dict"] if "MODE" == "signals-wrong-type" else {}
+
+    def funnel_bound(self, t):
+        if "MODE" == "funnel-wrong-type":
+            return "wide"
+        return np.full((len(t), 7), 1.0) if np.ndim(t) else np.full(7, 1.0)
+'''
+
+
+@pytest.mark.parametrize("mode, method, at", [
+    ("wrong-shape", "torque()", 0.05), ("none", "torque()", 0.05), ("raises", "torque()", 0.05),
+    ("system-exit", "torque()", 0.05), ("signals-wrong-type", "signals()", 0.0),
+    ("reset-raises", "reset()", None), ("funnel-wrong-type", "funnel_bound()", None),
+])
+def test_a_failing_controller_is_a_run_with_status_error_and_one_line(capsys, tmp_path, mode, method, at):
+    """Issue 24, item 6: a torque of the wrong shape or None, an exception in torque() part way, in
+    reset(), or signals() or funnel_bound() of the wrong type ended in a raw traceback with exit 1
+    (the code for "diverged") and the run was lost; SystemExit(0) in torque() exited 0 with nothing
+    written. Now: exit 1, one line naming the component, and the run up to then written with status
+    "error"."""
+    (tmp_path / "failing.py").write_text(_FAILING.replace("MODE", mode))
+    out = tmp_path / "o"
+    code, _, err = run_cli(capsys, "simulate", "--controller", f"{tmp_path / 'failing.py'}:Failing", "--duration", 0.1,
+                           "--scenario", "nominal", "--out", out, "--no-progress")
+    assert code == 1 and "Traceback" not in err, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith(f"exosmc: controller 'failing-{mode}' {method} failed"), err
+    if at is None:  # nothing was run: nothing to keep
+        assert "before the run" in last and not out.exists()
+        return
+    assert f"at t = {at:.4f} s" in last
+    files.check_complete(out)
+    result = exosmc.Result.load(out)
+    assert result.status == "error" and result.stop_time == at and len(result.t) == round(at / 1e-3)
+    assert result.message == last[len("exosmc: "):]
+    assert np.isfinite(result.q).all() and np.abs(result.q - result.q_d).max(initial=0.0) < 0.05  # it tracked
+
+
+def test_a_controller_raising_system_exit_in_a_campaign_is_a_row_with_status_error(capsys, tmp_path):
+    """Issue 24, item 6: SystemExit(0) raised inside torque() ended a campaign with status 0 and 0 rows."""
+    (tmp_path / "failing.py").write_text(_FAILING.replace("MODE", "system-exit").replace("failing-system-exit",
+                                                                                       "failing-in-a-campaign"))
+    (tmp_path / "fast.toml").write_text("[sim]\nduration = 0.1\n")
+    out = tmp_path / "c"
+    code, _, err = run_cli(capsys, "campaign", "--controllers", f"{tmp_path / 'failing.py'}:Failing,computed-torque",
+                           "--config", tmp_path / "fast.toml", "--scenario", "nominal", "--runs", 2, "--workers", 1,
+                           "--out", out, "--no-progress")
+    assert code == 0, err  # a campaign's failures are rows: it goes on
+    rows = (out / "runs.csv").read_text().splitlines()
+    assert len(rows) == 5
+    failing = [r for r in rows[1:] if r.split(",")[1] == "failing-in-a-campaign"]
+    assert len(failing) == 2 and all(",error," in r and "torque() failed at t = 0.0500 s: SystemExit" in r
+                                     for r in failing), failing

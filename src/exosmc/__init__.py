@@ -6,6 +6,7 @@ metrics, plots, report -> experiments -> cli.
 
 from exosmc.control import (ComputedTorquePD, ConventionalSMC, ControllerError, GainError, PPFTSMC,
                             make_controller)
+from exosmc.failures import ComponentError
 from exosmc.model import Robot, RobotFileError, RobotParameters, load_robot
 from exosmc.plant import Plant, make_plant
 from exosmc.sim import Result, SimOptions, SimulationDiverged, simulate, simulate_batch
@@ -14,7 +15,7 @@ from exosmc.task import RectangleTask
 __version__ = "0.1.0"
 
 __all__ = [
-    "ComputedTorquePD", "ConventionalSMC", "ControllerError", "GainError", "PPFTSMC", "Plant", "RectangleTask",
+    "ComponentError", "ComputedTorquePD", "ConventionalSMC", "ControllerError", "GainError", "PPFTSMC", "Plant", "RectangleTask",
     "Result", "Robot", "RobotFileError", "RobotParameters", "SimOptions", "SimulationDiverged", "__version__",
     "load_robot", "make_controller", "make_plant", "simulate", "simulate_batch",
 ]

@@ -20,6 +20,8 @@ from exosmc.cli.progress import ProgressBar
 from exosmc.interrupts import Terminated
 
 EXIT_USER_ERROR = 2
+#: A run did not go to its end: it diverged, was stopped, or a component failed (status "error");
+#: what it did is written and marked.
 EXIT_DIVERGED = 1
 
 
@@ -141,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="write the robot as URDF or MJCF")
     p.add_argument("format", choices=("urdf", "mjcf"))
     p.add_argument("--robot", type=Path, help="robot TOML file (default: ETS-MARSE)")
+    p.add_argument("--no-limits", action="store_true",
+                   help="mjcf: joints not limited (the rigid body alone, as exosmc's dynamics; its end stops are "
+                        "the plant part [plant.hard_stops]); by default MuJoCo enforces the ranges, as for the URDF")
     p.add_argument("--out", type=Path, help="output file (default: standard output)")
     return parser
 
@@ -188,7 +193,7 @@ def _metrics_line(m: dict) -> str:
 
     where = stopped(m)
     if where:
-        said = "STOPPED" if m.get("status") == "protective-stop" else "DIVERGED"
+        said = {"protective-stop": "STOPPED", "error": "FAILED"}.get(m.get("status"), "DIVERGED")
         return f"{said}: {where} (no MSE)"
     return f"mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
 
@@ -207,8 +212,11 @@ def cmd_simulate(args) -> int:
         bar.close()
         result.save(staging)
         write_text(staging / "config.toml", dumps(setup.merged))
-    m = result.metrics()
-    print(f"{name}: {_metrics_line(m)}  funnel exits {m['funnel_exits']}  -> {out}")
+    if len(result.t):
+        m = result.metrics()
+        print(f"{name}: {_metrics_line(m)}  funnel exits {m['funnel_exits']}  -> {out}")
+    else:  # stopped at its first sample: nothing to measure
+        print(f"{name}: {result.status.upper()} at t = 0 (no samples)  -> {out}")
     if not result.ok:
         print(f"exosmc: {result.message}", file=sys.stderr)
         return EXIT_DIVERGED
@@ -241,8 +249,8 @@ def cmd_paper(args) -> int:
     diverged = [name for name, entry in summary["controllers"].items() if entry["diverged"]]
     if diverged:
         print(f"exosmc: diverged: {', '.join(diverged)} (marked in every table)", file=sys.stderr)
-        return EXIT_DIVERGED
-    return 0
+    failed = _failed([entry["error"] for entry in summary["controllers"].values() if entry.get("error")])
+    return EXIT_DIVERGED if diverged else failed
 
 
 def cmd_sweep(args) -> int:
@@ -306,9 +314,17 @@ def cmd_compare(args) -> int:
                    if entry["status"] == status]
         if stopped:
             print(f"{said}: {', '.join(stopped)} (no MSE; marked in every table and figure)")
-    # a comparison looks for where controllers fail: a diverged run is a finding, not an error
+    # a comparison looks for where controllers fail: a diverged run is a finding, not an error;
+    # a component that failed is an error (its run up to then is written and marked)
     print(f"wrote {len(summary['files'])} files to {out} (open {out / 'report.html'})")
-    return 0
+    return _failed([entry["message"] for entry in summary["controllers"].values() if entry["status"] == "error"])
+
+
+def _failed(messages: list) -> int:
+    """One line on standard error per run whose component failed; exit status 1 if there is one."""
+    for message in messages:
+        print(f"exosmc: {message.splitlines()[0]}", file=sys.stderr)
+    return EXIT_DIVERGED if messages else 0
 
 
 def _campaign_args(args) -> bool:
@@ -445,7 +461,9 @@ def cmd_export(args) -> int:
     from exosmc.model import load_robot
 
     robot = load_robot(args.robot)
-    text = robot.to_urdf() if args.format == "urdf" else robot.to_mjcf()
+    if args.no_limits and args.format == "urdf":
+        raise UserError("--no-limits: only for mjcf (a URDF revolute joint always has its limits)")
+    text = robot.to_urdf() if args.format == "urdf" else robot.to_mjcf(limited=not args.no_limits)
     if args.out is None:
         sys.stdout.write(text)
     else:
@@ -493,11 +511,12 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 def main(argv=None) -> int:
     """Entry point of the ``exosmc`` console script; returns the exit status.
 
-    0: done; 1: a run diverged (its results are written and marked); 2: a user error (one line on
-    standard error); 130 / 143: interrupted by Ctrl-C / SIGTERM (what was finished is kept in
+    0: done; 1: a run diverged or a component failed (its results, up to then, are written and
+    marked; one line on standard error names it); 2: a user error (one line on standard error); 130 / 143: interrupted by Ctrl-C / SIGTERM (what was finished is kept in
     ``<out>.incomplete``).
     """
     from exosmc.control import ControllerError, GainError
+    from exosmc.failures import ComponentError
     from exosmc.files import OutputBusy, OutputRefused
     from exosmc.model import RobotFileError
     from exosmc.schema import OptionError
@@ -516,6 +535,9 @@ def main(argv=None) -> int:
             OutputRefused) as error:
         print(f"exosmc: error: {error}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except ComponentError as error:  # before any sample (reset(), funnel_bound()): nothing to keep
+        print(f"exosmc: {error}", file=sys.stderr)
+        return EXIT_DIVERGED
     except BrokenPipeError:
         # the reader of our output went away (exosmc paper | head -1): the results are on disk
         with contextlib.suppress(OSError):

@@ -25,7 +25,7 @@ from exosmc.files import ResultDirectory, write_text
 from exosmc.plots import plot_compare_bars, plot_compare_mse, plot_error_norms
 from exosmc.report import format_number
 from exosmc.sim.faults import EVENT_PREFIX
-from exosmc.sim.safety import PROTECTIVE_STOP
+from exosmc.sim.result import ERROR, PROTECTIVE_STOP
 
 __all__ = ["COLUMNS", "FIGURES", "compare_controllers", "compare_hint", "compare_row", "compare_table",
            "run_compare", "stop_reason"]
@@ -85,7 +85,10 @@ def _stopped(result_status: str) -> bool:
 
 
 def stop_reason(metrics: dict) -> str | None:
-    """``"joint 2 error"``: the condition of a run's protective stop (None for a run without one)."""
+    """``"joint 2 error"``: the condition of a run's protective stop; for a run whose component
+    failed (status ``"error"``), the first line of its message; None for any other run."""
+    if metrics.get("status") == ERROR:
+        return (metrics.get("message") or "").splitlines()[0] if metrics.get("message") else ERROR
     stops = [e for e in metrics.get("events", []) if not str(e.get("kind", "")).startswith(EVENT_PREFIX)]
     if metrics.get("status") != PROTECTIVE_STOP or not stops:
         return None
@@ -285,8 +288,8 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
         results[name] = run_controller(setup, ref, progress=callback)
         results[name].save(out / "runs" / name)
     sim_wall = time.perf_counter() - started
-    metrics = {name: (r.metrics() if len(r.t) else {"controller": name, "status": r.status,
-                                                       "stop_time": r.stop_time})
+    metrics = {name: {**(r.metrics() if len(r.t) else {"controller": name, "status": r.status,
+                                                          "stop_time": r.stop_time}), "message": r.message}
                for name, r in results.items()}
     rows = [compare_row(metrics[name]) for name in results]
     band = next((m["band"] for m in metrics.values() if "band" in m), 0.01)

@@ -17,8 +17,7 @@ from exosmc.files import ResultDirectory, write_text
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.summary import run_facts, write_summary
 from exosmc.plots import fig2_workspace, fig3_joints, fig4_errors, fig5_torques
-from exosmc.sim.result import DIVERGED
-from exosmc.sim.safety import PROTECTIVE_STOP
+from exosmc.sim.result import DIVERGED, ERROR, PROTECTIVE_STOP
 
 __all__ = ["AXES", "PAPER_CONTROLLERS", "PAPER_TABLE_II", "measured_uncertainty", "paper_controllers", "run_paper"]
 
@@ -101,7 +100,8 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
     summary = {
         "controllers": {name: {"metrics": metrics[name], "status": r.status,
                                "diverged": r.message if r.status == DIVERGED else None,
-                               "protective_stop": r.message if r.status == PROTECTIVE_STOP else None}
+                               "protective_stop": r.message if r.status == PROTECTIVE_STOP else None,
+                               "error": r.message if r.status == ERROR else None}
                         for name, r in results.items()},
         "paper_table_ii": paper_levels(),
         "ratio_conventional_over_proposed": ratios(metrics)["ours"],

@@ -47,7 +47,7 @@ def check_initial_error(setup, ref: str, initial_error=None):
     """
     controller = setup.controller(ref)
     e0 = setup.sim.initial_error if initial_error is None else initial_error
-    outside = funnel_violation(controller, e0)
+    outside = funnel_violation(controller, np.broadcast_to(np.asarray(e0, dtype=float), (setup.robot.n,)))
     if outside is not None:
         raise ConfigError(f"sim.initial_error = {e0!r} is outside the {controller.name} funnel: {outside}")
     return controller

@@ -86,10 +86,27 @@ def _frames_note(params: RobotParameters) -> list[str]:
     ]
 
 
+def _limits_note(limited: bool = True) -> list[str]:
+    """What the joints' limits are, in a comment of either file: the same in both (tested)."""
+    lines = [
+        "Joint limits (rad): each joint's travel, Table I's range. The task keeps the reference inside",
+        "it. exosmc's rigid body itself has no limits: its plant's end stops are a plant part of",
+        "their own ([plant.hard_stops]: a spring-damper beyond the range, 500 N m/rad and 2 N m s/rad",
+        "by default; on in the 'device' scenario), not the dynamics library's limits.",
+    ]
+    if limited:
+        return lines + [
+            "A tool that enforces these limits (MuJoCo does, for this file and for the URDF: a soft",
+            "limit constraint) has end stops of its own there; it agrees with exosmc's plant only",
+            "inside the range, or where [plant.hard_stops] is on and the stops are the tool's.",
+        ]
+    return lines + ["Here the limits are not enforced (limited=\"false\"): the rigid body alone, as in exosmc."]
+
+
 def _urdf_note(params: RobotParameters) -> str:
     """The XML comment saying what URDF cannot hold: the armatures, and the gravity to use."""
     width = max(len(link.name) for link in params.links)
-    lines = _frames_note(params) + [
+    lines = _frames_note(params) + _limits_note() + [
         "Pinocchio's default gravity is (0, 0, -9.81) in 'world'; tools whose default differs must set",
         f"it (PyBullet: setGravity(0, 0, {_fmt(-np.linalg.norm(params.gravity))})).",
         "URDF has no rotor-inertia (armature) element. The loading tool must set the actuators'",
@@ -168,7 +185,7 @@ def _quat(R: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(R).as_quat(scalar_first=True)
 
 
-def robot_to_mjcf(params: RobotParameters, timestep: float = 1e-3) -> str:
+def robot_to_mjcf(params: RobotParameters, timestep: float = 1e-3, limited: bool = True) -> str:
     """MJCF text with nested bodies, one hinge per joint, contacts off and no passive forces.
 
     Parameters
@@ -177,6 +194,10 @@ def robot_to_mjcf(params: RobotParameters, timestep: float = 1e-3) -> str:
         The robot.
     timestep : float
         Integration step, s (integrator RK4).
+    limited : bool
+        Whether MuJoCo enforces the joints' ranges (``limited="true"``, as it does for the URDF's
+        limits: the two files agree); False gives the rigid body alone, as exosmc's dynamics have it
+        (its end stops are the plant part ``[plant.hard_stops]``). A comment in the file says so.
 
     Returns
     -------
@@ -192,7 +213,7 @@ def robot_to_mjcf(params: RobotParameters, timestep: float = 1e-3) -> str:
     lines = [
         f'<mujoco model="{params.name}">',
         "  <!--",
-        *(f"    {line}" for line in _frames_note(params)),
+        *(f"    {line}" for line in _frames_note(params) + _limits_note(limited)),
         "  -->",
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{timestep!r}" gravity="{_fmt(gravity)}" integrator="RK4">',
@@ -201,7 +222,7 @@ def robot_to_mjcf(params: RobotParameters, timestep: float = 1e-3) -> str:
         "  <worldbody>",
         f'    <body name="base" pos="0 0 0" quat="{_fmt(_quat(R))}">',
     ]
-    depth = 3
+    depth, flag = 3, "true" if limited else "false"
     for i, (link, T) in enumerate(_joint_transforms(params), start=1):
         I = link.inertia
         full = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
@@ -209,7 +230,7 @@ def robot_to_mjcf(params: RobotParameters, timestep: float = 1e-3) -> str:
         lines += [
             f'{pad}<body name="link{i}" pos="{_fmt(T[:3, 3])}" quat="{_fmt(_quat(T[:3, :3]))}">',
             f'{pad}  <inertial pos="{_fmt(link.com)}" mass="{_fmt(link.mass)}" fullinertia="{_fmt(full)}"/>',
-            f'{pad}  <joint name="{link.name}" type="hinge" axis="0 0 1" armature="{_fmt(link.armature)}" range="{_fmt([link.lower, link.upper])}" limited="false"/>',
+            f'{pad}  <joint name="{link.name}" type="hinge" axis="0 0 1" armature="{_fmt(link.armature)}" range="{_fmt([link.lower, link.upper])}" limited="{flag}"/>',
         ]
         depth += 1
     lines.append("  " * depth + f'<site name="end_effector" pos="{_fmt(params.ee_offset)}"/>')

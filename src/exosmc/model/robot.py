@@ -258,16 +258,18 @@ class Robot:
 
         return robot_to_urdf(self._params)
 
-    def to_mjcf(self) -> str:
+    def to_mjcf(self, limited: bool = True) -> str:
         """This robot as MuJoCo MJCF text, with a site named ``end_effector``.
 
         A massless, jointless body ``base`` (frame 0) rotated as in :meth:`to_urdf` holds the chain,
         under MuJoCo's default gravity direction with this robot's magnitude (``0 0 -|g|``, m/s^2).
         The joint vector and armature (kg m^2) are ours; the site is at
-        ``R_world_base @ forward_kinematics(q)`` in MuJoCo's world frame, m."""
+        ``R_world_base @ forward_kinematics(q)`` in MuJoCo's world frame, m. The joints' ranges are
+        enforced (``limited``, as MuJoCo does for :meth:`to_urdf`'s limits) unless ``limited`` is
+        False: the rigid body alone, as exosmc's dynamics have it (its end stops are a plant part)."""
         from exosmc.model.export import robot_to_mjcf
 
-        return robot_to_mjcf(self._params)
+        return robot_to_mjcf(self._params, limited=limited)
 
 
 def load_robot(path: str | Path | None = None) -> Robot:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from exosmc.checks import real_vector
+from exosmc.failures import calling
 from exosmc.jit import interpreted
 from exosmc.plant import kernels
 from exosmc.plant.integrators import rk4_step_staged
@@ -30,8 +31,9 @@ def torque_part_adapter(part, n: int):
     name = type(part).__name__
 
     def joint_torque(params, state, t, q, dq, out):
-        out[:] = real_vector(part.joint_torque(float(t), np.array(q), np.array(dq)), n,
-                             f"plant part {name}.joint_torque", t, "N m")
+        with calling(f"plant part {name} joint_torque()", float(t)):
+            out[:] = real_vector(part.joint_torque(float(t), np.array(q), np.array(dq)), n,
+                                 f"plant part {name}.joint_torque", t, "N m")
 
     return joint_torque
 
@@ -39,14 +41,16 @@ def torque_part_adapter(part, n: int):
 def plant_step_adapter(plant):
     """A plant-step kernel, in Python, for ``plant`` seen only through ``acceleration(t, q, dq, tau)``."""
     acceleration = plant.acceleration
+    name = type(plant).__name__
 
     def step(models, parts, used, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, live, work):
         substeps = stage_tau.shape[1]
         h = (times[1] - times[0]) / substeps
         for lane in np.flatnonzero(live):
             for j in range(substeps):
-                q_next, dq_next = rk4_step_staged(acceleration, times[k] + j * h, q[lane], dq[lane],
-                                                  stage_tau[lane, j], h)
+                with calling(f"plant {name} acceleration()", float(times[k] + j * h)):
+                    q_next, dq_next = rk4_step_staged(acceleration, times[k] + j * h, q[lane], dq[lane],
+                                                      stage_tau[lane, j], h)
                 q[lane], dq[lane] = q_next, dq_next
 
     return step

@@ -9,7 +9,10 @@ function of its slot's signature (:mod:`exosmc.sim.slots`) around the component'
 - :class:`MonitorAdapter`: a monitor with ``check_torque(t, tau)`` and ``check_state(t, q, dq)``.
 
 Every component gets copies of the arrays: nothing it does to its arguments reaches the plant,
-the reference or another run.
+the reference or another run. Every call into a component is made through
+:func:`exosmc.failures.calling`: what it raises, or a return value of the wrong kind, is a
+:class:`~exosmc.failures.ComponentError` naming it and the time (the run ends there with status
+``"error"``).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import numpy as np
 
 from exosmc.checks import real_vector
 from exosmc.control.contract import HasSignals, NeedsAppliedTorque
+from exosmc.failures import calling
 
 F64 = np.dtype(np.float64)
 
@@ -42,22 +46,30 @@ class LawAdapter:
     def __call__(self, model, t, q, dq, q_d, dq_d, ddq_d, applied, gains, state, signals, tau_out, work):
         t = float(t)
         controller = self.controller
+        who = f"controller {controller.name!r}"
         if self._applied:
-            controller.applied_torque(np.array(applied))
-        command = controller.torque(t, np.array(q), np.array(dq), np.array(q_d), np.array(dq_d), np.array(ddq_d))
-        tau_out[:] = as_torque(controller, command, self.n, t)
+            with calling(f"{who} applied_torque()", t):
+                controller.applied_torque(np.array(applied))
+        with calling(f"{who} torque()", t):
+            command = controller.torque(t, np.array(q), np.array(dq), np.array(q_d), np.array(dq_d), np.array(ddq_d))
+            tau_out[:] = as_torque(controller, command, self.n, t)
         if self._signals is not None:
-            self._record(t, self._signals())
+            with calling(f"{who} signals()", t):
+                self._record(t, self._signals())
         return 0
 
-    def _record(self, t: float, values: dict) -> None:
+    def _record(self, t: float, values) -> None:
         if not values:
             return
+        if not isinstance(values, dict):
+            raise TypeError(f"returned {type(values).__name__}; expected a dict of name: (n,) values")
         if self.signals is None:
             self.signals = {name: np.full((self._samples, self.n), np.nan) for name in values}
         k = int(round(t / self.dt))
         for name, value in values.items():
-            self.signals[name][k] = value
+            if name not in self.signals:
+                raise KeyError(f"signal {name!r} is new at t = {t:.4f} s (the first call named {list(self.signals)})")
+            self.signals[name][k] = real_vector(value, self.n, f"signal {name!r}", t, "one a joint")
 
 
 def sensor_adapter(sensor):
@@ -66,10 +78,11 @@ def sensor_adapter(sensor):
     name = type(sensor).__name__
 
     def measure(params, state, k, t, dt, q, dq, q_out, dq_out):
-        q_m, dq_m = sensor.measure(float(t), np.array(q), np.array(dq))
-        n = q_out.shape[0]
-        q_out[:] = real_vector(q_m, n, f"{name}.measure (the angles)", t, "rad")
-        dq_out[:] = real_vector(dq_m, n, f"{name}.measure (the velocities)", t, "rad/s")
+        with calling(f"sensor {name} measure()", float(t)):
+            q_m, dq_m = sensor.measure(float(t), np.array(q), np.array(dq))
+            n = q_out.shape[0]
+            q_out[:] = real_vector(q_m, n, f"{name}.measure (the angles)", t, "rad")
+            dq_out[:] = real_vector(dq_m, n, f"{name}.measure (the velocities)", t, "rad/s")
 
     return measure
 
@@ -82,12 +95,13 @@ def actuator_adapter(actuator):
     name = type(actuator).__name__
 
     def apply(params, state, k, t, dt, command, stage_out, applied_out):
-        applied_out[:] = real_vector(actuator.apply(float(t), np.array(command)), applied_out.shape[0],
-                                     f"{name}.apply", t, "N m")
-        if callable(stages):
-            stage_out[:] = stages()
-        else:
-            stage_out[:] = applied_out
+        with calling(f"actuator {name} apply()", float(t)):
+            applied_out[:] = real_vector(actuator.apply(float(t), np.array(command)), applied_out.shape[0],
+                                         f"{name}.apply", t, "N m")
+            if callable(stages):
+                stage_out[:] = stages()
+            else:
+                stage_out[:] = applied_out
 
     return apply
 
@@ -100,10 +114,13 @@ class MonitorAdapter:
         self.monitor, self.stop = monitor, None
 
     def __call__(self, params, state, phase, t, q, dq, tau):
+        name = type(self.monitor).__name__
         if phase == 0:
-            stop = self.monitor.check_torque(float(t), np.array(tau))
+            with calling(f"monitor {name} check_torque()", float(t)):
+                stop = self.monitor.check_torque(float(t), np.array(tau))
         else:
-            stop = self.monitor.check_state(float(t), np.array(q), np.array(dq))
+            with calling(f"monitor {name} check_state()", float(t)):
+                stop = self.monitor.check_state(float(t), np.array(q), np.array(dq))
         if stop is None:
             return 0
         self.stop = stop

@@ -21,6 +21,7 @@ import numpy as np
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
 from exosmc.control.kernel import HasKernel, LawKernel
+from exosmc.failures import ComponentError, calling
 from exosmc.interrupts import checkpoint
 from exosmc.jit import python_function, ready
 from exosmc.packing import lane_rows, pack, row
@@ -127,7 +128,8 @@ def _sensor(sensor, run):
     if callable(getattr(sensor, "slot", None)):
         found = sensor.slot(run)
     else:
-        sensor.reset(run.n, run.rng)
+        with calling(f"sensor {type(sensor).__name__} reset()"):
+            sensor.reset(run.n, run.rng)
         found = sensor_adapter(sensor), _NOTHING, np.zeros(1)
     if callable(getattr(sensor, "feedback_slot", None)):
         return found, sensor.feedback_slot(run)
@@ -137,7 +139,8 @@ def _sensor(sensor, run):
 def _actuator(actuator, run):
     if callable(getattr(actuator, "slot", None)):
         return actuator.slot(run)
-    actuator.reset(run.n, run.rng)
+    with calling(f"actuator {type(actuator).__name__} reset()"):
+        actuator.reset(run.n, run.rng)
     return actuator_adapter(actuator), _NOTHING, np.zeros(1)
 
 
@@ -156,7 +159,8 @@ def _monitors(monitors, run):
             kernel, p, s = monitor.slot(run)
             objects.append(monitor)
         else:
-            monitor.reset()
+            with calling(f"monitor {type(monitor).__name__} reset()"):
+                monitor.reset()
             kernel, p, s = MonitorAdapter(monitor), _NOTHING, np.zeros(1)
             objects.append(kernel)
         kernels.append(kernel)
@@ -276,6 +280,8 @@ class Lanes:
         self.buffers = tuple(_stacked([a.buffers[i] for a in assemblies]) for i in range(6))
         self.live = np.ones(count)
         self.ends = np.zeros((count, 2), dtype=np.int64)
+        #: lane -> the ComponentError that ended it (code COMPONENT_FAILED; reference mode only)
+        self.failures: dict = {}
 
     def __len__(self) -> int:
         return len(self.assemblies)
@@ -331,6 +337,11 @@ class LaneView:
         """(code, k) of the run's end, as :func:`run` returns them."""
         return int(self.lanes.ends[self.l, 0]), int(self.lanes.ends[self.l, 1])
 
+    @property
+    def failure(self):
+        """The :class:`~exosmc.failures.ComponentError` that ended the run (code COMPONENT_FAILED), or None."""
+        return self.lanes.failures.get(self.l)
+
 
 def _in_use(kernels: tuple, filler) -> int:
     """How many places of a padded tuple of kernels come before its first filler."""
@@ -364,10 +375,19 @@ def run(lanes: Lanes, progress=None, on_end=None) -> None:
     ended = set()
     while k <= steps and going:
         last = min(k + chunk, steps + 1)
-        with warnings.catch_warnings():  # typing the slots: first-class functions are "experimental" (known)
-            warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
-            going = function(slots, lanes.params, lanes.states, lanes.grid, lanes.record, lanes.buffers, lanes.dt,
-                             lanes.max_speed, k, last, lanes.live, lanes.ends)
+        try:
+            with warnings.catch_warnings():  # typing the slots: first-class functions are "experimental" (known)
+                warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
+                going = function(slots, lanes.params, lanes.states, lanes.grid, lanes.record, lanes.buffers,
+                                 lanes.dt, lanes.max_speed, k, last, lanes.live, lanes.ends)
+        except ComponentError as failure:
+            if len(lanes) != 1:  # Python components run one run at a time (they hold its state)
+                raise
+            times = lanes.grid[0]
+            at = 0 if failure.time is None else int(np.searchsorted(times, failure.time, side="right")) - 1
+            # the samples before the failing one are whole; from it on nothing is kept
+            lanes.ends[0] = body.COMPONENT_FAILED, min(max(at, k), last - 1)
+            lanes.live[0], lanes.failures[0], going = 0.0, failure, 0
         k = last
         if on_end is not None:
             for l in np.flatnonzero(lanes.live == 0.0):

@@ -40,8 +40,9 @@ from exosmc.sim.monitors import state_within, torque_finite
 from exosmc.sim.slots import (ACTUATOR_SIGNATURE, FEEDBACK_SIGNATURE, MONITOR_SIGNATURE, MONITORS, SAFETY_SIGNATURE,
                               SENSOR_SIGNATURE)
 
-#: Codes of a lane's end (the first column of ``ends``).
-GOING, TORQUE_NOT_FINITE, STATE_DIVERGED, MONITOR_STOPPED = 0, 1, 2, 3
+#: Codes of a lane's end (the first column of ``ends``); COMPONENT_FAILED is set on the Python side
+#: (:func:`exosmc.sim.assembly.run`), when a component's Python code failed at sample k.
+GOING, TORQUE_NOT_FINITE, STATE_DIVERGED, MONITOR_STOPPED, COMPONENT_FAILED = 0, 1, 2, 3, 4
 #: Entries of a lane's own loop state: 1.0 once the safety monitor stopped the run, the stopping
 #: monitor's place and its code.
 LOOP_STATE = 3
@@ -176,5 +177,5 @@ interpreted_body = python_function(closed_loop)
 # nogil: simulate_batch runs several of these at once, one per thread
 closed_loop = compile_kernel(closed_loop, SIGNATURE, nogil=True, _nrt=False)
 
-__all__ = ["GOING", "LOOP_STATE", "MONITOR_STOPPED", "SIGNATURE", "STATE_DIVERGED", "TORQUE_NOT_FINITE",
+__all__ = ["COMPONENT_FAILED", "GOING", "LOOP_STATE", "MONITOR_STOPPED", "SIGNATURE", "STATE_DIVERGED", "TORQUE_NOT_FINITE",
            "closed_loop", "interpreted_body"]

@@ -20,6 +20,7 @@ import numpy as np
 
 from exosmc.control.contract import HasCounters, HasFunnel
 from exosmc.control.kernel import HasKernel
+from exosmc.failures import ComponentError, calling
 from exosmc.schema import OptionError, plain, to_table
 from exosmc.sim import closed_loop
 from exosmc.sim.actuators import DeviceActuator
@@ -30,7 +31,7 @@ from exosmc.sim.faults import DRIVE_KINDS, ENCODER_KINDS, check_faults, fault_ev
 from exosmc.sim.monitors import DivergenceMonitor, Stop
 from exosmc.sim.options import SimOptions
 from exosmc.sim.recorder import Recorder
-from exosmc.sim.result import DIVERGED, OK, Result, RunInfo
+from exosmc.sim.result import DIVERGED, ERROR, OK, Result, RunInfo
 from exosmc.sim.safety import PROTECTIVE_STOP, SafetyMonitor
 from exosmc.sim.sensors import EncoderSensor
 from exosmc.sim.slots import RunFacts
@@ -224,11 +225,13 @@ def prepare(plant, controller, task, *, options: SimOptions, components: dict | 
     _check_fault_component(sensor, EncoderSensor, "encoder", encoder_faults)
     _check_fault_component(actuator, DeviceActuator, "drive", drive_faults)
     divergence = DivergenceMonitor(options.max_speed, controller.name)
-    controller.reset()
+    who = f"controller {getattr(controller, 'name', type(controller).__name__)!r}"
+    with calling(f"{who} reset()"):
+        controller.reset()
     # the funnel at every sample, once: the safety monitor checks against it, the Result records it
     shared = {} if shared is None else shared
     if "funnel" not in shared:
-        shared["funnel"] = controller.funnel_bound(t) if isinstance(controller, HasFunnel) else None
+        shared["funnel"] = _funnel(controller, t, n, who) if isinstance(controller, HasFunnel) else None
     funnel = shared["funnel"]
     facts = RunFacts(n=n, samples=len(t), dt=dt, substeps=substeps, rng=rng,
                      faults={"encoder": encoder_faults, "drive": drive_faults},
@@ -280,6 +283,8 @@ def outcome(prepared: PreparedRun, loop) -> tuple[Outcome, Stop | None]:
         stop = p.divergence.check_state(float(t[k]), q, dq)
     elif code == closed_loop.MONITOR_STOPPED:
         stop = _monitor_stop(loop, float(t[k]))
+    elif code == closed_loop.COMPONENT_FAILED:
+        stop = Stop(ERROR, str(loop.failure), float(t[k]), ())
     upto = steps + 1 if stop is None else k
     event = None if p.safety is None else SafetyMonitor.event_of(loop.state("safety"))
     if stop is None and event is not None:
@@ -306,7 +311,27 @@ def finish(prepared: PreparedRun, loop) -> Result:
     result = _result(loop, p.controller, p.plant, p.info, p.funnel, end, positions(p))
     if stop is not None and stop.status == DIVERGED and p.options.on_divergence == "raise":
         raise SimulationDiverged(stop.message, stop.time, list(stop.joints), result)
+    if stop is not None and stop.status == ERROR and p.options.on_divergence == "raise":
+        failure = loop.failure
+        failure.partial = result
+        raise failure
     return result
+
+
+def _funnel(controller, t, n: int, who: str | None = None) -> np.ndarray:
+    """The controller's funnel bound at ``t``: (n,) rad for a scalar time, (m, n) for the sample
+    grid, checked (ComponentError naming the controller)."""
+    who = f"controller {getattr(controller, 'name', type(controller).__name__)!r}" if who is None else who
+    shape = (n,) if np.ndim(t) == 0 else (len(t), n)
+    with calling(f"{who} funnel_bound()"):
+        bound = controller.funnel_bound(t)
+        found = np.asarray(bound) if bound is not None else None
+        if found is None or found.dtype.kind not in "fiu" or found.shape != shape:
+            what = "None" if found is None else f"{found.dtype} of shape {found.shape}"
+            raise TypeError(f"returned {what}; expected real numbers of shape {shape} (rad)")
+        if not np.all(found > 0):
+            raise ValueError("returned a bound that is not positive (or NaN) somewhere")
+        return found.astype(np.float64)
 
 
 def _monitor_stop(loop, t: float) -> Stop:
@@ -412,11 +437,12 @@ def check_memory(steps: int, substeps: int, n: int, *, duration: float, dt: floa
 
 def funnel_violation(controller, initial_error: np.ndarray) -> str | None:
     """Why ``initial_error`` (n,) rad lies outside the controller's funnel, or None when it is inside
-    (or the controller has no funnel): |e(0)| < delta phi_0 must hold on every joint."""
+    (or the controller has no funnel): |e(0)| < delta phi_0 must hold on every joint. A funnel bound
+    of the wrong kind is a ComponentError naming the controller."""
     if not isinstance(controller, HasFunnel):
         return None
-    bound = controller.funnel_bound(0.0)
-    e0 = np.broadcast_to(np.asarray(initial_error, dtype=float), bound.shape)
+    e0 = np.asarray(initial_error, dtype=float)
+    bound = _funnel(controller, 0.0, e0.shape[0])
     if not np.any(np.abs(e0) >= bound):
         return None
     j = int(np.argmax(np.abs(e0) >= bound)) + 1

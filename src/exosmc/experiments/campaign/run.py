@@ -9,12 +9,14 @@ killed campaign keeps every share committed; ``resume=True`` runs what is missin
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import math
 import os
 import time
 import warnings
 from pathlib import Path
+from typing import Iterable, Iterator
 
 from exosmc.experiments.campaign.definition import MAX_RUNS, Campaign
 from exosmc.experiments.campaign.executors import open_executor
@@ -144,24 +146,34 @@ def _difference(stored: Campaign, asked: Campaign) -> str:
     return "different " + ", ".join(words[k] for k in differ)
 
 
-def missing(store: CampaignStore, campaign: Campaign, runs: int) -> list[tuple[int, list[str]]]:
-    """Each run with a controller not yet stored, and those controllers (references)."""
-    done = store.done()
+#: Runs looked up in the store at a time while the missing ones are listed.
+BLOCK = 4096
+
+
+def missing(store: CampaignStore, campaign: Campaign, runs: int) -> Iterator[tuple[int, list[str]]]:
+    """Each run with a controller not yet stored, and those controllers (references), in run
+    order, as a stream: the store is read :data:`BLOCK` runs at a time, so that a campaign of
+    millions of runs starts without listing them all (the driver's memory does not grow with
+    ``--runs``)."""
     refs = list(zip(campaign.controllers, campaign.names))
-    out = []
-    for run in range(runs):
-        todo = [ref for ref, name in refs if (run, name) not in done]
-        if todo:
-            out.append((run, todo))
-    return out
+    for start in range(0, runs, BLOCK):
+        done = store.done(start, min(start + BLOCK, runs))
+        for run in range(start, min(start + BLOCK, runs)):
+            todo = [ref for ref, name in refs if (run, name) not in done]
+            if todo:
+                yield run, todo
 
 
-def shares(todo: list, batch: int | None, workers: int) -> list[list]:
-    """``todo`` cut into shares of ``batch`` runs (None: enough shares to keep every worker busy,
-    at most :data:`MAX_BATCH` runs each)."""
+def shares(todo: Iterable, batch: int | None, workers: int, count: int | None = None) -> Iterator[list]:
+    """``todo`` cut into shares of ``batch`` runs, as a stream (None: enough shares to keep every
+    worker busy, at most :data:`MAX_BATCH` runs each; ``count``: how many runs ``todo`` holds, if it
+    is a stream)."""
     if batch is None:
-        batch = max(1, min(MAX_BATCH, math.ceil(len(todo) / (4 * max(workers, 1)))))
-    return [todo[i:i + batch] for i in range(0, len(todo), batch)]
+        count = len(todo) if count is None else count
+        batch = max(1, min(MAX_BATCH, math.ceil(count / (4 * max(workers, 1)))))
+    items = iter(todo)
+    while share := list(itertools.islice(items, batch)):
+        yield share
 
 
 def repeat_run(campaign: Campaign, run: int) -> list[dict]:
@@ -241,14 +253,15 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
             write_text(out / INCOMPLETE, json.dumps({
                 "complete": False, "reason": f"running (process {os.getpid()}), or stopped before its end",
                 "continue": f"exosmc campaign --resume --out {out}"}, indent=2) + "\n")
-            todo = missing(store, campaign, runs)
-            total = sum(len(refs) for _, refs in todo)
+            total = runs * len(campaign.controllers) - store.counts(below=runs)[0]  # rows to run now
             record = campaign.record()
             described = "nothing to run"
-            if todo:
+            if total:
                 with open_executor(workers, scheduler=scheduler, cluster=cluster, host=host) as (executor, described,
                                                                                                   slots):
-                    _drive(executor, record, shares(todo, campaign.batch, slots), store, slots, total,
+                    todo = missing(store, campaign, runs)
+                    count = math.ceil(total / len(campaign.controllers))  # about the runs with rows missing
+                    _drive(executor, record, shares(todo, campaign.batch, slots, count), store, slots, total,
                            runs * len(campaign.controllers), progress)
             stored, failed = store.counts()
         finally:
@@ -276,11 +289,13 @@ def check_configuration(campaign: Campaign) -> None:
     prepared(campaign.record())
 
 
-def _drive(executor, record: dict, batches: list, store: CampaignStore, workers: int, total: int, whole: int,
+def _drive(executor, record: dict, batches: Iterable, store: CampaignStore, workers: int, total: int, whole: int,
            progress) -> None:
-    """Keep a few shares per worker in flight; commit each as it returns."""
+    """Keep a few shares per worker in flight, taken from the stream ``batches`` as they are sent;
+    commit each as it returns."""
     window = 2 * max(workers, 1) + 1
-    pending = list(reversed(batches))
+    upcoming = iter(batches)
+    pending = [share] if (share := next(upcoming, None)) is not None else []
     running: set = set()
     stored, failed = store.counts()
     done = 0
@@ -296,6 +311,8 @@ def _drive(executor, record: dict, batches: list, store: CampaignStore, workers:
         while pending or running:
             while pending and len(running) < window:
                 running.add(executor.submit(run_share, record, pending.pop()))
+                if (share := next(upcoming, None)) is not None:
+                    pending.append(share)
             finished, running = wait_any(running)  # a safe point for a flagged Ctrl-C
             for future in finished:
                 try:

@@ -198,13 +198,17 @@ class CampaignStore:
             raise StoreError(f"{self.path}: cannot store {len(rows)} rows ({error}); every share stored before is "
                              "kept; continue with --resume once it can be written") from None
 
-    def done(self) -> set[tuple[int, str]]:
-        """Every stored (run, controller)."""
-        return set(self._db.execute("SELECT run, controller FROM rows"))
+    def done(self, first: int = 0, last: int | None = None) -> set[tuple[int, str]]:
+        """Every stored (run, controller) with ``first <= run < last`` (None: to the end)."""
+        if last is None:
+            return set(self._db.execute("SELECT run, controller FROM rows WHERE run >= ?", (first,)))
+        return set(self._db.execute("SELECT run, controller FROM rows WHERE run >= ? AND run < ?", (first, last)))
 
-    def counts(self) -> tuple[int, int]:
-        """(rows stored, rows whose status is not ``ok``)."""
-        total, failed = self._db.execute("SELECT COUNT(*), COALESCE(SUM(status != 'ok'), 0) FROM rows").fetchone()
+    def counts(self, below: int | None = None) -> tuple[int, int]:
+        """(rows stored, rows whose status is not ``ok``), of the runs below ``below`` (None: all)."""
+        where, args = ("", ()) if below is None else (" WHERE run < ?", (below,))
+        total, failed = self._db.execute(f"SELECT COUNT(*), COALESCE(SUM(status != 'ok'), 0) FROM rows{where}",
+                                         args).fetchone()
         return int(total), int(failed)
 
     def rows(self, order: tuple = (), run: int | None = None) -> list[dict]:

@@ -70,7 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = _Parser(prog="exosmc", description="Robust control of the ETS-MARSE exoskeleton: the PEDS 2023 "
                      "PPF-FTSMC, its comparison SMC, and the paper's experiment.",
-                     epilog="Exit status: 0 done; 1 a run diverged (written, and marked in every table); 2 a user "
+                     epilog="Exit status: 0 done; 1 a run diverged or a component failed (written, and marked in every "
+                            "table); 2 a user "
                             "error (one line); 130 / 143 interrupted (finished work kept in <out>.incomplete).")
     from exosmc import __version__
 

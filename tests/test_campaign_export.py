@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import re
 
 import numpy as np
@@ -326,3 +327,40 @@ def test_the_export_of_5000_rows_writes_every_file(tmp_path, campaign):
     assert {"read rows", "runs.csv", "fig_mse_ecdf.png", "summary.json", "report.html"} <= set(timings)
     assert json.loads((out / "summary.json").read_text())["rows"] == 5000
     assert not list(out.glob(".*tmp*"))  # every file written whole: no temporary left
+
+
+def test_figures_drawn_in_two_processes_are_the_same_files_as_in_one(tmp_path, campaign, monkeypatch):
+    """The export draws every other figure in a forked process (two cores): the same bytes as all
+    of them drawn here, one after the other."""
+    from exosmc.experiments.campaign import export
+
+    rows = synthetic_rows(campaign, 300, seed=9)
+    outs = {}
+    for way, threshold in (("serial", 10**6), ("parallel", 1)):
+        monkeypatch.setattr(export, "PARALLEL_FIGURES", threshold)
+        monkeypatch.setattr(export.os, "cpu_count", lambda: 2)
+        (tmp_path / way).mkdir()
+        outs[way] = stored(tmp_path / way, campaign, rows, 300)
+        export_campaign(outs[way])
+    figures = sorted(p.name for p in outs["serial"].glob("*.png"))
+    assert len(figures) == 2 + len(campaign.distributions)
+    for name in figures:
+        assert (outs["parallel"] / name).read_bytes() == (outs["serial"] / name).read_bytes(), name
+
+
+def test_a_second_figure_process_that_fails_leaves_its_figures_to_this_one(tmp_path, monkeypatch):
+    from exosmc.experiments.campaign.export import draw_figures
+
+    parent = os.getpid()
+
+    def job(i):
+        def draw():
+            if os.getpid() != parent:
+                raise RuntimeError("the second process fails")
+            (tmp_path / f"{i}.txt").write_text(str(i))
+        return f"{i}.txt", draw
+
+    timings: dict = {}
+    draw_figures([job(i) for i in range(6)], timings)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{i}.txt" for i in range(6)]
+    assert "figures of the second process (waited for)" in timings

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import contextlib
 import json
+import multiprocessing
+import os
 import re
 import time
 from pathlib import Path
@@ -23,6 +25,7 @@ from exosmc.experiments.compare import csv_columns
 from exosmc.experiments.config import Config
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.versions import versions
+from exosmc.interrupts import POLL, checkpoint
 from exosmc.files import INCOMPLETE, atomic_path, clear_marker, mark_complete, write_text
 from exosmc.metrics import CampaignColumns, campaign_rates
 from exosmc.plots import plot_mse_ecdf, plot_rates
@@ -194,6 +197,52 @@ def _phase(timings: dict | None, name: str):
             timings[name] = timings.get(name, 0.0) + time.perf_counter() - start
 
 
+#: Figures drawn in a second process when there are at least this many and two cores.
+PARALLEL_FIGURES = 4
+
+
+def draw_figures(jobs: list, timings: dict | None = None) -> None:
+    """Draw each figure of ``jobs`` ((file name, draw) pairs, independent of one another).
+
+    A figure costs matplotlib about 0.3-0.7 s whatever the rows (layout, ticks, text), most of a
+    small campaign's export: on a machine of two cores or more, every other figure is drawn by a
+    forked process, the same code on the same rows (the same pixels), while this one draws the
+    rest. Each file appears whole or not at all either way; if the second process fails, its
+    figures are drawn here (so that the error, if any, is this process's)."""
+    if len(jobs) < PARALLEL_FIGURES or (os.cpu_count() or 1) < 2:
+        for name, draw in jobs:
+            with _phase(timings, name):
+                draw()
+        return
+    mine, theirs = jobs[0::2], jobs[1::2]
+    helper = multiprocessing.get_context("fork").Process(target=_draw_and_exit, args=(theirs,), daemon=True)
+    helper.start()
+    try:
+        for name, draw in mine:
+            with _phase(timings, name):
+                draw()
+        with _phase(timings, "figures of the second process (waited for)"):
+            while helper.is_alive():
+                helper.join(timeout=POLL)
+                checkpoint()  # a Ctrl-C is taken here too
+    except BaseException:
+        helper.terminate()
+        helper.join()
+        raise
+    if helper.exitcode != 0:
+        for name, draw in theirs:
+            with _phase(timings, name):
+                draw()
+
+
+def _draw_and_exit(jobs: list) -> None:
+    try:
+        for _, draw in jobs:
+            draw()
+    except BaseException:  # noqa: BLE001 - quietly: the driver draws these again and says what fails
+        os._exit(1)
+
+
 def export_campaign(out, *, timings: dict | None = None) -> list[str]:
     """Write the export of the campaign in ``out`` (see the module docstring); returns the files written.
 
@@ -225,19 +274,17 @@ def export_campaign(out, *, timings: dict | None = None) -> list[str]:
                "fig_rates.png": "Success rate (runs that went to their end) and funnel-exit rate of each "
                                 "controller, with 95 % Wilson intervals."}
     if rows:
-        with _phase(timings, "fig_mse_ecdf.png"):
-            plot_mse_ecdf(rows, out / "fig_mse_ecdf.png")
-        with _phase(timings, "fig_rates.png"):
-            plot_rates(rows, out / "fig_rates.png")
+        jobs = [("fig_mse_ecdf.png", lambda: plot_mse_ecdf(rows, out / "fig_mse_ecdf.png")),
+                ("fig_rates.png", lambda: plot_rates(rows, out / "fig_rates.png"))]
         against = MseAgainst(rows)  # one figure, drawn against each parameter in turn
         for dist in campaign.distributions:
             name = f"fig_mse_vs_{_slug(dist.key)}.png"
             unit = key_spec(dist.key).unit
             label = dist.key + (" (factor)" if dist.apply == "scale" else f" ({unit})" if unit else "") + (
                 ", largest |.| over joints" if dist.joints else "")
-            with _phase(timings, name):
-                against.plot(dist.key, out / name, label=label)
+            jobs.append((name, lambda key=dist.key, name=name, label=label: against.plot(key, out / name, label=label)))
             figures[name] = f"Workspace MSE against {label}; ticks at the bottom: runs that did not go to their end."
+        draw_figures(jobs, timings)
     else:
         figures = {}
     files += [out / f for f in figures]

@@ -72,13 +72,17 @@ def actuate_kernel(table, jitter, faults, k, t, state, command, limit, saturated
         constant = table[1, i]
         lagging = constant > 0.0 and k > 0
         torque = state[delay + 2, i] if lagging else value
+        # the lag's decay over half a substep and a whole one, the same at every substep
+        # (exp(-0 / T) = 1 at a substep's start)
+        half = math.exp(-(0.5 * h) / constant) if lagging else 1.0
+        whole = math.exp(-h / constant) if lagging else 1.0
         total = 0.0
         for j in range(substeps):
             target = previous if j < late else value
             for m in range(3):
                 if lagging:
-                    elapsed = 0.0 if m == 0 else (0.5 * h if m == 1 else h)
-                    stage = target + (torque - target) * math.exp(-elapsed / constant)
+                    decay = 1.0 if m == 0 else (half if m == 1 else whole)
+                    stage = target + (torque - target) * decay
                 else:
                     stage = target
                 stage_out[j, m, i] = stage

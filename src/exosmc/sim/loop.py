@@ -20,7 +20,7 @@ import numpy as np
 
 from exosmc.control.contract import HasCounters, HasFunnel
 from exosmc.control.kernel import HasKernel
-from exosmc.failures import ComponentError, calling
+from exosmc.failures import calling
 from exosmc.schema import OptionError, plain, to_table
 from exosmc.sim import closed_loop
 from exosmc.sim.actuators import DeviceActuator
@@ -116,6 +116,10 @@ def simulate(plant, controller, task, dt: float = 1e-3, substeps: int = 1, torqu
     ------
     SimulationDiverged
         With the time, joints and partial result, when ``on_divergence="raise"``.
+    exosmc.ComponentError
+        When a component's Python code raised or returned what it must not, naming it and the
+        time; with the partial result (``.partial``, status ``"error"``) when ``on_divergence="raise"``
+        (with ``"return"`` that Result is returned), without one if it failed before the first sample.
     ValueError
         For an out-of-range option or an initial error outside the funnel.
     """

@@ -107,7 +107,10 @@ def open_executor(workers: int = 1, *, scheduler: str | None = None, cluster: st
             with _interrupts_ignored():  # the workers start ignoring Ctrl-C: it is this process's to handle
                 local = stack.enter_context(distributed.LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True, host=host, dashboard_address=None,
-                    silence_logs=logging.ERROR))
+                    # CRITICAL: on a Ctrl-C the scheduler may close before a worker's last heartbeat,
+                    # which Dask logs at ERROR with a traceback; a share's real failure reaches the
+                    # campaign through its future, and is said there in one line
+                    silence_logs=logging.CRITICAL))
             client = stack.enter_context(distributed.Client(local, set_as_default=False))
             where = f"a local Dask cluster of {workers} workers on {host}"
         executor = client.get_executor(pure=False)

@@ -1,7 +1,8 @@
 """Every built-in controller on ``nominal``, ``paper`` and ``device`` equals the golden runs of
-``tests/golden.py`` (written by the closed loop before its one-loop-body redesign): the joint
-trajectory to 1e-10 rad (a library update may move the last bits, nothing more), the status and
-stop time exactly, every metric to a relative 1e-8."""
+``tests/golden.py`` (written by the closed loop before its one-loop-body redesign), along the
+pinned joint reference: the joint trajectory to 1e-10 rad (a library update may move the last
+bits, nothing more), the status and stop time exactly, every metric to a relative 1e-8. The task's
+own fit on this machine equals the pinned reference to its rounding (why it is pinned: golden.py)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import math
 import numpy as np
 import pytest
 from conftest import each_task_solved_once
-from golden import ARRAYS, METRICS, golden_runs, summarise
+from golden import ARRAYS, METRICS, REFERENCE, golden_runs, pinned, summarise, task_splines
 
 
 @pytest.fixture(scope="module")
@@ -24,6 +25,26 @@ def runs():
 def golden():
     with np.load(ARRAYS) as arrays:
         return dict(arrays), json.loads(METRICS.read_text())
+
+
+def test_the_task_fits_the_pinned_reference_to_its_rounding():
+    from exosmc.experiments.config import Config, build
+
+    task = build(Config().replace(seed=2023)).task
+    with np.load(REFERENCE) as stored:
+        reference = dict(stored)
+    fitted = task_splines(task)
+    assert sorted(fitted) == sorted(reference)
+    for key, value in reference.items():
+        if key.startswith("knots/"):  # node times from linspace: the same bits on any CPU
+            np.testing.assert_array_equal(fitted[key], value, err_msg=key)
+        else:  # seen: 7e-15 rad between AVX2 and AVX-512 kernels
+            np.testing.assert_allclose(fitted[key], value, rtol=0, atol=1e-12, err_msg=key)
+    t = np.linspace(0.0, task.duration, 8001)
+    # per quantity, a thousand times what the two kernels' fits were seen to differ by
+    for order, (here, there, atol) in enumerate(zip(task.reference(t), pinned(task, reference).reference(t),
+                                                    (3e-12, 1e-9, 4e-7))):
+        np.testing.assert_allclose(here, there, rtol=0, atol=atol, err_msg=f"derivative {order}")
 
 
 def test_every_golden_run_is_there(runs, golden):

@@ -16,7 +16,7 @@ import warnings
 from pathlib import Path
 
 from exosmc import interrupts
-from exosmc.cli.progress import ProgressBar
+from exosmc.cli.progress import ProgressBar, stopped
 from exosmc.interrupts import Terminated
 
 EXIT_USER_ERROR = 2
@@ -140,6 +140,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--export", action="store_true", help="only write the export of the campaign in --out")
     p.add_argument("--out", type=Path, required=True, help="campaign directory")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    from exosmc.cli.tune import add_tune_parser
+
+    add_tune_parser(sub, refs, SCENARIOS, UserError, _name_list)
 
     p = sub.add_parser("export", help="write the robot as URDF or MJCF")
     p.add_argument("format", choices=("urdf", "mjcf"))
@@ -429,11 +433,8 @@ def cmd_campaign(args) -> int:
                                scheduler=args.scheduler, cluster=args.cluster, host=args.host, progress=bar,
                                accept_changes=args.accept_changes)
     except (KeyboardInterrupt, Terminated) as stop:
-        bar.close()
-        said = "interrupted" if isinstance(stop, KeyboardInterrupt) else "terminated"
-        print(f"exosmc: {said}; every finished share is stored in {out / 'campaign.sqlite'}; continue with "
-              f"exosmc campaign --resume --out {args.out}", file=sys.stderr)
-        return 130 if isinstance(stop, KeyboardInterrupt) else 143
+        return stopped(bar, stop, f"every finished share is stored in {out / 'campaign.sqlite'}",
+                       f"exosmc campaign --resume --out {args.out}")
     bar.close()
     _print_campaign(out, summary)
     return 0
@@ -475,8 +476,14 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_tune(args) -> int:
+    from exosmc.cli.tune import cmd_tune as run
+
+    return run(args)
+
+
 COMMANDS = {"simulate": cmd_simulate, "paper": cmd_paper, "sweep": cmd_sweep, "compare": cmd_compare,
-            "campaign": cmd_campaign, "export": cmd_export}
+            "campaign": cmd_campaign, "tune": cmd_tune, "export": cmd_export}
 
 
 def _flag_interrupts(hook):
@@ -501,7 +508,12 @@ def _campaign_errors() -> tuple:
         return ()
     from exosmc.experiments.campaign import CampaignError, MissingExtra, StoreError
 
-    return CampaignError, MissingExtra, StoreError
+    found = (CampaignError, MissingExtra, StoreError)
+    if "exosmc.experiments.tune" in sys.modules:
+        from exosmc.experiments.tune import TuneError
+
+        found += (TuneError,)
+    return found
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:

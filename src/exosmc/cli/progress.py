@@ -57,3 +57,12 @@ class ProgressBar:
         if self.tty and self._label is not None:
             self.stream.write("\n")
             self.stream.flush()
+
+
+def stopped(bar: "ProgressBar", stop: BaseException, kept: str, resume: str) -> int:
+    """After a Ctrl-C or SIGTERM stopped a resumable command: the bar closed, one line saying what
+    is kept and how to go on, and the exit status (130 or 143)."""
+    bar.close()
+    said = "interrupted" if isinstance(stop, KeyboardInterrupt) else "terminated"
+    print(f"exosmc: {said}; {kept}; continue with {resume}", file=sys.stderr)
+    return 130 if isinstance(stop, KeyboardInterrupt) else 143

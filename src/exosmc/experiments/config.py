@@ -426,10 +426,11 @@ class Setup:
             raise ConfigError(f"controller.{error}") from None
 
 
-def build(config: Config, controllers=(), progress=None) -> Setup:
+def build(config: Config, controllers=(), progress=None, task=None) -> Setup:
     """Build a :class:`Setup`; every built-in controller and each of ``controllers`` (names or
     references) is built once, so that bad gains are refused before any run starts.
-    ``progress(label, done, total)`` follows the task's inverse kinematics.
+    ``progress(label, done, total)`` follows the task's inverse kinematics; ``task``: the task of
+    this config's robot and ``[task]`` options, solved before by the caller (None: solved here).
 
     Raises
     ------
@@ -448,8 +449,9 @@ def build(config: Config, controllers=(), progress=None) -> Setup:
     plant = build_plant(config, robot)
     try:
         follow = None if progress is None else (lambda done, total: progress("inverse kinematics", done, total))
-        task = RectangleTask(robot, progress=follow,
-                             **{k: v for k, v in to_table(config.task).items() if v is not None})
+        if task is None:
+            task = RectangleTask(robot, progress=follow,
+                                 **{k: v for k, v in to_table(config.task).items() if v is not None})
     except ValueError as error:
         raise ConfigError(str(error)) from None
     try:  # the faults against the run's length, and the drives' timing against the sample period

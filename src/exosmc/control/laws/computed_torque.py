@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from exosmc.control.contract import register
-from exosmc.control.gains import gain, resolve_gains
+from exosmc.control.gains import gain, resolve_gains, search
 from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
 from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
@@ -44,8 +44,10 @@ class ComputedTorquePD(CompiledLaw):
     color = "#009e73"  # bluish green
     rank = 2
     declared_gains = (
-        gain("kp", 400.0, unit="1/s^2", doc="stiffness (natural frequency 20 rad/s)"),
-        gain("kd", 40.0, unit="1/s", doc="damping (critically damped with kp = 400)"),
+        gain("kp", 400.0, unit="1/s^2", doc="stiffness (natural frequency 20 rad/s)",
+             search=search(25.0, 1e4, "natural frequency from 5 to 100 rad/s: from a loop slower than the task to a tenth of the 1 kHz sampling")),
+        gain("kd", 40.0, unit="1/s", doc="damping (critically damped with kp = 400)",
+             search=search(5.0, 400.0, "2 zeta omega from 5 to 400 1/s: underdamped at the lowest stiffness to twice critical at the highest")),
     )
     law = computed_torque_law
 

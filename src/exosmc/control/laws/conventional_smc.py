@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from exosmc.control.contract import register
-from exosmc.control.gains import gain, resolve_gains
+from exosmc.control.gains import gain, resolve_gains, search
 from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
 from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
@@ -52,8 +52,10 @@ class ConventionalSMC(CompiledLaw):
     color = "#d55e00"  # vermilion
     rank = 1
     declared_gains = (
-        gain("M", 0.1, low_open=False, unit="rad/s^2", doc="switching gain (paper eq. 29)"),
-        gain("beta", 20.0, unit="1/s", doc="sliding-surface slope (paper eq. 29)"),
+        gain("M", 0.1, low_open=False, unit="rad/s^2", doc="switching gain (paper eq. 29)",
+             search=search(0.0, 10.0, "0 (no switching) to 10 rad/s^2, a hundred times the paper's 0.1, where the sign term alone saturates the drives", log=False)),
+        gain("beta", 20.0, unit="1/s", doc="sliding-surface slope (paper eq. 29)",
+             search=search(1.0, 1000.0, "from 1 1/s (slower than the task) to 1/Ts = 1000 1/s at 1 kHz sampling")),
     )
     law = conventional_smc_law
     signal_names = ("sigma",)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 
 from exosmc.control.contract import register
-from exosmc.control.gains import gain, resolve_gains
+from exosmc.control.gains import REACHING, SLOPE, gain, resolve_gains, search
 from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
 from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
@@ -38,9 +38,11 @@ _FIXED = "fixed, not searched by the tuning rule (see exosmc.experiments.tuning)
 
 #: The gains; the kernel's table rows follow this order.
 GAINS = (
-    gain("Lambda", 100.0, unit="1/s", doc=f"sliding-surface slope, s = de + Lambda e; {_TUNED}"),
+    gain("Lambda", 100.0, unit="1/s", doc=f"sliding-surface slope, s = de + Lambda e; {_TUNED}",
+         search=search(5.0, 1000.0, SLOPE)),
     gain("K", 0.3, low_open=False, unit="rad/s^2",
-         doc=f"reaching gain on the surface (K / delta_0 far from it); {_TUNED}"),
+         doc=f"reaching gain on the surface (K / delta_0 far from it); {_TUNED}",
+         search=search(0.0, 10.0, REACHING, log=False)),
     gain("delta_0", 0.5, high=1.0, doc=f"N(s) far from the surface, 0 < delta_0 < 1; {_FIXED}"),
     gain("alpha", 20.0, unit="(s/rad)^p",
          doc=f"rate of N(s) = delta_0 + (1 - delta_0) exp(-alpha |s|^p); {_FIXED}"),

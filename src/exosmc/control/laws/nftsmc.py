@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from exosmc.control.contract import register
-from exosmc.control.gains import GainError, gain, resolve_gains
+from exosmc.control.gains import GainError, gain, resolve_gains, search
 from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
 from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
@@ -44,8 +44,10 @@ GAINS = (
     gain("k2", 0.05, unit="rad^(1-lambda_2) s^lambda_2", doc=f"weight of sig^lambda_2(de) in s; {_FIXED}"),
     gain("lambda_1", 2.0, low=1.0, doc=f"exponent of e in s, > lambda_2; {_FIXED}"),
     gain("lambda_2", 1.5, low=1.0, high=2.0, doc=f"exponent of de in s, 1 < lambda_2 < 2; {_FIXED}"),
-    gain("K1", 100.0, unit="1/s^2", doc=f"linear reaching gain; {_TUNED}"),
-    gain("K2", 100.0, unit="rad^(1-rho)/s^2", doc=f"terminal reaching gain; {_TUNED}"),
+    gain("K1", 100.0, unit="1/s^2", doc=f"linear reaching gain; {_TUNED}",
+         search=search(1.0, 1000.0, "a reaching gain from 1 to 1000, a tenth to ten times the tuning rule's 100, where the reaching term alone saturates the drives")),
+    gain("K2", 100.0, unit="rad^(1-rho)/s^2", doc=f"terminal reaching gain; {_TUNED}",
+         search=search(1.0, 1000.0, "a reaching gain from 1 to 1000, a tenth to ten times the tuning rule's 100, where the reaching term alone saturates the drives")),
     gain("rho", 0.5, high=1.0, doc=f"exponent of the terminal reaching term, 0 < rho < 1; {_FIXED}"),
 )
 

@@ -39,29 +39,42 @@ import numpy as np
 
 from exosmc.checks import finite_time
 from exosmc.control.contract import register
-from exosmc.control.gains import GainError, gain, resolve_gains
+from exosmc.control.gains import SLOPE, GainError, gain, resolve_gains, search
 from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
 from exosmc.jit import compile_kernel
 from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
 
-#: The gains, defaults from paper eq. (27); the kernel's table rows follow ppf_kernel.GAIN_ORDER.
+_REACHING = ("a reaching gain of (22), from a tenth of the paper's 1 to a hundred times it, where the reaching law "
+             "alone saturates the drives")
+
+#: The gains, defaults from paper eq. (27); the kernel's table rows follow ppf_kernel.GAIN_ORDER. The exponents,
+#: mu, delta and the margin are not searched: they shape the law's structure, and (26)'s proof holds for them as set.
 GAINS = (
-    gain("k", 150.0, unit="1/s", doc="linear term of the sliding surface (12)"),
-    gain("lambda", 100.0, unit="1/s", doc="terminal term of the sliding surface (12)"),
-    gain("phi_f", 0.01, unit="rad", doc="final funnel half-width, times delta (7)"),
-    gain("phi_0", 0.1, unit="rad", doc="initial funnel half-width, times delta (7)"),
+    gain("k", 150.0, unit="1/s", doc="linear term of the sliding surface (12)",
+         search=search(5.0, 1000.0, SLOPE)),
+    gain("lambda", 100.0, unit="1/s", doc="terminal term of the sliding surface (12)",
+         search=search(5.0, 1000.0, SLOPE)),
+    gain("phi_f", 0.01, unit="rad", doc="final funnel half-width, times delta (7)",
+         search=search(0.002, 0.05, "from 2 mrad, a few encoder steps and the noise of the device's sensors, to 0.05 rad, the bottom of phi_0's range (phi_0 > phi_f always)")),
+    gain("phi_0", 0.1, unit="rad", doc="initial funnel half-width, times delta (7)",
+         search=search(0.05, 0.5, "from 0.05 rad, the top of phi_f's range, to 0.5 rad, beyond which the funnel no longer bounds a start error of a few degrees")),
     gain("delta", 1.0, high=1.0, high_open=False, doc="funnel scale (10)"),
-    gain("alpha", 2.0, unit="1/s", doc="funnel convergence rate (7)"),
+    gain("alpha", 2.0, unit="1/s", doc="funnel convergence rate (7)",
+         search=search(0.2, 20.0, "the funnel's time constant from 5 s (most of the lap) down to 50 ms (faster than the drives' bandwidth lets the error follow)")),
     gain("mu", 0.3, doc="saturation level of the terminal term's derivative (20)"),
     gain("gamma_u", 0.2, doc="exponent above 1 for |eps| > 1 (13)"),
     gain("gamma_l", 0.4, high=0.5, doc="exponent below 1 for |eps| <= 1 (13)"),
     gain("nu_1", 1.7, low=1.0, doc="exponent of the fast reaching term (22)"),
     gain("nu_2", 0.7, low=0.5, high=1.0, doc="exponent of the finite-time reaching term (22)"),
-    gain("beta_1", 1.0, low_open=False, unit="1/s", doc="linear reaching gain (22)"),
-    gain("beta_2", 1.0, low_open=False, doc="fast reaching gain (22)"),
-    gain("beta_3", 1.0, low_open=False, doc="finite-time reaching gain (22)"),
-    gain("beta_4", 0.3, doc="switching gain, stability condition (26)"),
+    gain("beta_1", 1.0, low_open=False, unit="1/s", doc="linear reaching gain (22)",
+         search=search(0.1, 100.0, _REACHING)),
+    gain("beta_2", 1.0, low_open=False, doc="fast reaching gain (22)",
+         search=search(0.1, 100.0, _REACHING)),
+    gain("beta_3", 1.0, low_open=False, doc="finite-time reaching gain (22)",
+         search=search(0.1, 100.0, _REACHING)),
+    gain("beta_4", 0.3, doc="switching gain, stability condition (26)",
+         search=search(0.01, 10.0, "from 0.01, a tenth of what the stability condition (26) asks on the paper's bounds, to 10, where its chattering saturates the drives")),
     # Not in the paper: outside the funnel the transform is evaluated at the error clipped to
     # (1 - funnel_margin) delta phi, so torques stay finite (spec point 2).
     gain("funnel_margin", 0.001, high=0.5, doc="clipping margin outside the funnel (not in the paper)"),

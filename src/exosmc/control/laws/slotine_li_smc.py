@@ -47,7 +47,7 @@ from __future__ import annotations
 import math
 
 from exosmc.control.contract import register
-from exosmc.control.gains import gain, resolve_gains
+from exosmc.control.gains import SLOPE, gain, resolve_gains, search
 from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
 from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
@@ -57,9 +57,12 @@ _FIXED = "fixed, not searched by the tuning rule (see exosmc.experiments.tuning)
 
 #: The gains; the kernel's table rows follow this order.
 GAINS = (
-    gain("Lambda", 100.0, unit="1/s", doc=f"sliding-surface slope, dq_r = dq_d - Lambda e; {_TUNED}"),
-    gain("K", 1.0, low_open=False, unit="N m", doc=f"switching torque, per joint (scale with D_ii); {_TUNED}"),
-    gain("Phi", 0.1, low_open=False, unit="rad/s", doc=f"boundary-layer width of sat(s / Phi), 0: sign(s); {_FIXED}"),
+    gain("Lambda", 100.0, unit="1/s", doc=f"sliding-surface slope, dq_r = dq_d - Lambda e; {_TUNED}",
+          search=search(5.0, 1000.0, SLOPE)),
+    gain("K", 1.0, low_open=False, unit="N m", doc=f"switching torque, per joint (scale with D_ii); {_TUNED}",
+          search=search(0.0, 30.0, "0 (no switching) to 30 N m, about the drives' continuous torque", log=False)),
+    gain("Phi", 0.1, low_open=False, unit="rad/s", doc=f"boundary-layer width of sat(s / Phi), 0: sign(s); {_FIXED}",
+          search=search(0.0, 1.0, "0 (sign) to 1 rad/s, beyond which the layer holds the whole error of a lap", log=False)),
 )
 
 #: 1 / (2 sqrt 2): u1 = (dq + dq_r) / (2 sqrt 2) in the polarisation (module docstring).

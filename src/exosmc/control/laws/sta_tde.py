@@ -71,7 +71,7 @@ import math
 import numpy as np
 
 from exosmc.control.contract import register
-from exosmc.control.gains import Gain, GainError, gain, resolve_gains
+from exosmc.control.gains import SLOPE, Gain, GainError, gain, resolve_gains, search
 from exosmc.control.kernel import LAW_VECTORS, CompiledLaw, compile_law
 from exosmc.model import rbd_kernels
 from exosmc.model.robot import Robot
@@ -88,15 +88,19 @@ GAINS = (
          Spec("numbers", 0.0, None, True, True, "kg m^2",
               "constant diagonal inertia of the TDE; 0.5 x min D0_ii over the joint box (rule in the docstring)")),
     gain("Lambda", 100.0, unit="1/s",
-         doc="sliding-surface slope; set by the tuning rule of exosmc.experiments.tuning (see README)"),
+         doc="sliding-surface slope; set by the tuning rule of exosmc.experiments.tuning (see README)",
+         search=search(5.0, 1000.0, SLOPE)),
     gain("k1", 4.743416490252569, unit="rad^(1/2)/s^(3/2)",
          doc="STA proportional gain, Levant's 1.5 sqrt(C) with C = 10 rad/s^3 set by the tuning rule of "
-             "exosmc.experiments.tuning (see README)"),
+             "exosmc.experiments.tuning (see README)",
+         search=search(0.5, 50.0, "1.5 sqrt(C) for C from 0.1 to 1000 rad/s^3, the bound on the estimation error's rate")),
     gain("k2", 11.0, unit="rad/s^3",
          doc="STA integral gain, Levant's 1.1 C with C = 10 rad/s^3 set by the tuning rule of "
-             "exosmc.experiments.tuning (see README)"),
+             "exosmc.experiments.tuning (see README)",
+         search=search(0.1, 1100.0, "1.1 C for C from 0.1 to 1000 rad/s^3, the range of k1")),
     gain("accel_cutoff", 0.0, low_open=False, unit="Hz",
-         doc="cut-off of the first-order low-pass on the double-differenced acceleration (0: off)"),
+         doc="cut-off of the first-order low-pass on the double-differenced acceleration (0: off)",
+         search=search(0.0, 200.0, "0 (off) to 200 Hz, below the 500-Hz Nyquist frequency of 1 kHz sampling", log=False)),
 )
 
 #: Rows of the signals table.

@@ -108,8 +108,9 @@ class Campaign:
 
     @classmethod
     def create(cls, *, seed: int, controllers, config: Path | None = None, scenario: str | None = None,
-               batch: int | None = None) -> "Campaign":
-        """A campaign from a config file (with its ``[campaign]`` table) and command-line choices.
+               batch: int | None = None, ignore: tuple = ()) -> "Campaign":
+        """A campaign from a config file (with its ``[campaign]`` table) and command-line choices;
+        the file's tables named in ``ignore`` are another command's (``[tune]``).
 
         Raises
         ------
@@ -117,6 +118,8 @@ class Campaign:
             For any bad key or value, naming it and what is allowed.
         """
         document, table = read_campaign_file(config)
+        for name in ignore:
+            document.pop(name, None)
         if scenario is not None:
             if scenario not in SCENARIOS:
                 raise ConfigError(f"--scenario: {scenario!r} is unknown (allowed: {', '.join(SCENARIOS)})")

@@ -254,15 +254,11 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
                 "complete": False, "reason": f"running (process {os.getpid()}), or stopped before its end",
                 "continue": f"exosmc campaign --resume --out {out}"}, indent=2) + "\n")
             total = runs * len(campaign.controllers) - store.counts(below=runs)[0]  # rows to run now
-            record = campaign.record()
             described = "nothing to run"
             if total:
                 with open_executor(workers, scheduler=scheduler, cluster=cluster, host=host) as (executor, described,
                                                                                                   slots):
-                    todo = missing(store, campaign, runs)
-                    count = math.ceil(total / len(campaign.controllers))  # about the runs with rows missing
-                    _drive(executor, record, shares(todo, campaign.batch, slots, count), store, slots, total,
-                           runs * len(campaign.controllers), progress)
+                    run_missing(executor, slots, store, campaign, runs, progress)
             stored, failed = store.counts()
         finally:
             store.close()
@@ -277,6 +273,18 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
                                     f"--export --out {out}") from None
     return {"runs": runs, "rows": stored, "failed": failed, "new": total, "wall_s": time.perf_counter() - started,
             "executor": described, "files": files}
+
+
+def run_missing(executor, slots: int, store: CampaignStore, campaign: Campaign, runs: int, progress=None) -> int:
+    """Run every (run, controller) of runs 0 .. ``runs`` - 1 not yet in ``store`` on ``executor``
+    (``slots`` workers), committing each share as it returns; returns how many rows it ran."""
+    total = runs * len(campaign.controllers) - store.counts(below=runs)[0]
+    if total:
+        todo = missing(store, campaign, runs)
+        count = math.ceil(total / len(campaign.controllers))  # about the runs with rows missing
+        _drive(executor, campaign.record(), shares(todo, campaign.batch, slots, count), store, slots, total,
+               runs * len(campaign.controllers), progress)
+    return total
 
 
 def check_configuration(campaign: Campaign) -> None:
@@ -330,5 +338,5 @@ def _drive(executor, record: dict, batches: Iterable, store: CampaignStore, work
             future.cancel()
 
 
-__all__ = ["CampaignError", "check_configuration", "export_stored", "missing", "open_campaign", "repeat_run", "run_campaign", "shares", "stored_campaign",
-           "stored_rows"]
+__all__ = ["CampaignError", "check_configuration", "export_stored", "missing", "open_campaign", "repeat_run", "run_campaign",
+           "run_missing", "shares", "stored_campaign", "stored_rows"]

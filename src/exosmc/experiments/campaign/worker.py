@@ -30,12 +30,14 @@ ROW_COLUMNS = ("run", "controller", "seed", "status", "mse_x", "mse_y", "mse_z",
                "torque_rms", "torque_peak", "chattering", "time_in_band", "funnel_exits", "stop_time",
                "stop_reason")
 
-_CACHE: dict = {}  # per process: the campaign and its base setup, so that the task's IK runs once
+_CACHE: dict = {}  # per process: the campaign and its base setup
+_TASKS: dict = {}  # per process: the task of each robot and [task] table, so that its IK runs once
 
 
 def prepared(record: dict) -> tuple[Campaign, Setup]:
     """The campaign of ``record`` and its base :class:`~exosmc.experiments.config.Setup` (robot,
-    task, gains), built once per process."""
+    task, gains), built once per process; campaigns that differ in anything but their robot and
+    task (the gains of a gain search's trials, say) share the task."""
     key = json.dumps(record, sort_keys=True)
     if key not in _CACHE:
         for ref in record["controllers"]:  # a worker loads controllers named by reference itself
@@ -45,8 +47,16 @@ def prepared(record: dict) -> tuple[Campaign, Setup]:
                      and c.controllers == campaign.controllers]
         if len(_CACHE) >= 4:
             _CACHE.clear()
-        _CACHE[key] = campaign, (same_task[0] if same_task else
-                                 build(Config.from_dict(campaign.document), controllers=campaign.controllers))
+        if same_task:
+            _CACHE[key] = campaign, same_task[0]
+        else:
+            task_key = json.dumps([campaign.document.get("robot"), campaign.document.get("task")], sort_keys=True)
+            setup = build(Config.from_dict(campaign.document), controllers=campaign.controllers,
+                          task=_TASKS.get(task_key))
+            _TASKS.setdefault(task_key, setup.task)
+            if len(_TASKS) > 4:
+                _TASKS.pop(next(iter(_TASKS)))
+            _CACHE[key] = campaign, setup
     return _CACHE[key]
 
 

@@ -191,10 +191,37 @@ def test_trial_0_and_the_pareto_trials_are_judged_again_on_held_out_runs(searche
         assert (searched / name).stat().st_size > 1000, name
 
 
+def test_the_readme_table_shows_the_defaults_and_the_recommended_point_on_the_held_out_runs(searched):
+    from exosmc.experiments.tune.table import held_out_table
+
+    lines = held_out_table(searched).splitlines()
+    rows = {int(r["trial"]): r for r in csv.DictReader(open(searched / "validation.csv"))}
+    picked = json.loads((searched / "summary.json").read_text())["controllers"]["conventional-smc"]["recommended"]
+    assert len(lines) == 4 and lines[2].startswith("| conventional-smc | defaults | 0 |")
+    assert lines[3].startswith(f"| conventional-smc | tuned | {picked['trial']} |")
+    finished = int(rows[picked["trial"]]["held_out_finished"])
+    assert f"| {100 * finished / HELD_OUT:.0f} % [" in lines[3]
+    assert f"{float(rows[0]['held_out_mse90']):.3g}" in lines[2]
+
+
 def test_validation_seeds_are_the_searchs_never():
     search = {run_seed(SEED, r) for r in range(10_000)}
     held_out = {run_seed(validation_seed(SEED), r) for r in range(10_000)}
     assert not search & held_out and validation_seed(SEED) != SEED
+
+
+def test_tpe_with_the_failure_rate_a_constraint_gives_the_same_trials_for_the_same_seed(config, tmp_path):
+    import optuna
+
+    tune = _tune(config, sampler="tpe", max_failure=0.5)
+    for where in ("a", "b"):
+        run_tune(tune, tmp_path / where, trials=4, workers=1)
+    assert trials_csv(tmp_path / "a") == trials_csv(tmp_path / "b")
+    study = optuna.load_study(study_name="conventional-smc", storage=f"sqlite:///{tmp_path / 'a' / 'study.sqlite'}")
+    assert len(study.directions) == 2  # the MSE and the chattering; the failure rate is the constraint
+    for trial in study.trials:
+        rate = trial.user_attrs["judged"]["failure_rate"]
+        assert trial.system_attrs["constraints"] == [rate - 0.5]
 
 
 def _trial_dirs(out: Path) -> int:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import warnings
 from pathlib import Path
 
 from exosmc.experiments.campaign.executors import open_executor
@@ -55,7 +56,10 @@ def make_sampler(tune: Tune, name: str, trial: int, trials: int):
     seed = sampler_seed(tune.campaign.seed, name, trial)
     if tune.sampler == "tpe":
         limit = tune.max_failure
-        return optuna.samplers.TPESampler(seed=seed, constraints_func=lambda t: [t.user_attrs[JUDGED]["failure_rate"] - limit])
+        with warnings.catch_warnings():  # Optuna 5 deprecates it for Trial.set_constraint, which 4 lacks (both kept)
+            warnings.filterwarnings("ignore", message=".*constraints_func.*", category=FutureWarning)
+            return optuna.samplers.TPESampler(seed=seed, constraints_func=lambda t: [
+                t.user_attrs[JUDGED]["failure_rate"] - limit])
     # a population of a tenth of the budget (4 .. 50): generations to learn from in a short search
     return optuna.samplers.NSGAIISampler(seed=seed, population_size=max(4, min(50, trials // 10)))
 

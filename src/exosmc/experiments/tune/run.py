@@ -148,11 +148,13 @@ def search(tune: Tune, ref: str, name: str, storage, trials: int, out: Path, exe
         judged.append((trial.number, found))
     every = study.get_trials(deepcopy=False)
     waiting = [t.number for t in every if t.state == TrialState.WAITING]
+    before = len(judged)  # the time left is estimated from the trials this process runs
     number = waiting[0] if waiting else len(every)  # the next trial's (this process is the study's one writer)
     while len(judged) < trials:
         checkpoint()
         if progress is not None:
-            progress(f"tune {name}", len(judged), trials, _note(judged, started, len(judged), trials))
+            progress(f"tune {name}", len(judged), trials, _note(judged, started, len(judged) - before,
+                                                                 trials - len(judged)))
         study.sampler = make_sampler(tune, name, number, trials)
         if number == 0 and not waiting:
             study.enqueue_trial(space.defaults())  # trial 0: the configuration's own gains
@@ -163,11 +165,11 @@ def search(tune: Tune, ref: str, name: str, storage, trials: int, out: Path, exe
         study.tell(trial, values)
         judged.append((trial.number, found))
     if progress is not None:
-        progress(f"tune {name}", trials, trials, _note(judged, started, trials, trials))
+        progress(f"tune {name}", trials, trials, _note(judged, started, 1, 0))
 
 
-def validate_trials(tune: Tune, ref: str, name: str, storage_url: str, held_out: int, out: Path, executor, slots: int,
-             progress=None) -> None:
+def validate_trials(tune: Tune, ref: str, name: str, storage_url: str, held_out: int, out: Path, executor,
+                    slots: int, progress=None) -> None:
     """Judge trial 0 and the Pareto trials of ``name`` (at most :data:`MAX_VALIDATED`, in the
     recommendation rule's order) again on ``held_out`` runs whose seeds the search never saw;
     their rows go to ``validation/<name>/<trial>/``."""
@@ -182,12 +184,13 @@ def validate_trials(tune: Tune, ref: str, name: str, storage_url: str, held_out:
         progress(f"validate {name}", len(chosen), len(chosen), "")
 
 
-def _note(judged: list, started: float, done: int, trials: int) -> str:
-    """The progress line's note: the best trial so far by the recommendation rule, and the time left."""
+def _note(judged: list, started: float, done_here: int, to_do: int) -> str:
+    """The progress line's note: the best trial so far by the recommendation rule, and the time
+    left (from the ``done_here`` trials this process ran since ``started``)."""
     if not judged:
         return ""
     number, best = min(judged, key=lambda j: (-j[1]["success_low"], j[1]["mse90"], j[1]["chattering90"], j[0]))
-    left = (time.perf_counter() - started) / max(done, 1) * (trials - done)
+    left = (time.perf_counter() - started) / max(done_here, 1) * to_do
     return (f"best so far: trial {number}, {100 * (1 - best['failure_rate']):.0f} % finish, 90 % MSE "
             f"{best['mse90']:.3g} m^2; {left:.0f} s left")
 

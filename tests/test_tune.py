@@ -133,6 +133,7 @@ def test_the_objectives_count_a_failed_run_as_its_penalty():
     assert found["mse90"] == pytest.approx(mse[3] + 0.6 * (mse[4] - mse[3]))
     assert found["chattering90"] == pytest.approx(CHATTERING_PENALTY)  # two penalties among five: the top 40 %
     assert found["torque_peak"] == 1e9 and (found["finished"], found["runs"]) == (3, 5)
+    assert found["mse_finished"] == pytest.approx(6e-6) and found["chattering_finished"] == 60.0  # medians of 3
     assert found["success_low"] == pytest.approx(0.2307, abs=1e-4)  # Wilson, 3 of 5: (0.6 + z^2/10 - z sqrt(0.048 + z^2/100)) / (1 + z^2/5), by hand
 
 

@@ -104,9 +104,14 @@ class Tune:
         """What a resumed search must share with the stored one, as JSON (everything)."""
         return json.dumps(self.record(), sort_keys=True)
 
+    def __post_init__(self):
+        object.__setattr__(self, "_spaces", {})  # ref -> Space, built once (a search asks for it every trial)
+
     def space(self, ref: str) -> Space:
         """The search space of controller ``ref``."""
-        return Space(ref, self.campaign.document, self.campaign.n, self.table)
+        if ref not in self._spaces:
+            self._spaces[ref] = Space(ref, self.campaign.document, self.campaign.n, self.table)
+        return self._spaces[ref]
 
     def trial_campaign(self, ref: str, point: dict) -> Campaign:
         """The campaign that judges ``point`` of ``ref``'s space: the population with the point's

@@ -8,7 +8,9 @@
 - ``chattering90``: the 90th percentile of the chattering index (N m/s, summed over the joints); a
   run that did not finish counts as :data:`CHATTERING_PENALTY` (its index over a short life would
   reward stopping early).
-- ``torque_peak``: the largest torque of any run (N m), stored, not searched.
+- ``torque_peak``: the largest torque of any run (N m), stored, not searched;
+- ``mse_finished``, ``chattering_finished``: the medians over the runs that finished (None if none
+  did), stored, not searched: what a change costs the runs it does not lose.
 
 Percentiles are NumPy's linear ones over the R runs. Success rates carry Wilson score intervals.
 """
@@ -29,7 +31,7 @@ CHATTERING_PENALTY = 1e6
 #: The objectives the default sampler (NSGA-II) minimises, in order.
 SEARCHED = ("failure_rate", "mse90", "chattering90")
 #: Every objective stored with a trial.
-OBJECTIVES = (*SEARCHED, "torque_peak")
+OBJECTIVES = (*SEARCHED, "torque_peak", "mse_finished", "chattering_finished")
 def objectives(rows: list[dict]) -> dict:
     """The trial's objectives (:data:`OBJECTIVES`) and its counts from its rows (campaign rows:
     ``status``, ``mse_x``, ``mse_y``, ``mse_z``, ``chattering``, ``torque_peak``)."""
@@ -41,7 +43,11 @@ def objectives(rows: list[dict]) -> dict:
                   for r, good in zip(rows, ok)]
     peaks = [r["torque_peak"] for r in rows if r["torque_peak"] is not None and math.isfinite(r["torque_peak"])]
     finished = int(sum(ok))
+    done_mse = [m for m, good in zip(mse, ok) if good]
+    done_chattering = [r["chattering"] for r, good in zip(rows, ok) if good and r["chattering"] is not None]
     low, high = wilson_interval(finished, len(rows))
     return {"failure_rate": 1.0 - finished / len(rows), "mse90": float(np.quantile(mse, 0.9)),
             "chattering90": float(np.quantile(chattering, 0.9)), "torque_peak": max(peaks) if peaks else None,
+            "mse_finished": float(np.median(done_mse)) if done_mse else None,
+            "chattering_finished": float(np.median(done_chattering)) if done_chattering else None,
             "runs": len(rows), "finished": finished, "success_low": low, "success_high": high}

@@ -51,7 +51,7 @@ def write_report_files(out: Path, tune, by_controller: dict, fronts: dict, valid
     """The three figures and report.html in ``out``; returns their paths."""
     spaces = {name: [p.name for p in tune.space(ref).parameters] for ref, name in zip(tune.campaign.controllers,
                                                                                        tune.names)}
-    importances = {name: importance(rows, spaces[name]) for name, rows in by_controller.items()}
+    importances = {name: importance(rows, spaces[name]) for name, rows in by_controller.items()}  # as in summary.json
     figures = [out / "fig_pareto.png", out / "fig_history.png", out / "fig_importance.png"]
     pareto_figure(by_controller, fronts, figures[0])
     history_figure(by_controller, figures[1])

@@ -15,7 +15,7 @@ from exosmc.experiments.compare import csv_table
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.tune.definition import Tune
 from exosmc.experiments.tune.objectives import OBJECTIVES, SEARCHED
-from exosmc.experiments.tune.report import write_report_files
+from exosmc.experiments.tune.report import importance, write_report_files
 from exosmc.experiments.tune.storage import JUDGED, MAX_VALIDATED, VALIDATION, open_storage, optuna_module
 from exosmc.files import write_text
 
@@ -141,7 +141,9 @@ def write_results(out: Path, tune: Tune, storage_url: str, held_out: int = 0) ->
                                       "defaults": next((r for r in by_controller[name] if r["trial"] == 0), None),
                                       "recommended": picks[name],
                                       "pareto": [r["trial"] for r in pareto(by_controller[name])],
-                                      "validated": [r["trial"] for r in validated.get(name, [])]}
+                                      "validated": [r["trial"] for r in validated.get(name, [])],
+                                      "importance": importance(by_controller[name],
+                                                               [p.name for p in tune.space(ref).parameters])}
                                for ref, name in zip(tune.campaign.controllers, tune.names)}}
     files = [write_text(out / "trials.csv", csv_table(every, columns)),
              write_text(out / "pareto.csv", csv_table(front, columns))]

@@ -109,12 +109,11 @@ def evaluate(tune: Tune, ref: str, point: dict, directory: Path, executor, slots
         campaign = tune.validation_campaign(ref, point) if held_out else tune.trial_campaign(ref, point)
     except ConfigError as error:
         return {"failure_rate": 1.0, "mse90": MSE_PENALTY, "chattering90": CHATTERING_PENALTY, "torque_peak": None,
-                "runs": runs, "finished": 0, "success_low": 0.0, "success_high": wilson_interval(0, runs)[1],
+                "mse_finished": None, "chattering_finished": None, "runs": runs, "finished": 0, "success_low": 0.0, "success_high": wilson_interval(0, runs)[1],
                 "refused": str(error)}
     exists = inspect(directory / TRIAL_DATABASE) == DEFINED
     store, campaign, runs = open_campaign(directory, campaign, runs, resume=exists)
     try:
-        prepared(campaign.record())  # the base setup, checked here (the workers build their own)
         run_missing(executor, slots, store, campaign, runs)
         rows = store.rows()
     finally:

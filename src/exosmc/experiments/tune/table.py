@@ -22,20 +22,22 @@ def _number(text: str) -> str:
 
 def held_out_table(out: Path) -> str:
     """Markdown: per law, trial 0 and the recommended trial on the held-out runs (success with its
-    95 % Wilson interval, 90 % MSE, 90 % chattering, peak torque), from ``validation.csv`` and
-    ``summary.json``."""
+    95 % Wilson interval, 90 % MSE, 90 % chattering, the medians of the finished runs, peak torque),
+    from ``validation.csv`` and ``summary.json``."""
     summary = json.loads((out / "summary.json").read_text())
     with open(out / "validation.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     lines = [f"| law | point | trial | finished (95 % Wilson), {summary['held_out_runs']} held-out runs | 90 % MSE (m^2) "
-             "| 90 % chattering (N m/s) | peak torque (N m) |", "|---|---|---|---|---|---|---|"]
+             "| 90 % chattering (N m/s) | median MSE of the finished (m^2) | their median chattering (N m/s) "
+             "| peak torque (N m) |", "|---|---|---|---|---|---|---|---|---|"]
     for name, entry in summary["controllers"].items():
         mine = {int(r["trial"]): r for r in rows if r["controller"] == name}
         picked = entry["recommended"]["trial"]
         for label, trial in (("defaults", 0), ("tuned", picked)):
             r = mine[trial]
             lines.append(f"| {name} | {label} | {trial} | {_rate(r)} | {_number(r['held_out_mse90'])} | "
-                         f"{_number(r['held_out_chattering90'])} | {_number(r['held_out_torque_peak'])} |")
+                         f"{_number(r['held_out_chattering90'])} | {_number(r['held_out_mse_finished'])} | "
+                         f"{_number(r['held_out_chattering_finished'])} | {_number(r['held_out_torque_peak'])} |")
     return "\n".join(lines) + "\n"
 
 

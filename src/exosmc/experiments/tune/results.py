@@ -11,10 +11,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from exosmc.experiments.campaign.store import DATABASE, DEFINED, CampaignStore, inspect
 from exosmc.experiments.compare import csv_table
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.tune.definition import Tune
-from exosmc.experiments.tune.objectives import OBJECTIVES, SEARCHED
+from exosmc.experiments.tune.objectives import OBJECTIVES, SEARCHED, objectives
 from exosmc.experiments.tune.report import importance, write_report_files
 from exosmc.experiments.tune.storage import JUDGED, MAX_VALIDATED, VALIDATION, open_storage, optuna_module
 from exosmc.files import write_text
@@ -31,7 +32,6 @@ RULE = ("the highest Wilson lower bound of the success rate (95 %), then the low
 def trial_rows(tune: Tune, storage_url: str) -> dict:
     """{controller name: [row]}: every complete trial of each study, in trial order; each row the
     trial's :data:`COLUMNS` and its parameters by name."""
-
     optuna = optuna_module()
     out = {}
     storage = open_storage(storage_url)
@@ -66,8 +66,7 @@ def recommended(rows: list[dict]) -> dict:
 
 def candidates(tune: Tune, storage_url: str, name: str) -> list[dict]:
     """The trials of ``name`` validated on the held-out runs: trial 0, then the Pareto trials in
-    :data:`RULE`'s order, at most :data:`~exosmc.experiments.tune.run.MAX_VALIDATED` of them."""
-
+    :data:`RULE`'s order, at most :data:`~exosmc.experiments.tune.storage.MAX_VALIDATED` of them."""
     rows = trial_rows(tune, storage_url)[name]
     front = sorted((r for r in pareto(rows) if r["trial"] != 0), key=_rule)[:MAX_VALIDATED]
     return [r for r in rows if r["trial"] == 0] + front
@@ -76,14 +75,11 @@ def candidates(tune: Tune, storage_url: str, name: str) -> list[dict]:
 def validation_rows(out: Path, tune: Tune, storage_url: str) -> dict:
     """{controller name: [row]}: each validated trial's search row with its held-out objectives
     beside (``held_out_<objective>``), read from its store."""
-    from exosmc.experiments.campaign.store import DEFINED, CampaignStore, inspect
-    from exosmc.experiments.tune.objectives import objectives
-
     found = {}
     for name in tune.names:
         rows = []
         for row in candidates(tune, storage_url, name):
-            path = out / VALIDATION / name / f"{row['trial']:05d}" / "campaign.sqlite"
+            path = out / VALIDATION / name / f"{row['trial']:05d}" / DATABASE
             if inspect(path) == DEFINED:
                 with CampaignStore(path) as store:
                     judged = {**objectives(store.rows()), "refused": None}

@@ -911,3 +911,35 @@ def test_a_controller_raising_system_exit_in_a_campaign_is_a_row_with_status_err
     failing = [r for r in rows[1:] if r.split(",")[1] == "failing-in-a-campaign"]
     assert len(failing) == 2 and all(",error," in r and "torque() failed at t = 0.0500 s: SystemExit" in r
                                      for r in failing), failing
+
+
+_CREATE_STORES = """
+import sys
+from pathlib import Path
+from exosmc.experiments.campaign.store import CampaignStore
+where = Path(sys.argv[1])
+print("ready", flush=True)
+for i in range(100000):
+    CampaignStore(where / f"{i}.sqlite").close()
+"""
+
+
+@pytest.mark.slow
+def test_a_store_killed_while_it_is_made_is_empty_or_whole(tmp_path):
+    """SIGKILL at any moment of a store's creation leaves a file a campaign can start in again:
+    its tables and schema version are made in one transaction (they were three commits, and a kill
+    between them left a store inspect() refused as another program's)."""
+    from exosmc.experiments.campaign.store import NONE, inspect
+
+    for attempt in range(12):
+        where = tmp_path / str(attempt)
+        where.mkdir()
+        child = subprocess.Popen([sys.executable, "-c", _CREATE_STORES, str(where)], stdout=subprocess.PIPE, text=True)
+        assert child.stdout.readline().strip() == "ready"
+        time.sleep(0.05 + 0.013 * attempt)  # killed at a different point of some creation each time
+        child.send_signal(signal.SIGKILL)
+        child.wait(timeout=30)
+        made = sorted(where.glob("*.sqlite"), key=lambda p: int(p.stem))
+        assert made, "no store was made before the kill"
+        for path in made:
+            assert inspect(path) == NONE  # no definition yet, and nothing refused

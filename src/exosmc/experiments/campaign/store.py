@@ -16,7 +16,9 @@ from __future__ import annotations
 import contextlib
 import gc
 import json
+import shutil
 import sqlite3
+import tempfile
 import time
 from pathlib import Path
 
@@ -78,7 +80,26 @@ def inspect(path) -> str:
     if header != _HEADER:
         raise StoreError(f"{path}: not an exosmc campaign store (not an SQLite database); it is left as it is")
     try:  # read-only: a foreign database is neither put in WAL mode nor given tables
-        db = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True, timeout=30.0)
+        return _classify(f"{path.as_uri()}?mode=ro", path)
+    except sqlite3.OperationalError as error:
+        if "readonly" not in str(error) or not any(Path(f"{path}{s}").exists() for s in ("-wal", "-journal")):
+            raise StoreError(f"{path}: not a campaign database ({error}); it is left as it is") from None
+    # a write-ahead log or a rollback journal left by a kill must be recovered before the file can be
+    # read, and recovering writes: read a copy of the files instead, so that the original stays as it is
+    with tempfile.TemporaryDirectory() as scratch:
+        for suffix in ("", "-wal", "-shm", "-journal"):
+            with contextlib.suppress(FileNotFoundError):
+                shutil.copyfile(f"{path}{suffix}", Path(scratch) / f"copy{suffix}")
+        try:
+            return _classify(str(Path(scratch) / "copy"), path)
+        except sqlite3.Error as error:
+            raise StoreError(f"{path}: not a campaign database ({error}); it is left as it is") from None
+
+
+def _classify(uri: str, path: Path) -> str:
+    """:func:`inspect`'s reading of the database at ``uri`` (the file ``path`` or a copy of it)."""
+    try:
+        db = sqlite3.connect(uri, uri=uri.startswith("file:"), timeout=30.0)
     except sqlite3.Error as error:
         raise StoreError(f"{path}: cannot be opened ({error})") from None
     try:
@@ -98,6 +119,8 @@ def inspect(path) -> str:
         if columns != [*ROW_COLUMNS, "params"]:
             raise StoreError(f"{path}: not an exosmc campaign store (its rows have other columns); it is left as it is")
         return DEFINED if {"campaign", "runs"} <= set(meta) else NONE
+    except sqlite3.OperationalError:
+        raise  # inspect() tells a log to recover from the rest
     except sqlite3.DatabaseError as error:
         raise StoreError(f"{path}: not a campaign database ({error}); it is left as it is") from None
     finally:
@@ -105,9 +128,9 @@ def inspect(path) -> str:
 
 
 def discard(path) -> None:
-    """Remove a store :func:`inspect` found :data:`NONE` (and its WAL files), to start anew."""
+    """Remove a store :func:`inspect` found :data:`NONE` (and its WAL or journal files), to start anew."""
     path = Path(path)
-    for name in (path.name, f"{path.name}-wal", f"{path.name}-shm"):
+    for name in (path.name, f"{path.name}-wal", f"{path.name}-shm", f"{path.name}-journal"):
         with contextlib.suppress(FileNotFoundError):
             (path.parent / name).unlink()
 
@@ -133,11 +156,11 @@ class CampaignStore:
         try:
             self._db.execute("PRAGMA journal_mode = WAL")
             self._db.execute("PRAGMA synchronous = FULL")
-            self._db.executescript(_SCHEMA)
+            # the tables and the schema version in one transaction: a kill leaves all of them or none
+            self._db.executescript(f"BEGIN IMMEDIATE; {_SCHEMA} INSERT OR IGNORE INTO meta (key, value) VALUES "
+                                   f"('schema_version', '{json.dumps(SCHEMA_VERSION)}'); COMMIT;")
             version = self.meta("schema_version")
-            if version is None:
-                self._set_meta({"schema_version": SCHEMA_VERSION})
-            elif version != SCHEMA_VERSION:
+            if version != SCHEMA_VERSION:
                 raise StoreError(f"{self.path}: campaign database of schema version {version}; this exosmc "
                                  f"reads version {SCHEMA_VERSION}")
         except sqlite3.DatabaseError as error:

@@ -314,6 +314,18 @@ def test_bad_tune_command_lines_are_one_line_errors(argv, fragments, capsys, tmp
     one_line_error(code, err, *fragments)
 
 
+def test_a_search_resumed_on_other_code_is_refused_naming_it(searched, capsys, tmp_path):
+    import shutil
+
+    out = tmp_path / "copied"
+    shutil.copytree(searched, out)
+    stored = json.loads((out / "tune.json").read_text())
+    stored["sources"] = {**stored["sources"], next(iter(stored["sources"])): "0" * 64}  # as if edited since
+    (out / "tune.json").write_text(json.dumps(stored))
+    code, _, err = run_cli(capsys, "tune", "--resume", "--trials", TRIALS + 1, "--out", out, "--no-progress")
+    one_line_error(code, err, "since the search started", "start a new search")
+
+
 def test_a_search_in_a_directory_that_holds_one_is_refused(searched, capsys):
     code, _, err = run_cli(capsys, "tune", "--controller", "conventional-smc", "--trials", 2, "--runs", 2, "--out",
                            searched, "--no-progress")

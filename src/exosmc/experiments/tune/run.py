@@ -24,6 +24,7 @@ from pathlib import Path
 
 from exosmc.experiments.campaign.executors import open_executor
 from exosmc.experiments.campaign.run import claimed, open_campaign, run_missing
+from exosmc.experiments.campaign.sources import changes, digests
 from exosmc.experiments.campaign.store import DEFINED, inspect
 from exosmc.experiments.campaign.store import DATABASE as TRIAL_DATABASE
 from exosmc.experiments.campaign.worker import prepared
@@ -80,7 +81,8 @@ def _open(out: Path, tune: Tune | None, trials: int | None, held_out: int | None
             raise OutputRefused(f"{out}: exists and is not a tune directory; choose another --out")
         if tune is None or trials is None:
             raise TuneError("a new search needs --trials and --runs")
-        stored = {"definition": tune.record(), "trials": trials, "validate": held_out or 0}
+        stored = {"definition": tune.record(), "trials": trials, "validate": held_out or 0,
+                  "sources": digests(tune.campaign.record())}
         out.mkdir(parents=True, exist_ok=True)
         write_text(path, json.dumps(stored, indent=1) + "\n")
         return tune, trials, held_out or 0
@@ -90,6 +92,10 @@ def _open(out: Path, tune: Tune | None, trials: int | None, held_out: int | None
     kept = Tune.from_record(stored["definition"])
     if tune is not None and tune.identity() != kept.identity():
         raise TuneError(f"--resume: {out} holds another search; resume without its options, or choose another --out")
+    changed = changes(stored.get("sources", {}), digests(kept.campaign.record()))
+    if changed:  # the trials to come would be judged by other code than the stored ones
+        raise TuneError(f"--resume: {'; '.join(changed)} since the search started (SHA-256): its new trials would mix "
+                        "versions with the stored ones; restore it, or start a new search")
     grown = dict(stored)
     for key, asked, flag in (("trials", trials, "--trials"), ("validate", held_out, "--validate")):
         if asked is not None and asked < stored[key]:

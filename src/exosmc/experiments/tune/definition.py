@@ -113,18 +113,15 @@ class Tune:
             self._spaces[ref] = Space(ref, self.campaign.document, self.campaign.n, self.table)
         return self._spaces[ref]
 
-    def trial_campaign(self, ref: str, point: dict) -> Campaign:
-        """The campaign that judges ``point`` of ``ref``'s space: the population with the point's
-        gains and device keys laid over the base (ConfigError if the law refuses them)."""
+    def trial_campaign(self, ref: str, point: dict, held_out: bool = False) -> Campaign:
+        """The campaign that judges ``point`` of ``ref``'s space: the population (or, ``held_out``,
+        the held-out one of seed :func:`validation_seed`) with the point's gains and device keys
+        laid over the base (ConfigError if the law refuses them)."""
         record = self.campaign.record()
         record["controllers"] = [ref]
         record["document"] = self.space(ref).document(self.campaign.document, point)
-        return Campaign.from_record(record)
-
-    def validation_campaign(self, ref: str, point: dict) -> Campaign:
-        """The same as :meth:`trial_campaign` on the held-out population (:func:`validation_seed`)."""
-        record = self.trial_campaign(ref, point).record()
-        record["seed"] = validation_seed(self.campaign.seed)
+        if held_out:
+            record["seed"] = validation_seed(self.campaign.seed)
         return Campaign.from_record(record)
 
     @property

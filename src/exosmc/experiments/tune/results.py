@@ -59,26 +59,35 @@ def _rule(row: dict) -> tuple:
     return -row["success_low"], row["mse90"], row["chattering90"], row["trial"]
 
 
+def _held_out_rule(row: dict) -> tuple:
+    """:data:`RULE` on a validated row's held-out figures (a refused point's missing ones last)."""
+    worst = float("inf")
+    return _rule({"success_low": row["held_out_success_low"], "trial": row["trial"],
+                  "mse90": worst if row["held_out_mse90"] is None else row["held_out_mse90"],
+                  "chattering90": worst if row["held_out_chattering90"] is None else row["held_out_chattering90"]})
+
+
 def recommended(rows: list[dict]) -> dict:
     """The row :data:`RULE` picks."""
     return min(rows, key=_rule)
 
 
-def candidates(tune: Tune, storage_url: str, name: str) -> list[dict]:
-    """The trials of ``name`` validated on the held-out runs: trial 0, then the Pareto trials in
-    :data:`RULE`'s order, at most :data:`~exosmc.experiments.tune.storage.MAX_VALIDATED` of them."""
-    rows = trial_rows(tune, storage_url)[name]
+def candidates(rows: list[dict]) -> list[dict]:
+    """Of one controller's trial rows (:func:`trial_rows`), those validated on the held-out runs:
+    trial 0, then the Pareto trials in :data:`RULE`'s order, at most
+    :data:`~exosmc.experiments.tune.storage.MAX_VALIDATED` of them."""
     front = sorted((r for r in pareto(rows) if r["trial"] != 0), key=_rule)[:MAX_VALIDATED]
     return [r for r in rows if r["trial"] == 0] + front
 
 
-def validation_rows(out: Path, tune: Tune, storage_url: str) -> dict:
-    """{controller name: [row]}: each validated trial's search row with its held-out objectives
-    beside (``held_out_<objective>``), read from its store."""
+def validation_rows(out: Path, by_controller: dict) -> dict:
+    """{controller name: [row]}: each validated trial's search row (of ``by_controller``, as
+    :func:`trial_rows` gives) with its held-out objectives beside (``held_out_<objective>``), read
+    from its store."""
     found = {}
-    for name in tune.names:
+    for name, trials in by_controller.items():
         rows = []
-        for row in candidates(tune, storage_url, name):
+        for row in candidates(trials):
             path = out / VALIDATION / name / f"{row['trial']:05d}" / DATABASE
             if inspect(path) == DEFINED:
                 with CampaignStore(path) as store:
@@ -116,14 +125,11 @@ def write_results(out: Path, tune: Tune, storage_url: str, held_out: int = 0) ->
     names = [p.name for ref in tune.campaign.controllers for p in tune.space(ref).parameters]
     columns = (*COLUMNS, *dict.fromkeys(names))
     every = [{**{k: None for k in columns}, **r} for rows in by_controller.values() for r in rows]
-    front = [{**{k: None for k in columns}, **r} for rows in by_controller.values() for r in pareto(rows)]
-    validated = validation_rows(out, tune, storage_url) if held_out else {}
+    fronts = {name: pareto(rows) for name, rows in by_controller.items()}
+    front = [{**{k: None for k in columns}, **r} for rows in fronts.values() for r in rows]
+    validated = validation_rows(out, by_controller) if held_out else {}
     if held_out:  # the rule on the held-out runs' figures
-        picks = {name: min(rows, key=lambda r: _rule({**r, "success_low": r["held_out_success_low"],
-                                                      "mse90": r["held_out_mse90"] if r["held_out_mse90"] is not None
-                                                      else float("inf"),
-                                                      "chattering90": r["held_out_chattering90"] or float("inf")}))
-                 for name, rows in validated.items()}
+        picks = {name: min(rows, key=_held_out_rule) for name, rows in validated.items()}
     else:
         picks = {name: recommended(rows) for name, rows in by_controller.items()}
     best = best_document(tune, picks)
@@ -136,7 +142,7 @@ def write_results(out: Path, tune: Tune, storage_url: str, held_out: int = 0) ->
                "controllers": {name: {"space": tune.space(ref).describe(), "trials": len(by_controller[name]),
                                       "defaults": next((r for r in by_controller[name] if r["trial"] == 0), None),
                                       "recommended": picks[name],
-                                      "pareto": [r["trial"] for r in pareto(by_controller[name])],
+                                      "pareto": [r["trial"] for r in fronts[name]],
                                       "validated": [r["trial"] for r in validated.get(name, [])],
                                       "importance": importance(by_controller[name],
                                                                [p.name for p in tune.space(ref).parameters])}
@@ -149,5 +155,4 @@ def write_results(out: Path, tune: Tune, storage_url: str, held_out: int = 0) ->
         files.append(write_text(out / "validation.csv", csv_table(rows, held)))
     files += [write_text(out / "best.toml", header + dumps(best).lstrip("\n")),
               write_text(out / "summary.json", json.dumps(summary, indent=1, default=float) + "\n")]
-    fronts = {name: pareto(rows) for name, rows in by_controller.items()}
     return files + write_report_files(out, tune, by_controller, fronts, validated, picks, RULE, held_out)

@@ -31,7 +31,7 @@ from exosmc.experiments.campaign.worker import prepared
 from exosmc.experiments.config import ConfigError
 from exosmc.experiments.tune.definition import MAX_RUNS, MAX_TRIALS, Tune, sampler_seed
 from exosmc.experiments.tune.objectives import CHATTERING_PENALTY, MSE_PENALTY, OBJECTIVES, SEARCHED, objectives
-from exosmc.experiments.tune.results import candidates, write_results
+from exosmc.experiments.tune.results import candidates, trial_rows, write_results
 from exosmc.experiments.tune.storage import (DEFINITION, JUDGED, STUDY, TRIALS, VALIDATION, TuneError, open_storage,
                                              optuna_module)
 from exosmc.files import INCOMPLETE, OutputRefused, clear_marker, mark_complete, write_text
@@ -112,7 +112,7 @@ def evaluate(tune: Tune, ref: str, point: dict, directory: Path, executor, slots
     point the law refuses (a funnel the initial error leaves, say) fails every run, with the reason."""
     runs = held_out or tune.runs
     try:
-        campaign = tune.validation_campaign(ref, point) if held_out else tune.trial_campaign(ref, point)
+        campaign = tune.trial_campaign(ref, point, held_out=bool(held_out))
     except ConfigError as error:
         return {"failure_rate": 1.0, "mse90": MSE_PENALTY, "chattering90": CHATTERING_PENALTY, "torque_peak": None,
                 "mse_finished": None, "chattering_finished": None, "runs": runs, "finished": 0, "success_low": 0.0, "success_high": wilson_interval(0, runs)[1],
@@ -178,7 +178,7 @@ def validate_trials(tune: Tune, ref: str, name: str, storage_url: str, held_out:
     """Judge trial 0 and the Pareto trials of ``name`` (at most :data:`MAX_VALIDATED`, in the
     recommendation rule's order) again on ``held_out`` runs whose seeds the search never saw;
     their rows go to ``validation/<name>/<trial>/``."""
-    chosen = candidates(tune, storage_url, name)
+    chosen = candidates(trial_rows(tune, storage_url)[name])
     for done, row in enumerate(chosen):
         checkpoint()
         if progress is not None:

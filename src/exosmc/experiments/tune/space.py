@@ -17,6 +17,7 @@ value over each group.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -204,8 +205,6 @@ class Space:
     def document(self, base: dict, point: dict) -> dict:
         """``base`` with the point's values (``{name: value}``) and the fixed keys laid over: a
         per-joint gain as n numbers, a device key as one."""
-        import copy
-
         out = copy.deepcopy(base)
         gains = out.setdefault("controller", {}).setdefault(self.name, {})
         declared = {g.name: g for g in registry.controller_class(self.controller).declared_gains}

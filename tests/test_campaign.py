@@ -453,3 +453,29 @@ def test_a_plant_that_cannot_be_built_is_a_row_per_controller(tmp_path):
             assert r["status"] == "error" and "must be below hard_stops.upper" in r["stop_reason"]
         else:
             assert r["status"] == "ok"
+
+
+def test_only_with_animate_draws_the_run_of_every_controller(serial, capsys, tmp_path, monkeypatch):
+    """``--only 2 --animate``: run 2 again, its runs saved, its page (and, with OpenGL, its video) in
+    run-2/; the runs drawn are the ones that made the printed rows."""
+    import shutil
+
+    from exosmc.sim import Result
+
+    held = tmp_path / "campaign"
+    shutil.copytree(serial, held)  # the module's campaign is left as it is
+    monkeypatch.setenv("MUJOCO_GL", "glfw")  # no display: the page only, and the one line saying why
+    monkeypatch.delenv("DISPLAY", raising=False)
+    code, out, err = cli(capsys, "campaign", "--only", 2, "--animate", "--out", held, "--no-progress")
+    assert code == 0, err
+    where = held / "run-2"
+    check_complete(where)
+    rows = {r["controller"]: r for r in rows_of(serial) if r["run"] == 2}
+    page = (where / "animation.html").read_text()
+    for name, row in rows.items():
+        result = Result.load(where / "runs" / name)
+        assert compare_row(result.metrics())["mse_x"] == row["mse_x"]
+    assert page.count('"label":') == len(rows) and (where / "config.toml").read_text() == (held / "run-2.toml").read_text()
+    assert "the run in 3-D: " in out and err.strip().splitlines()[-1].startswith("exosmc: no video: no working OpenGL")
+    code, _, err = cli(capsys, "campaign", "--animate", "--out", held, "--no-progress")
+    assert code == 2 and "--animate: only with --only RUN" in err

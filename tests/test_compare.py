@@ -251,10 +251,12 @@ def _html_rows(report: str) -> dict[str, list[str]]:
 
 
 def test_report_is_self_contained(compared):
+    """Everything is embedded, but for the link to the 3-D viewer written beside the report."""
     report = compared["report"]
     assert not re.search(r"https?://", report)
     for attribute in re.findall(r'(?:src|href)="([^"]*)"', report):
-        assert attribute.startswith(("data:", "#")), attribute
+        assert attribute.startswith(("data:", "#")) or attribute == "animation.html", attribute
+    assert 'href="animation.html"' in report and (compared["dir"] / "animation.html").is_file()
     assert "<script" not in report and "<link" not in report
 
 

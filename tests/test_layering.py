@@ -1,6 +1,6 @@
 """The package's layers, read from the source with ``ast``: data flows one way.
 
-    robots < checks, schema < model < plant < control < task < sim < metrics, plots, report < experiments < cli
+    robots < checks, schema < model < plant < control < task < sim < metrics, plots, report, viewer < experiments < cli
 
 A lower layer never imports a higher one at module level. Function-level (lazy) imports of a higher
 layer are allowed only where documented: ``exosmc.sim.result.Result.metrics`` and ``.plot``.
@@ -29,7 +29,7 @@ LAYERS = {
     "control": 4,
     "task": 5,
     "sim": 6,
-    "metrics": 7, "plots": 7, "report": 7,
+    "metrics": 7, "plots": 7, "report": 7, "viewer": 7,
     "experiments": 8,
     "cli": 9,
 }

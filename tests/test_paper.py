@@ -178,10 +178,12 @@ def test_report_embeds_each_figure_as_the_png_file(paper, report):
     assert embedded == files  # all four, in the paper's order, byte for byte
 
 
-def test_report_is_self_contained(report):
+def test_report_is_self_contained(report, paper):
+    """Everything is embedded, but for the link to the 3-D viewer written beside the report."""
     assert not re.search(r"https?://", report)
     for attribute in re.findall(r'(?:src|href)="([^"]*)"', report):
-        assert attribute.startswith(("data:", "#")), attribute
+        assert attribute.startswith(("data:", "#")) or attribute == "animation.html", attribute
+    assert 'href="animation.html"' in report and (paper["dir"] / "animation.html").is_file()
     assert "<script src" not in report and "<link" not in report
 
 

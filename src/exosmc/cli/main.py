@@ -143,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "exosmc's source changed since it started (recorded in the store)")
     p.add_argument("--only", type=int, metavar="RUN",
                    help="run RUN alone, print its rows and check them against the stored ones")
+    p.add_argument("--animate", action="store_true",
+                   help="with --only: also the run in 3-D, every controller, in <out>/run-RUN/ (animation.html, "
+                        "animation.mp4, the runs and their config.toml)")
     p.add_argument("--export", action="store_true", help="only write the export of the campaign in --out")
     p.add_argument("--out", type=Path, required=True, help="campaign directory")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -150,6 +153,10 @@ def build_parser() -> argparse.ArgumentParser:
     from exosmc.cli.tune import add_tune_parser
 
     add_tune_parser(sub, refs, SCENARIOS, UserError, _name_list)
+
+    from exosmc.cli.animate import add_animate_parser
+
+    add_animate_parser(sub, refs, SCENARIOS, ENGINES, _name_list, _positive_float)
 
     p = sub.add_parser("export", help="write the robot as URDF or MJCF")
     p.add_argument("format", choices=("urdf", "mjcf"))
@@ -388,11 +395,14 @@ def _campaign_only(args) -> int:
     stored = stored_rows(out, args.only)
     held = (out / "campaign.sqlite").exists()
     campaign = _campaign_from_args(args) if _campaign_args(args) or not held else stored_campaign(out)[0]
-    rows = repeat_run(campaign, args.only)
+    rows, results, setup = repeat_run(campaign, args.only, with_results=True)
     for row in rows:
         print(_row_line(row))
-    path = write_text(out / f"run-{args.only}.toml", campaign.run_config(args.only).to_toml(campaign.n))
+    config_text = campaign.run_config(args.only).to_toml(campaign.n)
+    path = write_text(out / f"run-{args.only}.toml", config_text)
     print(f"the run's configuration: {path} (exosmc simulate --config {path} --controller NAME repeats it)")
+    if args.animate:
+        _animate_only(args, out / f"run-{args.only}", results, setup, config_text)
     if not stored:
         return 0
     params = parameter_columns(campaign, campaign.n)
@@ -405,6 +415,20 @@ def _campaign_only(args) -> int:
     return 0
 
 
+def _animate_only(args, where: Path, results: dict, setup, config_text: str) -> None:
+    """``campaign --only RUN --animate``: the run's page and video in ``where``."""
+    from exosmc.experiments.animate import animate_results
+
+    if setup is None:
+        raise UserError(f"--animate: run {args.only}'s plant cannot be built; nothing to draw")
+    bar = ProgressBar(enabled=not args.no_progress)
+    summary = animate_results(results, setup, where, config_text, progress=bar)
+    bar.close()
+    print("the run in 3-D: " + ", ".join(str(where / name) for name in summary["files"]))
+    if summary["video_error"]:
+        print(f"exosmc: no video: {summary['video_error']}; the page is written", file=sys.stderr)
+
+
 def cmd_campaign(args) -> int:
     from exosmc.experiments.campaign import export_stored, run_campaign, stored_campaign
     from exosmc.experiments.campaign.definition import MAX_RUNS
@@ -413,6 +437,8 @@ def cmd_campaign(args) -> int:
         raise UserError(f"--workers: {args.workers} is out of range; allowed: [1, 64]")
     if args.runs is not None and not 1 <= args.runs <= MAX_RUNS:
         raise UserError(f"--runs: {args.runs} is out of range; allowed: [1, {MAX_RUNS}]")
+    if args.animate and args.only is None:
+        raise UserError("--animate: only with --only RUN (one run of the campaign, drawn in 3-D)")
     if args.only is not None:
         return _campaign_only(args)
     out = args.out.absolute()
@@ -482,6 +508,12 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_animate(args) -> int:
+    from exosmc.cli.animate import cmd_animate as run
+
+    return run(args, UserError, _setup, _writable)
+
+
 def cmd_tune(args) -> int:
     from exosmc.cli.tune import cmd_tune as run
 
@@ -489,7 +521,8 @@ def cmd_tune(args) -> int:
 
 
 COMMANDS = {"simulate": cmd_simulate, "paper": cmd_paper, "sweep": cmd_sweep, "compare": cmd_compare,
-            "campaign": cmd_campaign, "tune": cmd_tune, "export": cmd_export}
+            "campaign": cmd_campaign, "tune": cmd_tune, "export": cmd_export,
+            "animate": cmd_animate}
 
 
 def _flag_interrupts(hook):

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from exosmc.control import registry
+from exosmc.experiments.animate import write_report_page
 from exosmc.experiments.compare_report import HEADER, TABLE_NOTES, findings, write_compare_report
 from exosmc.experiments.runs import check_initial_error, run_controller
 from exosmc.experiments.toml_writer import dumps
@@ -354,6 +355,7 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
         "band": band,
         **run_facts(setup, results, merged, sim_wall),
     }
+    write_report_page(setup, results, out, title="exosmc compare: the runs in 3-D")
     write_compare_report(out / "report.html", setup, summary, compare_table(rows), out,
                          header=[header_of(c) for c in shown_columns(rows)])
     return write_summary(out, summary, started)

@@ -10,6 +10,7 @@ import numpy as np
 
 from exosmc.control import registry
 from exosmc.plant import part_types
+from exosmc.experiments.animate import viewer_sections
 from exosmc.experiments.device_report import device_sections
 from exosmc.report import BulletList, Figure, Heading, Paragraph, Table, format_number, write_report
 
@@ -237,6 +238,7 @@ def write_compare_report(path: Path, setup, summary: dict, table: list[list[str]
     for filename, caption in FIGURE_CAPTIONS.items():
         if (out / filename).is_file():
             sections.append(Figure(caption, out / filename))
+    sections += viewer_sections(out)
     sections += [
         Heading("The scenario"),
         Table("The true plant (the controllers see only the nominal model).", ["part", "values"],
@@ -254,6 +256,7 @@ def write_compare_report(path: Path, setup, summary: dict, table: list[list[str]
             "config.toml: the merged configuration (rerun with exosmc compare --config config.toml)",
             "summary.json: the rows, the findings, the scenario, the gains and the versions",
             "fig_*.png: the figures above",
+            "animation.html: the runs in 3-D (an offline viewer)",
         ]),
         Heading("Versions and wall time"),
         Table("", ["item", "value"],

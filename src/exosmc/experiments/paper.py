@@ -11,6 +11,7 @@ import numpy as np
 from exosmc.control import registry, stability_condition
 from exosmc.experiments.paper_reference import (AXES, PAPER_CONTROLLERS, PAPER_TABLE_II, paper_levels, ratios,
                                                 table2_csv, table2_markdown)
+from exosmc.experiments.animate import write_report_page
 from exosmc.experiments.paper_report import write_paper_report
 from exosmc.experiments.runs import run_controller
 from exosmc.files import ResultDirectory, write_text
@@ -83,6 +84,7 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
     }
     for filename, make in figures.items():
         make(results, out / filename)
+    write_report_page(setup, results, out, title="exosmc paper: the runs in 3-D")
 
     ppf = results[PAPER_CONTROLLERS[0]]
     N = measured_uncertainty(setup, ppf)

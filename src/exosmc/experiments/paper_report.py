@@ -11,6 +11,7 @@ from exosmc.experiments.compare import compare_hint
 from exosmc.experiments.paper_reference import (CLAIMS_HEADER, PAPER_CONTROLLERS, PAPER_SMC_JOINT_ERROR,
                                                 PAPER_TABLE_II, TABLE2_HEADER, claims_rows, table2_rows)
 from exosmc.plant import DEFAULT_SEED, part_types
+from exosmc.experiments.animate import viewer_sections
 from exosmc.experiments.device_report import device_sections
 from exosmc.report import Figure, Heading, Paragraph, Table, format_number, write_report
 
@@ -80,6 +81,7 @@ def write_paper_report(path: Path, setup, summary: dict, metrics: dict, out: Pat
     ]
     for filename, caption in _FIGURES:
         sections.append(Figure(caption, out / filename))
+    sections += viewer_sections(out)
 
     sections += [
         Heading("How our numbers compare with the paper's"),

@@ -13,9 +13,9 @@ Example
 
 from exosmc.report.html import png_data_uri, render_html, write_report
 from exosmc.report.formatting import format_number
-from exosmc.report.sections import BulletList, Figure, Heading, Paragraph, Preformatted, Table, as_section
+from exosmc.report.sections import BulletList, Figure, Heading, Link, Paragraph, Preformatted, Table, as_section
 
 __all__ = [
-    "BulletList", "Figure", "Heading", "Paragraph", "Preformatted", "Table", "as_section", "format_number",
+    "BulletList", "Figure", "Heading", "Link", "Paragraph", "Preformatted", "Table", "as_section", "format_number",
     "png_data_uri", "render_html", "write_report",
 ]

@@ -17,7 +17,7 @@ from pathlib import Path
 from exosmc.files import write_text
 
 from exosmc.report.formatting import format_number
-from exosmc.report.sections import BulletList, Figure, Heading, Paragraph, Preformatted, Table, as_section
+from exosmc.report.sections import BulletList, Figure, Heading, Link, Paragraph, Preformatted, Table, as_section
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -149,6 +149,9 @@ def render_html(title: str, sections, *, subtitle: str | None = None, toc: bool 
             alt = section.alt or section.caption
             body.append(f'<figure><img src="{png_data_uri(section.png_path)}" alt="{_escape(alt)}">'
                         f"<figcaption>{_escape(section.caption)}</figcaption></figure>")
+        elif isinstance(section, Link):
+            caption = f" {_escape(section.caption)}" if section.caption else ""
+            body.append(f'<p class="link"><a href="{_escape(section.href)}">{_escape(section.text)}</a>{caption}</p>')
     head = [f"<h1>{_escape(title)}</h1>"]
     if subtitle:
         head.append(f'<p class="subtitle">{_escape(subtitle)}</p>')

@@ -87,7 +87,23 @@ class Figure:
     alt: str = ""
 
 
-Section = Union[Heading, Paragraph, BulletList, Preformatted, Table, Figure]
+@dataclass(frozen=True)
+class Link:
+    """A link to a file beside the report (``href`` relative, e.g. ``animation.html``), with a caption.
+
+    Reports open offline: an ``href`` with a scheme (``http:``, ``file:``) or an absolute path is refused.
+    """
+
+    text: str
+    href: str
+    caption: str = ""
+
+    def __post_init__(self):
+        if ":" in self.href or self.href.startswith(("/", "\\")) or not self.href:
+            raise ValueError(f"link href {self.href!r}: must be a relative path to a file beside the report")
+
+
+Section = Union[Heading, Paragraph, BulletList, Preformatted, Table, Figure, Link]
 
 _TYPES = {
     "heading": Heading,
@@ -99,6 +115,7 @@ _TYPES = {
     "preformatted": Preformatted,
     "table": Table,
     "figure": Figure,
+    "link": Link,
 }
 
 
@@ -112,7 +129,7 @@ def as_section(item) -> Section:
     ValueError
         For a dict of unknown ``type``.
     """
-    if isinstance(item, (Heading, Paragraph, BulletList, Preformatted, Table, Figure)):
+    if isinstance(item, (Heading, Paragraph, BulletList, Preformatted, Table, Figure, Link)):
         return item
     if isinstance(item, str):
         return Paragraph(item)
@@ -129,4 +146,4 @@ def as_section(item) -> Section:
     raise TypeError(f"a report section must be a section object, a dict or a str, not {type(item).__name__}")
 
 
-__all__ = ["BulletList", "Figure", "Heading", "Paragraph", "Preformatted", "Section", "Table", "as_section"]
+__all__ = ["BulletList", "Figure", "Heading", "Link", "Paragraph", "Preformatted", "Section", "Table", "as_section"]

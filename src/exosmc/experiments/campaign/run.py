@@ -23,7 +23,7 @@ from exosmc.experiments.campaign.executors import open_executor
 from exosmc.experiments.campaign.export import export_campaign
 from exosmc.experiments.campaign.sources import changes, digests
 from exosmc.experiments.campaign.store import DATABASE, DEFINED, CampaignStore, discard, inspect
-from exosmc.experiments.campaign.worker import prepared, rows_alone, run_share
+from exosmc.experiments.campaign.worker import prepared, results_alone, run_share
 from exosmc.sim.batch import DEFAULT_LANES
 from exosmc.experiments.versions import versions
 from exosmc.interrupts import wait_any
@@ -176,13 +176,15 @@ def shares(todo: Iterable, batch: int | None, workers: int, count: int | None = 
         yield share
 
 
-def repeat_run(campaign: Campaign, run: int) -> list[dict]:
+def repeat_run(campaign: Campaign, run: int, with_results: bool = False):
     """Run ``run`` of ``campaign`` alone, in this process, for every controller: the same rows as
     the campaign stores for it (the run's numbers come from its seed alone), here made by
-    :func:`exosmc.simulate` and each run's whole Result, where the campaign made them in lanes."""
+    :func:`exosmc.simulate` and each run's whole Result, where the campaign made them in lanes.
+    With ``with_results``: (rows, {controller: Result}, the run's Setup or None)."""
     if not 0 <= run < MAX_RUNS:
         raise CampaignError(f"--only: {run} is out of range; allowed: [0, {MAX_RUNS - 1}]")
-    return rows_alone(campaign.record(), run)
+    rows, results, setup = results_alone(campaign.record(), run)
+    return (rows, results, setup) if with_results else rows
 
 
 def export_stored(out) -> list[str]:

@@ -164,25 +164,33 @@ def rows_alone(campaign_record: dict, run: int) -> list[dict]:
     """Run ``run`` of a campaign by :func:`exosmc.simulate`, one controller at a time, each row made
     from the whole :class:`~exosmc.sim.Result` (``--only``: the check of the rows a campaign makes
     in lanes, without a Result)."""
+    return results_alone(campaign_record, run)[0]
+
+
+def results_alone(campaign_record: dict, run: int) -> tuple[list[dict], dict, Setup | None]:
+    """:func:`rows_alone`'s rows, with each controller's Result by name and the run's setup (None,
+    and no Results, when its plant cannot be built)."""
     campaign, base = prepared(campaign_record)
     try:
         built = Run.build(campaign, run, base)
     except Exception as error:  # noqa: BLE001 - a plant that cannot be built is a row per controller
         broken = Run(run, run_seed(campaign.seed, run), campaign.draws(run), None)
-        return [row(broken, registry.controller_class(ref).name, error=error) for ref in campaign.controllers]
-    rows = []
+        return [row(broken, registry.controller_class(ref).name, error=error) for ref in campaign.controllers], {}, None
+    rows, results = [], {}
     for ref in campaign.controllers:
         k = built.keywords()
+        name = registry.controller_class(ref).name
         try:
             result = simulate(built.setup.plant, base.controller(ref), base.task, rng=k["rng"], **k["components"])
-            rows.append(row(built, registry.controller_class(ref).name, result))
+            rows.append(row(built, name, result))
+            results[name] = result
         except Exception as error:  # noqa: BLE001 - the row says what happened
-            rows.append(row(built, registry.controller_class(ref).name, error=error))
+            rows.append(row(built, name, error=error))
     for r in rows:
         for key, value in r.items():
             if isinstance(value, (np.floating, np.integer)):
                 r[key] = value.item()
-    return rows
+    return rows, results, built.setup
 
 
 def run_share(campaign_record: dict, share: list) -> dict:

@@ -321,24 +321,59 @@ def test_play_advances_the_time_and_side_by_side_moves_the_arms(opened, tmp_path
     assert overlay != side and opened.console_errors == []
 
 
-def test_a_strapped_page_shows_the_cuff_forces(browser, tmp_path):
+@pytest.fixture(scope="module")
+def strapped(tmp_path_factory):
+    """`exosmc animate --controllers ppf-ftsmc` with the strapped, misaligned wearer, 0.3 s, no video."""
     pytest.importorskip("mujoco")
-    out = tmp_path / "strapped"
+    out = tmp_path_factory.mktemp("strapped") / "anim"
     run = _run(["animate", "--controllers", "ppf-ftsmc", "--config", Path("examples/strapped-device.toml").absolute(),
                 "--duration", "0.3", "--no-video", "--no-progress", "--out", out])
     assert run["code"] == 0, run["stderr"]
-    page = browser.open(out / "animation.html")
+    return {"dir": out, "result": Result.load(out / "runs" / "ppf-ftsmc")}
+
+
+def test_a_strapped_page_shows_the_cuff_forces_and_colours_the_cuffs(browser, strapped, tmp_path):
+    page = browser.open(strapped["dir"] / "animation.html")
     page.wait_for("window.exosmc && window.exosmc.ready")
+    force = np.linalg.norm(strapped["result"].interaction["cuff_upper_arm"][:, :3], axis=1)
+    page.evaluate("window.exosmc.seek(0)")
+    idle = page.evaluate("window.exosmc.cuffColor(0, 'upper_arm')")
     page.evaluate("window.exosmc.seek(0.3)")
     text = page.evaluate("document.getElementById('panel').innerText")
-    result = Result.load(out / "runs" / "ppf-ftsmc")
-    force = np.linalg.norm(result.interaction["cuff_upper_arm"][-1, :3])
     shown = page.evaluate("document.querySelector('#rows tr').children[11].textContent")
-    assert "cuff upper arm N" in text and float(shown) == pytest.approx(force, abs=0.051)
+    assert "cuff upper arm N" in text and float(shown) == pytest.approx(force[-1], abs=0.051)
+    loaded = page.evaluate("window.exosmc.cuffColor(0, 'upper_arm')")
+    red = lambda c: int(c[1:3], 16) - int(c[5:7], 16)  # noqa: E731
+    assert force[0] < 0.05 * force[-1] and red(idle) <= 2  # strapped in (nearly) unloaded: grey
+    assert red(loaded) > red(idle) + 10  # loaded: redder
     assert page.evaluate("window.exosmc.state().frames") == 10
     page.screenshot(tmp_path / "strapped.png")
     assert page.console_errors == []
     page.close()
+
+
+def test_the_video_spec_colours_the_cuffs_by_force_and_spreads_the_arms_side_by_side(strapped):
+    pytest.importorskip("mujoco")
+    from exosmc.experiments.animate import load_runs
+    from exosmc.viewer.scene import SIDE_STEP, camera, view_centre
+    from exosmc.viewer.video import video_spec
+
+    results, robot, wearer = load_runs([strapped["dir"] / "runs" / "ppf-ftsmc"] * 2)
+    scene = scene_of(results, robot, wearer, fps=10.0)
+    spec = video_spec(scene, 160, 90, layout="side")
+    mjcf = str(spec["mjcf"])
+    for k in range(2):
+        for c, name in enumerate(("forearm", "hand", "upper_arm")):
+            assert spec["cuff_geoms"][k, c] == f"t{k}_cuff_{name}" and f'name="t{k}_cuff_{name}"' in mjcf
+            np.testing.assert_array_equal(spec["cuff_force"][k, c], scene.tracks[k].cuff_force[name])
+    assert float(spec["cuff_scale"]) == pytest.approx(max(v.max() for v in scene.tracks[0].cuff_force.values()))
+    side, overlay = camera(scene, "side"), camera(scene, "overlay")
+    sight = side["eye"] - side["target"]
+    step = side["shifts"][1] - side["shifts"][0]
+    assert np.linalg.norm(step) == pytest.approx(SIDE_STEP) and step @ sight == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(side["target"], view_centre(scene) + side["shifts"].mean(axis=0))
+    assert not overlay["shifts"].any() and np.allclose(overlay["target"], view_centre(scene))
+    np.testing.assert_allclose(spec["traces"][1] - spec["traces"][0], np.broadcast_to(step, (len(scene.times), 3)))
 
 
 # -- the video --------------------------------------------------------------------------------------

@@ -93,7 +93,7 @@ def write_animation(results: dict, robot, wearer, out: Path, *, fps: float = FRA
         (no working OpenGL), or None.
     """
     check_size(width, height)
-    scene = scene_of(results, robot, wearer, fps=fps, title=title)
+    scene = scene_of(results, robot, wearer, fps=fps, title=title, progress=progress)
     write_page(scene, out / PAGE)
     files, video_error = [PAGE], None
     if video:
@@ -107,13 +107,17 @@ def write_animation(results: dict, robot, wearer, out: Path, *, fps: float = FRA
     return {"files": files, "frames": len(scene.times), "fps": scene.fps, "video_error": video_error}
 
 
+def drawable(results: dict) -> dict:
+    """The runs that have a sample to draw (a run stopped at t = 0 has none)."""
+    return {name: r for name, r in results.items() if len(r.t)}
+
+
 def write_report_page(setup, results: dict, out: Path, title: str = "") -> bool:
     """The page of a report's runs (``paper``, ``compare``) in ``out``: ``animation.html``, no video.
     Runs stopped before their first sample have nothing to draw and are left out; False if none is left."""
-    drawable = {name: r for name, r in results.items() if len(r.t)}
-    if not drawable:
+    if not drawable(results):
         return False
-    write_animation(drawable, setup.robot, wearer_in(setup.plant), out, video=False, title=title)
+    write_animation(drawable(results), setup.robot, wearer_in(setup.plant), out, video=False, title=title)
     return True
 
 
@@ -172,14 +176,13 @@ def animate_results(results: dict, setup, out, config_text: str, progress=None, 
     """``out`` as a result directory of its own: each run saved in ``runs/<name>/``, ``config_text``
     as ``config.toml`` and :func:`write_animation` of them (the runs of ``setup``)."""
     _check_out(Path(out))
-    drawable = {name: r for name, r in results.items() if len(r.t)}
-    if not drawable:
+    runs = drawable(results)
+    if not runs:
         raise ConfigError("no run has a sample to draw (each stopped at t = 0)")
     with ResultDirectory(out, kind="animate") as staging:
         for name, result in results.items():
             result.save(staging / "runs" / name)
         write_text(staging / "config.toml", config_text)
-        summary = write_animation(drawable, setup.robot, wearer_in(setup.plant), staging, progress=progress,
-                                  **options)
+        summary = write_animation(runs, setup.robot, wearer_in(setup.plant), staging, progress=progress, **options)
         write_text(staging / "animation.json", json.dumps(summary, indent=2) + "\n")
     return summary

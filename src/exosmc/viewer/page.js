@@ -21,11 +21,15 @@
 
   const pane = document.getElementById("scene");
   const viewer = new MeshCat.Viewer(pane);
+  // meshcat sizes its canvas to the window's height; ours is the pane's, below the panel
+  function fit() { viewer.set_3d_pane_size(pane.clientWidth, pane.clientHeight); }
+  window.addEventListener("resize", fit);
   viewer.set_property(["Background"], "top_color", [0.96, 0.97, 0.99]);
   viewer.set_property(["Background"], "bottom_color", [0.80, 0.84, 0.90]);
 
   // -- solids -------------------------------------------------------------------------------------
   const ROLE_COLOR = {wearer: 0xe2b08c, cuff: 0x4d4d4d};
+  const CUFF_IDLE = new THREE.Color(0x4d4d4d), CUFF_LOADED = new THREE.Color(0xd62728);
   function material(role, color) {
     const c = role in ROLE_COLOR ? ROLE_COLOR[role] : new THREE.Color(color);
     const m = new THREE.MeshLambertMaterial({color: c});
@@ -48,8 +52,9 @@
   }
   // three's cylinders run along y; our shapes' along z
   const Y_TO_Z = new THREE.Matrix4().makeRotationX(Math.PI / 2);
-  function solid(shape, color) {
+  function solid(shape, color, cuffs) {
     const mat = material(shape.role, color);
+    if (shape.role === "cuff" && shape.name) (cuffs[shape.name] = cuffs[shape.name] || []).push(mat);
     const g = geometry(shape);
     const holder = new THREE.Group();
     holder.matrixAutoUpdate = false;
@@ -90,9 +95,10 @@
     const errors = floats(track.errors); // F x n
     const cuffs = {};
     for (const name in track.cuff_force) cuffs[name] = floats(track.cuff_force[name]);
+    const cuffMaterials = {}; // by cuff: the materials its force colours
     const nodes = DATA.bodies.map(function (body) {
       const group = new THREE.Group();
-      for (const shape of body.shapes) group.add(solid(shape, track.color));
+      for (const shape of body.shapes) group.add(solid(shape, track.color, cuffMaterials));
       viewer.set_object(root.concat(["arm", body.name]), group);
       return viewer.scene_tree.find(root.concat(["arm", body.name])).object;
     });
@@ -109,7 +115,7 @@
       return {event: event, frame: f, node: viewer.scene_tree.find(root.concat(["events", "event" + e])).object};
     });
     return {track: track, index: index, root: root, poses: poses, trace: trace, errors: errors, cuffs: cuffs,
-            nodes: nodes, path: path, events: events, offset: new THREE.Matrix4()};
+            nodes: nodes, path: path, events: events, cuffMaterials: cuffMaterials};
   });
 
   // -- framing: the camera on the desired path, a floor below everything (exosmc.viewer.scene) -----
@@ -121,13 +127,12 @@
   viewer.set_transform(["Grid"], new THREE.Matrix4().makeTranslation(centre.x, centre.y, view.floor).toArray());
   viewer.set_property(["Axes"], "visible", false);
   function frameCamera() {
-    // the camera's node is turned (y up inside it): world (x, y, z) is (x, z, -y) there
-    const spread = layout === "side" ? view.side_step * (tracks.length - 1) : 0;
-    const eye = new THREE.Vector3(centre.x + view.eye[0] + 0.3 * spread, centre.y + view.eye[1] - 1.5 * spread,
-                                  centre.z + view.eye[2]);
+    // where exosmc.viewer.scene.camera starts it; the camera's node is turned (y up inside it):
+    // world (x, y, z) is (x, z, -y) there
+    const eye = view[layout].eye, target = view[layout].target;
     viewer.camera.fov = view.fov;
-    viewer.camera.position.set(eye.x, eye.z, -(eye.y - spread / 2));
-    viewer.controls.target.set(centre.x, centre.z, -(centre.y - spread / 2));
+    viewer.camera.position.set(eye[0], eye[2], -eye[1]);
+    viewer.controls.target.set(target[0], target[2], -target[1]);
     viewer.controls.update();
     viewer.set_dirty();
   }
@@ -146,15 +151,23 @@
   function draw() {
     const f = frameAt(time);
     for (const t of tracks) {
-      const shift = layout === "side" ? -view.side_step * t.index : 0;
+      const shift = view[layout].shifts[t.index];
       for (let b = 0; b < B; b++) {
         const p = t.poses.subarray((f * B + b) * 12, (f * B + b + 1) * 12);
-        m.set(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7] + shift, p[8], p[9], p[10], p[11], 0, 0, 0, 1);
+        m.set(p[0], p[1], p[2], p[3] + shift[0], p[4], p[5], p[6], p[7] + shift[1], p[8], p[9], p[10], p[11] + shift[2],
+              0, 0, 0, 1);
         m.decompose(t.nodes[b].position, t.nodes[b].quaternion, t.nodes[b].scale);
       }
       t.path.geometry.setDrawRange(0, f + 1);
-      for (const name of ["trace", "desired", "events"]) viewer.scene_tree.find(t.root.concat([name])).object.position.set(0, shift, 0);
+      for (const name of ["trace", "desired", "events"]) {
+        viewer.scene_tree.find(t.root.concat([name])).object.position.set(shift[0], shift[1], shift[2]);
+      }
       for (const e of t.events) e.node.visible = f >= e.frame;
+      for (const name in t.cuffMaterials) { // grey at no force, red at the largest of these runs
+        const v = t.cuffs[name] ? t.cuffs[name][f] : NaN;
+        const share = isFinite(v) && DATA.cuff_scale > 0 ? Math.min(1, v / DATA.cuff_scale) : 0;
+        for (const mat of t.cuffMaterials[name]) mat.color.copy(CUFF_IDLE).lerp(CUFF_LOADED, share);
+      }
     }
     viewer.set_dirty();
     slider.value = String(time);
@@ -187,6 +200,8 @@
     rows.appendChild(tr);
     return cells;
   });
+  if (cuffNames.length) document.getElementById("cuff-scale").textContent =
+    "cuffs: grey at 0 N, red at " + DATA.cuff_scale.toFixed(1) + " N (the largest force of any cuff in these runs)";
   const eventList = document.getElementById("events");
   const eventItems = [];
   tracks.forEach(function (t) {
@@ -238,6 +253,14 @@
     playing = !playing; last = null; draw();
   });
   slider.addEventListener("input", function () { playing = false; seek(slider.value); });
+  const fold = document.getElementById("fold");
+  fold.addEventListener("click", function () {
+    const details = document.getElementById("details");
+    details.hidden = !details.hidden;
+    fold.textContent = details.hidden ? "show table" : "hide table";
+    fold.setAttribute("aria-expanded", String(!details.hidden));
+    fit();
+  });
   document.getElementById("speed").addEventListener("change", function (e) { speed = Number(e.target.value); });
   document.getElementById("layout").addEventListener("change", function (e) { layout = e.target.value; frameCamera(); draw(); });
   window.addEventListener("keydown", function (e) {
@@ -251,9 +274,10 @@
   const hash = new URLSearchParams(location.hash.slice(1));
   if (hash.has("t")) time = Math.min(duration, Math.max(0, Number(hash.get("t")) || 0));
   playing = hash.has("play");
+  fit();
   frameCamera();
   draw();
-  requestAnimationFrame(tick);
+  requestAnimationFrame(function () { fit(); tick(performance.now()); });
   window.exosmc = {
     seek: seek,
     play: function () { playing = true; last = null; draw(); },
@@ -261,6 +285,10 @@
     setLayout: function (value) { layout = value; document.getElementById("layout").value = value; frameCamera(); draw(); },
     state: function () { return {time: time, frame: frameAt(time), playing: playing, frames: F, layout: layout}; },
     render: function () { viewer.render(); return true; },
+    cuffColor: function (track, name) { // the colour its force gives a cuff now, "#rrggbb"
+      const mats = tracks[track].cuffMaterials[name];
+      return mats ? "#" + mats[0].color.getHexString() : null;
+    },
     ready: true,
   };
 })();

@@ -17,7 +17,7 @@ from importlib.resources import files
 import numpy as np
 
 from exosmc.files import write_text
-from exosmc.viewer.scene import CAMERA_EYE, CAMERA_FOV, SIDE_STEP, floor_height, view_centre
+from exosmc.viewer.scene import CAMERA_FOV, camera, floor_height, view_centre
 
 #: The largest page that :func:`write_page` writes for eight controllers over 8 s (bytes; tested).
 PAGE_BUDGET = 5 * 1024 * 1024
@@ -31,7 +31,6 @@ _TEMPLATE = """<!DOCTYPE html>
 <style>{css}</style>
 </head>
 <body>
-<div id="scene"></div>
 <div id="panel">
 <h1>{title}</h1>
 <div id="controls">
@@ -44,11 +43,16 @@ _TEMPLATE = """<!DOCTYPE html>
 </select></label>
 <label>arms <select id="layout"><option value="overlay" selected>overlaid</option>
 <option value="side">side by side</option></select></label>
+<button id="fold" type="button" aria-expanded="true">hide table</button>
 </div>
+<div id="details">
 <table><thead id="head"></thead><tbody id="rows"></tbody></table>
+<div id="cuff-scale"></div>
 <div>events <ul id="events"></ul></div>
 <div id="help">{help}</div>
 </div>
+</div>
+<div id="scene"></div>
 <script type="application/json" id="exosmc-data">{data}</script>
 <script>{meshcat}</script>
 <script>{player}</script>
@@ -85,8 +89,10 @@ def scene_json(scene) -> dict:
             "joint_names": list(scene.joint_names), "desired": _floats(scene.desired),
             "bodies": [{"name": b.name, "shapes": [s.to_json() for s in b.shapes]} for b in scene.bodies],
             "tracks": tracks,
-            "view": {"centre": view_centre(scene).tolist(), "floor": floor_height(scene), "eye": list(CAMERA_EYE),
-                     "fov": CAMERA_FOV, "side_step": SIDE_STEP}}
+            "view": {"centre": view_centre(scene).tolist(), "floor": floor_height(scene), "fov": CAMERA_FOV,
+                     **{layout: {k: v.tolist() for k, v in camera(scene, layout).items()}
+                        for layout in ("overlay", "side")}},
+            "cuff_scale": scene.largest_cuff_force()}
 
 
 def page_html(scene) -> str:

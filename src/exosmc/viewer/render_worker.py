@@ -65,6 +65,31 @@ def _add_path(mujoco, scene, points: np.ndarray, rgba, radius: float) -> None:
         scene.ngeom += 1
 
 
+def _add_events(mujoco, scene, spec: dict, f: int) -> None:
+    """A sphere where the hand was at each event that has happened by frame ``f``."""
+    size = np.array([float(spec["event_radius"]), 0.0, 0.0])
+    for _, frame, x, y, z, stop in spec["events"]:
+        if frame > f or scene.ngeom >= scene.maxgeom:
+            continue
+        rgba = spec["event_rgba"][int(stop)].astype(np.float32)
+        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE, size, np.array([x, y, z]),
+                            np.eye(3).ravel(), rgba)
+        scene.ngeom += 1
+
+
+def _colour_cuffs(model, ids: np.ndarray, spec: dict, f: int) -> None:
+    """Each run's cuff rings from their idle to their loaded colour as their force at frame ``f``
+    nears the largest of the runs."""
+    scale = float(spec["cuff_scale"])
+    idle, loaded = spec["cuff_rgba"]
+    for (k, c), geom in np.ndenumerate(ids):
+        if geom < 0:
+            continue
+        v = spec["cuff_force"][k, c, f]
+        share = min(1.0, v / scale) if np.isfinite(v) and scale > 0 else 0.0
+        model.geom_rgba[geom] = idle + share * (loaded - idle)
+
+
 def render(spec: dict, out: Path, gif: Path | None = None, still: Path | None = None, report=print) -> int:
     """Render every frame of ``spec`` into ``out`` (and ``gif``; and frame ``spec["still_frame"]`` as
     the PNG ``still``); returns the number of frames."""
@@ -90,6 +115,8 @@ def render(spec: dict, out: Path, gif: Path | None = None, still: Path | None = 
     colors = spec["colors"].astype(np.float32)
     font = _font(max(12, height // 36))
     frames = len(spec["mocap_pos"])
+    cuff_ids = np.array([[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, str(name)) for name in row]
+                         for row in spec["cuff_geoms"]], dtype=int).reshape(spec["cuff_geoms"].shape)
     radius = float(spec["path_radius"])
     with contextlib.ExitStack() as files:
         writer = imageio.get_writer(files.enter_context(atomic_path(out)), format="FFMPEG", mode="I", fps=fps,
@@ -104,12 +131,14 @@ def render(spec: dict, out: Path, gif: Path | None = None, still: Path | None = 
         for f in range(frames):
             data.mocap_pos[:] = spec["mocap_pos"][f]
             data.mocap_quat[:] = spec["mocap_quat"][f]
+            _colour_cuffs(model, cuff_ids, spec, f)
             mujoco.mj_kinematics(model, data)
             renderer.update_scene(data, camera)
             for path in spec["desired"]:
                 _add_path(mujoco, renderer.scene, path, _DESIRED_RGBA, radius)
             for trace, rgba in zip(spec["traces"], colors):
                 _add_path(mujoco, renderer.scene, trace[:f + 1], rgba, 1.4 * radius)
+            _add_events(mujoco, renderer.scene, spec, f)
             image = _caption(renderer.render(), str(spec["captions"][f]), colors, font)
             writer.append_data(image)
             if gif_writer is not None:

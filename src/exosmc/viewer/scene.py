@@ -46,10 +46,12 @@ CUFF_WIDTH, CUFF_CLEARANCE = 0.05, 0.008
 LIMBS = {"upper_arm": (3, 1, 4), "forearm": (5, 4, 6), "hand": (7, 6, None)}
 #: Where the camera starts, from the view's centre (m, world: in front of the wearer, on the side of
 #: the arm, above), and its vertical field of view (degrees); the page and the video share them.
-CAMERA_EYE = (0.45, -1.0, 0.4)
+CAMERA_EYE = (0.5, -1.15, 0.42)
 CAMERA_FOV = 40.0
-#: Distance between arms shown side by side, m (along the world's -y).
+#: Distance between arms shown side by side, m (along the camera's horizontal axis).
 SIDE_STEP = 0.45
+#: Width of the scene the camera frames with one arm, m (side by side, it backs off to frame them all).
+VIEW_WIDTH = 0.8
 #: Shape kinds and what their ``size`` holds (m).
 SHAPE_KINDS = {"box": "full lengths along x, y, z", "cylinder": "radius, length along z",
                "capsule": "radius, length between the caps' centres along z", "sphere": "radius"}
@@ -60,16 +62,18 @@ ROLES = ("exo", "handle", "wearer", "cuff")
 @dataclass(frozen=True)
 class Shape:
     """One solid, centred at ``pose`` (4, 4) in its body's frame; ``size`` as :data:`SHAPE_KINDS`
-    says, m; ``role`` one of :data:`ROLES`."""
+    says, m; ``role`` one of :data:`ROLES`; ``name`` a cuff's name (its force colours it)."""
 
     kind: str
     size: tuple
     pose: np.ndarray
     role: str
+    name: str = ""
 
     def to_json(self) -> dict:
-        return {"kind": self.kind, "size": [round(float(s), 6) for s in self.size],
-                "pose": [round(float(v), 6) for v in self.pose[:3].ravel()], "role": self.role}
+        out = {"kind": self.kind, "size": [round(float(s), 6) for s in self.size],
+               "pose": [round(float(v), 6) for v in self.pose[:3].ravel()], "role": self.role}
+        return out | ({"name": self.name} if self.name else {})
 
 
 @dataclass(frozen=True)
@@ -136,6 +140,12 @@ class Scene:
     @property
     def strapped(self) -> bool:
         return any(track.cuff_force for track in self.tracks)
+
+    def largest_cuff_force(self) -> float:
+        """N, the largest force any cuff of any run carries (0 without the strapped wearer)."""
+        values = [v[np.isfinite(v)] for track in self.tracks for v in track.cuff_force.values()]
+        values = [v for v in values if v.size]
+        return float(max(v.max() for v in values)) if values else 0.0
 
 
 # -- solids -------------------------------------------------------------------------------------------
@@ -235,14 +245,34 @@ def cuff_shapes(cuffs, height: float) -> dict:
         axis = np.zeros(3)
         axis[int(np.argmin(cuff.stiffness[:3]))] = 1.0  # along the arm: a cuff is softest along it
         r = limb_radius(cuff.name, height) + CUFF_CLEARANCE
-        out.setdefault(cuff.link + 1, []).append(Shape("cylinder", (r, CUFF_WIDTH), _pose(cuff.point, axis), "cuff"))
+        out.setdefault(cuff.link + 1, []).append(Shape("cylinder", (r, CUFF_WIDTH), _pose(cuff.point, axis), "cuff",
+                                                       cuff.name))
     return out
 
 
 def view_centre(scene) -> np.ndarray:
-    """What the camera looks at (3,) m: the middle of the desired path and the shoulder."""
-    points = np.vstack([scene.desired[np.all(np.isfinite(scene.desired), axis=1)], np.zeros((1, 3))])
+    """What the camera looks at (3,) m: the middle of the box that holds the shoulder, the desired
+    path and every hand's path."""
+    points = np.vstack([scene.desired, np.zeros((1, 3)), *(track.trace for track in scene.tracks)])
+    points = points[np.all(np.isfinite(points), axis=1)]
     return (points.min(axis=0) + points.max(axis=0)) / 2
+
+
+def camera(scene, layout: str = "overlay") -> dict:
+    """Where the camera starts: ``target`` and ``eye`` (3,) m, and ``shifts`` (T, 3) m, each run's
+    offset (zero overlaid; side by side, :data:`SIDE_STEP` apart along the camera's horizontal axis,
+    the camera backed off to frame them all). The page and the video both start here."""
+    if layout not in ("overlay", "side"):
+        raise ValueError(f"layout = {layout!r}: must be 'overlay' or 'side'")
+    offset = np.asarray(CAMERA_EYE, dtype=float)
+    right = np.array([-offset[1], offset[0], 0.0])  # horizontal, across the line of sight
+    right /= np.linalg.norm(right)
+    count = len(scene.tracks)
+    steps = np.arange(count) if layout == "side" else np.zeros(count)
+    spread = SIDE_STEP * (count - 1) if layout == "side" else 0.0
+    target = view_centre(scene) + right * spread / 2
+    return {"target": target, "eye": target + offset * (1.0 + spread / VIEW_WIDTH),
+            "shifts": SIDE_STEP * steps[:, None] * right[None, :]}
 
 
 def floor_height(scene) -> float:
@@ -267,7 +297,7 @@ def _dt(result) -> float:
     return float(result.t[1] - result.t[0]) if len(result.t) > 1 else 1.0
 
 
-def scene_of(results: dict, robot, wearer=None, fps: float = FRAME_RATE, title: str = "") -> Scene:
+def scene_of(results: dict, robot, wearer=None, fps: float = FRAME_RATE, title: str = "", progress=None) -> Scene:
     """The scene of ``results`` (``{name: Result}``, each run of ``robot``), sampled at ``fps``.
 
     Parameters
@@ -281,6 +311,8 @@ def scene_of(results: dict, robot, wearer=None, fps: float = FRAME_RATE, title: 
         recorded ``arm_q`` (and MuJoCo, for its chain's kinematics).
     fps : float
         Frames per second.
+    progress : callable or None
+        ``progress("page", done, total)`` after each run.
 
     Raises
     ------
@@ -333,6 +365,8 @@ def scene_of(results: dict, robot, wearer=None, fps: float = FRAME_RATE, title: 
                             cuff_force=cuffs))
         if longest is None or len(result.t) > len(longest.t):
             longest = result
+        if progress is not None:
+            progress("page", len(tracks), len(results))
     desired = longest.x_d[sample_indices(longest.t, times, _dt(longest))] @ R.T
     names = tuple(link.name for link in robot.params.links)
     return Scene(times=times, bodies=tuple(bodies), desired=desired, tracks=tuple(tracks), joint_names=names,

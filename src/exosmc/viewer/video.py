@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from exosmc.interrupts import checkpoint
 from exosmc.viewer.render_worker import GL_UNAVAILABLE
-from exosmc.viewer.scene import CAMERA_EYE, CAMERA_FOV, SIDE_STEP, floor_height, view_centre
+from exosmc.viewer.scene import CAMERA_FOV, camera, floor_height
 
 #: The video's frame size, pixels, unless asked otherwise.
 WIDTH, HEIGHT = 1280, 720
@@ -29,6 +30,12 @@ WIDTH, HEIGHT = 1280, 720
 BACKENDS = ("egl", "osmesa")
 #: Colours of the solids by role that do not take their run's colour (RGBA).
 ROLE_RGBA = {"wearer": (0.886, 0.690, 0.549, 0.4), "cuff": (0.3, 0.3, 0.3, 0.6)}
+#: A cuff's colour at the largest force of the runs (at none: ``ROLE_RGBA["cuff"]``), as on the page.
+CUFF_LOADED_RGBA = (0.839, 0.153, 0.157, 0.6)
+#: Colours of the events' markers: a fault, a stop (as on the page).
+FAULT_RGBA, STOP_RGBA = (1.0, 0.6, 0.0, 1.0), (0.839, 0.153, 0.157, 1.0)
+#: Radius of an event's marker, m.
+EVENT_RADIUS = 0.012
 #: Radius of the capsules that draw paths, m.
 PATH_RADIUS = 0.003
 
@@ -65,7 +72,7 @@ def _fmt(values) -> str:
     return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
 
 
-def _geom(shape, rgba) -> str:
+def _geom(shape, rgba, name: str = "") -> str:
     kind, size = shape.kind, shape.size
     if kind == "box":
         half = np.asarray(size) / 2
@@ -74,7 +81,8 @@ def _geom(shape, rgba) -> str:
     else:
         half = (size[0],)
     quat = Rotation.from_matrix(shape.pose[:3, :3]).as_quat(scalar_first=True)
-    return (f'<geom type="{kind}" size="{_fmt(half)}" pos="{_fmt(shape.pose[:3, 3])}" quat="{_fmt(quat)}" '
+    named = f'name="{name}" ' if name else ""
+    return (f'<geom {named}type="{kind}" size="{_fmt(half)}" pos="{_fmt(shape.pose[:3, 3])}" quat="{_fmt(quat)}" '
             f'rgba="{_fmt(rgba)}" contype="0" conaffinity="0" group="1"/>')
 
 
@@ -84,16 +92,24 @@ def _rgba(color: str) -> tuple:
     return to_rgba(color)
 
 
-def scene_mjcf(scene, width: int, height: int) -> str:
+def cuff_geom(track: int, cuff: str) -> str:
+    """The MJCF name of run ``track``'s ring of cuff ``cuff`` (its colour follows the cuff's force)."""
+    return f"t{track}_cuff_{cuff}"
+
+
+def scene_mjcf(scene, width: int, height: int, view: dict) -> str:
     """MJCF text of ``scene``: a mocap body ``t<k>b<j>`` per run k and body j with its solids, a floor
-    below the runs and lights; the offscreen buffer ``width`` x ``height`` pixels."""
-    centre = view_centre(scene)
+    below the runs (``view``: :func:`~exosmc.viewer.scene.camera`'s) and lights; the offscreen buffer
+    ``width`` x ``height`` pixels."""
+    centre = view["target"]
     floor = floor_height(scene)
+    half = 1.0 + float(np.abs(view["shifts"]).max(initial=0.0))
     bodies = []
     for k, track in enumerate(scene.tracks):
         color = _rgba(track.color)
         for j, body in enumerate(scene.bodies):
-            geoms = "".join(_geom(s, ROLE_RGBA.get(s.role, color)) for s in body.shapes)
+            geoms = "".join(_geom(s, ROLE_RGBA.get(s.role, color), cuff_geom(k, s.name) if s.role == "cuff" else "")
+                            for s in body.shapes)
             bodies.append(f'<body name="t{k}b{j}" mocap="true">{geoms}</body>')
     return "\n".join([
         '<mujoco model="exosmc scene">',
@@ -105,7 +121,7 @@ def scene_mjcf(scene, width: int, height: int) -> str:
         'width="256" height="256"/><material name="floor" texture="grid" texrepeat="10 10" emission="0.6"/></asset>',
         "<worldbody>",
         f'<light pos="{_fmt(centre + np.array([0.5, -0.5, 1.5]))}" dir="0 0 -1" diffuse="0.5 0.5 0.5" castshadow="false"/>',
-        f'<geom type="plane" size="1 1 0.01" pos="{_fmt([centre[0], centre[1], floor])}" material="floor" '
+        f'<geom type="plane" size="{half:.6g} {half:.6g} 0.01" pos="{_fmt([centre[0], centre[1], floor])}" material="floor" '
         'contype="0" conaffinity="0"/>',
         *bodies,
         "</worldbody>",
@@ -128,27 +144,41 @@ def caption_lines(scene, frame: int) -> list[str]:
 def video_spec(scene, width: int = WIDTH, height: int = HEIGHT, layout: str = "overlay") -> dict:
     """Everything the worker needs, as arrays: the MJCF, the mocap poses per frame, the paths, the
     camera, the colours and the captions."""
-    if layout not in ("overlay", "side"):
-        raise ValueError(f"layout = {layout!r}: must be 'overlay' or 'side'")
     check_size(width, height)
+    view = camera(scene, layout)
     T, B, F = len(scene.tracks), len(scene.bodies), len(scene.times)
-    shift = np.zeros((T, 3))
-    if layout == "side":
-        shift[:, 1] = -SIDE_STEP * np.arange(T)
+    shift = view["shifts"]
     poses = np.stack([track.poses for track in scene.tracks], axis=1)  # (F, T, B, 4, 4)
     pos = poses[..., :3, 3] + shift[None, :, None, :]
     quat = Rotation.from_matrix(poses[..., :3, :3].reshape(-1, 3, 3)).as_quat(scalar_first=True)
-    spread = 0.0 if layout == "overlay" else SIDE_STEP * (T - 1)
-    centre = view_centre(scene) + np.array([0.0, -spread / 2, 0.0])
-    eye = np.asarray(CAMERA_EYE) + np.array([0.3 * spread, -1.5 * spread, 0.0])
+    eye = view["eye"] - view["target"]
+    cuffs = sorted({s.name for b in scene.bodies for s in b.shapes if s.role == "cuff"})
+    force = np.full((T, len(cuffs), F), np.nan)
+    for k, track in enumerate(scene.tracks):
+        for c, name in enumerate(cuffs):
+            if name in track.cuff_force:
+                force[k, c] = track.cuff_force[name]
+    marks = []  # each event: its run, its frame, where the hand was, whether it stopped the run
+    for k, track in enumerate(scene.tracks):
+        for event in track.events:
+            f = int(np.clip(round(float(event["t"]) * scene.fps), 0, F - 1))
+            stop = not str(event["kind"]).startswith("fault")
+            marks.append([k, f, *(track.trace[f] + shift[k]), float(stop)])
     return {
-        "mjcf": np.array(scene_mjcf(scene, width, height)),
+        "mjcf": np.array(scene_mjcf(scene, width, height, view)),
+        "events": np.array(marks, dtype=float).reshape(-1, 6),
+        "cuff_geoms": np.array([[cuff_geom(k, name) for name in cuffs] for k in range(T)]).reshape(T, len(cuffs)),
+        "cuff_force": force,
+        "cuff_scale": np.array(scene.largest_cuff_force()),
+        "cuff_rgba": np.array([ROLE_RGBA["cuff"], CUFF_LOADED_RGBA]),
+        "event_rgba": np.array([FAULT_RGBA, STOP_RGBA]),
+        "event_radius": np.array(EVENT_RADIUS),
         "mocap_pos": pos.reshape(F, T * B, 3),
         "mocap_quat": quat.reshape(F, T * B, 4),
         "desired": np.stack([scene.desired + s for s in (shift if layout == "side" else shift[:1])]),
         "traces": np.stack([track.trace + shift[k] for k, track in enumerate(scene.tracks)]),
         "colors": np.array([_rgba(track.color) for track in scene.tracks]),
-        "lookat": centre,
+        "lookat": view["target"],
         "distance": np.array(np.linalg.norm(eye)),
         "azimuth": np.array(np.degrees(np.arctan2(-eye[1], -eye[0]))),
         "elevation": np.array(np.degrees(np.arcsin(-eye[2] / np.linalg.norm(eye)))),
@@ -185,6 +215,7 @@ def render_video(scene, path, *, width: int = WIDTH, height: int = HEIGHT, gif=N
         np.savez(spec_path, **spec)
         for backend in backends:
             status, message = _run_worker(spec_path, Path(path), gif, still, backend, len(scene.times), progress)
+            checkpoint()  # an interrupt (Ctrl-C reaches the worker too) is raised as one, not as its failure
             if status == 0:
                 return Path(path)
             if status != GL_UNAVAILABLE:

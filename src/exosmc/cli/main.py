@@ -158,13 +158,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_animate_parser(sub, refs, SCENARIOS, ENGINES, _name_list, _positive_float)
 
-    p = sub.add_parser("export", help="write the robot as URDF or MJCF")
-    p.add_argument("format", choices=("urdf", "mjcf"))
-    p.add_argument("--robot", type=Path, help="robot TOML file (default: ETS-MARSE)")
+    p = sub.add_parser("export", help="write the robot as URDF or MJCF, or a controller's law as C")
+    p.add_argument("format", choices=("urdf", "mjcf", "c"))
+    p.add_argument("--robot", type=Path, help="urdf, mjcf: robot TOML file (default: ETS-MARSE)")
+    p.add_argument("--controller", metavar="NAME", help="c: the controller whose law to export: " + refs)
+    p.add_argument("--config", type=Path, help="c: TOML config file (its robot and the controller's gains)")
     p.add_argument("--no-limits", action="store_true",
                    help="mjcf: joints not limited (the rigid body alone, as exosmc's dynamics; its end stops are "
                         "the plant part [plant.hard_stops]); by default MuJoCo enforces the ranges, as for the URDF")
-    p.add_argument("--out", type=Path, help="output file (default: standard output)")
+    p.add_argument("--out", type=Path, help="output file (default: standard output); c: the output directory")
     return parser
 
 
@@ -494,6 +496,11 @@ def cmd_export(args) -> int:
     from exosmc.files import write_text
     from exosmc.model import load_robot
 
+    if args.format == "c":
+        return _export_c(args)
+    for name in ("controller", "config"):
+        if getattr(args, name) is not None:
+            raise UserError(f"--{name}: only for c (the robot's URDF and MJCF take --robot)")
     robot = load_robot(args.robot)
     if args.no_limits and args.format == "urdf":
         raise UserError("--no-limits: only for mjcf (a URDF revolute joint always has its limits)")
@@ -505,6 +512,20 @@ def cmd_export(args) -> int:
             write_text(args.out, text)
         except OSError as error:
             raise UserError(f"--out {args.out}: cannot write ({error.strerror})") from None
+    return 0
+
+
+def _export_c(args) -> int:
+    from exosmc.experiments import Config
+    from exosmc.experiments.export_c import write_c_export
+
+    if args.controller is None or args.out is None:
+        raise UserError("c: needs --controller NAME and --out DIR")
+    if args.robot is not None or args.no_limits:
+        raise UserError("--robot/--no-limits: not for c (the robot is the config's [robot] file)")
+    out = _writable(args.out)
+    files = write_c_export(Config.from_toml(args.config), args.controller, out)
+    print(f"wrote {', '.join(files)} to {out} (build: make -C {args.out})")
     return 0
 
 

@@ -7,7 +7,6 @@ Skipped where there is no C compiler (``.ci/run`` installs one where it is missi
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import io
 import re
 import shutil
@@ -18,6 +17,7 @@ import pytest
 
 from exosmc.cli import main
 from exosmc.control import registry
+from exosmc.control.c_law import CLibrary, compile_library
 from exosmc.control.export_c import CFLAGS, export_c, export_files
 from exosmc.experiments import Config, build
 from exosmc.experiments.runs import run_controller
@@ -29,7 +29,6 @@ ROBOT = load_robot()
 NAMES = tuple(registry.builtin_names())
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on PATH; .ci/run installs one")
-DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -39,38 +38,21 @@ def _each_task_solved_once():
 
 
 class Compiled:
-    """One law's C, built as a shared library with ``flags``, called through ctypes."""
+    """One law's C, built as a shared library with ``flags`` (no warning allowed), called through
+    ctypes by the package's own :class:`~exosmc.control.c_law.CLibrary`."""
 
     def __init__(self, controller, directory, flags=CFLAGS):
         self.controller = controller
         self.export = export_c(controller)
-        for name, text in self.export.files.items():
-            (directory / name).write_text(text)
-        library = directory / f"lib{self.export.ident}.so"
-        source = directory / f"exosmc_{self.export.ident}.c"
-        run = subprocess.run([CC, *flags.split(), "-shared", "-fPIC", str(source), "-o", str(library), "-lm"],
-                             capture_output=True, text=True)
-        assert run.returncode == 0 and run.stderr == "", run.stderr  # not a warning
-        self.lib = ctypes.CDLL(str(library))
-        p = f"exosmc_{self.export.ident}"
-        size = getattr(self.lib, f"{p}_state_size")
-        size.restype = ctypes.c_size_t
-        self.state = ctypes.create_string_buffer(size())
-        self._init = getattr(self.lib, f"{p}_init")
-        self._reset = getattr(self.lib, f"{p}_reset")
-        self._torque = getattr(self.lib, f"{p}_torque")
-        self._torque.restype = ctypes.c_int
-        self._torque.argtypes = [ctypes.c_void_p, ctypes.c_double] + [DOUBLE_P] * 6
-        self._init(self.state)
+        self.c = CLibrary(compile_library(self.export, directory, flags), self.export.ident)
 
     def reset(self):
-        self._reset(self.state)
+        self.c.reset()
 
     def torque(self, t, q, dq, q_d, dq_d, ddq_d):
         tau = np.zeros(self.export.n)
-        arrays = [np.ascontiguousarray(a, dtype=float) for a in (q, dq, q_d, dq_d, ddq_d)] + [tau]
-        status = self._torque(self.state, float(t), *(a.ctypes.data_as(DOUBLE_P) for a in arrays))
-        return status, tau
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (q, dq, q_d, dq_d, ddq_d)]
+        return self.c.torque(float(t), *arrays, tau), tau
 
 
 class Kernel:
@@ -78,14 +60,15 @@ class Kernel:
 
     def __init__(self, controller):
         self.k = controller.law_kernel
-        self.initial = controller.initial_state(ROBOT.n)
+        self.n = controller.robot.n
+        self.initial = controller.initial_state(self.n)
         self.reset()
 
     def reset(self):
         self.state, self.signals, self.applied, self.work = self.k.run_arrays(self.initial)
 
     def torque(self, t, q, dq, q_d, dq_d, ddq_d):
-        tau = np.zeros(ROBOT.n)
+        tau = np.zeros(self.n)
         status = self.k.function(self.k.model, float(t), q, dq, q_d, dq_d, ddq_d, self.applied, self.k.gains,
                                  self.state, self.signals, tau, self.work)
         self.applied[:] = tau
@@ -244,3 +227,71 @@ def test_export_c_refuses_bad_options_in_one_line(tmp_path, argv, message):
     argv = [a if a != "x" else tmp_path / "x" for a in argv]
     code, _, err = _cli(argv)
     assert code == 2 and err.count("\n") == 1 and message in err, err
+
+
+@pytest.mark.parametrize("name", ["ppf-ftsmc", "sta-tde"])
+def test_implementation_c_runs_the_exported_law_in_the_closed_loop_as_the_kernel(name):
+    """``[controller] implementation = "c"``: the closed loop calls the compiled C through ctypes
+    (its reference mode), and the run is the kernel's (to 1e-9 rad; it is the same to the bit)."""
+    setup = build(Config.from_toml(None).replace(duration=2.0))
+    kernel = run_controller(setup, name)
+    c_setup = build(Config.from_toml(None).replace(duration=2.0, law="c"))
+    with pytest.warns(Warning, match="reference loop"):
+        exported = run_controller(c_setup, name)
+    assert type(c_setup.controller(name)).__name__ == "CLaw" and exported.info.loop == "reference"
+    assert np.abs(exported.q - kernel.q).max() <= 1e-9
+    assert np.array_equal(exported.tau_cmd, kernel.tau_cmd)
+    assert exported.counters.get("funnel_exits") == kernel.counters.get("funnel_exits")
+    for signal, values in kernel.signals.items():
+        np.testing.assert_array_equal(exported.signals[signal], values)
+
+
+def test_implementation_is_checked_and_written_into_the_merged_configuration(tmp_path):
+    from exosmc.experiments.config import ConfigError
+
+    path = tmp_path / "c.toml"
+    path.write_text('[controller]\nimplementation = "c"\n\n[controller.ppf-ftsmc]\nbeta_4 = 0.5\n')
+    config = Config.from_toml(path)
+    assert config.law == "c" and config.controller_gains("ppf-ftsmc") == {"beta_4": 0.5}
+    assert config.merged(7)["controller"]["implementation"] == "c"
+    assert "implementation" not in Config.from_toml(None).merged(7)["controller"]  # as before
+    assert Config.from_dict(config.merged(7)).law == "c"  # the saved configuration reads back
+    path.write_text('[controller]\nimplementation = "fortran"\n')
+    with pytest.raises(ConfigError, match=r"controller.implementation: 'fortran' is unknown \(allowed: kernel, c\)"):
+        Config.from_toml(path)
+
+
+@pytest.mark.parametrize("name", ["ppf-ftsmc", "sta-tde"])
+def test_another_robot_file_gives_its_own_model_in_the_c(tmp_path, name):
+    """A four-joint arm of other masses and lengths: the C's model is that file's, its law the
+    same kernel's, equal to the bit."""
+    import tomllib
+
+    from exosmc.robots import DEFAULT_ROBOT_FILE
+    from test_robot_file import _write_toml
+
+    document = tomllib.loads(DEFAULT_ROBOT_FILE.read_text())
+    document["joint"] = document["joint"][:4]
+    for joint in document["joint"]:
+        joint["mass"] *= 1.7
+        joint["d"] *= 1.3
+    path = tmp_path / "arm4.toml"
+    _write_toml(path, document)
+    robot = load_robot(path)
+    assert robot.n == 4
+    from exosmc.control.laws.sta_tde import m_bar_rule
+
+    gains = {"M_bar": m_bar_rule(robot)} if name == "sta-tde" else {}  # its default is for 7 joints
+    controller = registry.make_controller(name, robot, **gains)
+    c = Compiled(controller, tmp_path)
+    assert "#define EXOSMC_" + c.export.ident.upper() + "_JOINTS 4" in c.export.header
+    kernel = Kernel(controller)
+    rng = np.random.default_rng(4)
+    lo, hi = robot.joint_limits
+    for _ in range(2000):  # one state through the sequence: the stateful law's memory too
+        q, dq = rng.uniform(lo, hi), rng.normal(0.0, 1.0, 4)
+        sample = (rng.uniform(0, 8), q, dq, np.clip(q + rng.normal(0, 0.02, 4), lo, hi), dq + rng.normal(0, 0.1, 4),
+                  rng.normal(0, 2.0, 4))
+        status_c, tau_c = c.torque(*sample)
+        status_k, tau_k = kernel.torque(*sample)
+        assert status_c == status_k and np.array_equal(_bits(tau_c), _bits(tau_k))

@@ -89,6 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "independent engine; the strapped wearer); default: the config's, else pinocchio")
         p.add_argument("--duration", type=_positive_float, help="length of the run, s (default: the task's 8 s)")
         p.add_argument("--seed", type=int, help="seed of the perturbation noise (default: the config's, else 2023)")
+        p.add_argument("--law", choices=("kernel", "c"), default=None,
+                       help="run each law as its compiled kernel (default) or as its exported C, compiled with cc")
         p.add_argument("--out", type=Path, default=out_default, required=out_default is None,
                        help="output directory" + (f" (default: {out_default})" if out_default else ""))
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -181,6 +183,7 @@ def _setup(args, controllers=(), with_duration=True, progress=None):
         registry.controller_class(ref)
     config = Config.from_toml(args.config).replace(scenario=args.scenario, seed=args.seed,
                                                    engine=getattr(args, "engine", None), dt=getattr(args, "dt", None),
+                                                   law=getattr(args, "law", None),
                                                    duration=args.duration if with_duration else None)
     return config, build(config, controllers=controllers, progress=progress)
 

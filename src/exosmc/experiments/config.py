@@ -28,7 +28,9 @@ import numpy as np
 
 from exosmc.checks import read_small_text
 from exosmc.control import registry
+from exosmc.control.c_law import IMPLEMENTATIONS, CLaw
 from exosmc.control.gains import GainError
+from exosmc.control.kernel import HasKernel
 from exosmc.experiments.toml_writer import dumps
 from exosmc.model import RobotFileError, load_robot
 from exosmc.plant import DEFAULT_SEED, SCENARIOS, Plant, make_plant, part_types, scenario_defaults
@@ -199,6 +201,17 @@ def _read_faults(rows) -> tuple:
     return tuple(faults)
 
 
+def _law_implementation(tables) -> tuple[str, dict]:
+    """``[controller] implementation`` (default "kernel") and the [controller.<name>] tables."""
+    if not isinstance(tables, dict) or "implementation" not in tables:
+        return "kernel", tables
+    tables = dict(tables)
+    law = tables.pop("implementation")
+    if law not in IMPLEMENTATIONS:
+        raise ConfigError(f"controller.implementation: {law!r} is unknown (allowed: {', '.join(IMPLEMENTATIONS)})")
+    return law, tables
+
+
 def _check_controllers(tables) -> dict:
     if not isinstance(tables, dict):
         raise ConfigError("controller: expected tables [controller.<name>]")
@@ -236,6 +249,9 @@ class Config:
     #: The [sim], [sensors], [actuators] and [safety] tables as given in the document (None: built
     #: field by field); the scenario's component defaults (exosmc.plant.device_scenario) lie under them.
     tables: dict | None = field(default=None, compare=False, repr=False)
+    #: ``[controller] implementation``: "kernel" (the compiled kernels) or "c" (the exported C,
+    #: compiled with the machine's cc and called through ctypes, :class:`exosmc.control.c_law.CLaw`).
+    law: str = "kernel"
 
     @classmethod
     def from_dict(cls, document: dict, base_dir: Path | None = None) -> "Config":
@@ -263,7 +279,8 @@ class Config:
                         extra=tuple(part_types()) + tuple(_outside_parts(plant_table)))
             plant = PlantConfig(**{k: v for k, v in plant_table.items() if k in specs(PlantConfig)},
                                 parts=_check_parts(plant_table))
-            controller = _check_controllers(document.get("controller", {}))
+            law, controller_tables = _law_implementation(document.get("controller", {}))
+            controller = _check_controllers(controller_tables)
             given = {name: document.get(name, {}) for name in DEVICE_TABLE_NAMES}
             components = _device_tables(plant.scenario, given)
             faults = _read_faults(document.get("faults", []))
@@ -273,7 +290,7 @@ class Config:
         except (OptionError, TypeError, ValueError) as error:
             raise ConfigError(str(error)) from None
         return cls(robot=robot, task=task, plant=plant, controller=controller, faults=faults, tables=given,
-                   monitors=monitors, **components)
+                   monitors=monitors, law=law, **components)
 
     @classmethod
     def from_toml(cls, path: str | Path | None) -> "Config":
@@ -296,8 +313,11 @@ class Config:
         return cls.from_dict(document, base_dir=path.parent)
 
     def replace(self, *, scenario: str | None = None, seed: int | None = None, dt: float | None = None,
-                duration: float | None = None, scale: float | None = None, engine: str | None = None) -> "Config":
+                duration: float | None = None, scale: float | None = None, engine: str | None = None,
+                law: str | None = None) -> "Config":
         """A copy with command-line overrides (None keeps the file's value)."""
+        if law is not None and law not in IMPLEMENTATIONS:
+            raise ConfigError(f"--law: {law!r} is unknown (allowed: {', '.join(IMPLEMENTATIONS)})")
         if scenario is not None and scenario not in SCENARIOS:
             raise ConfigError(f"--scenario: {scenario!r} is unknown (allowed: {', '.join(SCENARIOS)})")
         if engine is not None and engine not in ENGINES:
@@ -318,7 +338,8 @@ class Config:
                                                   if v is not None})
         except OptionError as error:
             raise ConfigError(str(error)) from None
-        return dataclasses.replace(self, plant=plant, **{**components, "sim": sim})
+        return dataclasses.replace(self, plant=plant, **{**components, "sim": sim},
+                                   **({} if law is None else {"law": law}))
 
     def given_tables(self) -> dict:
         """The [sim], [sensors], [actuators] and [safety] tables given (for a config built field
@@ -349,8 +370,10 @@ class Config:
                      if v is not None or k in worked_out},
             "plant": {"scenario": self.plant.scenario, "seed": self.plant.seed, "scale": self.plant.scale,
                       "engine": self.plant.engine, **self.plant.merged_parts(n)},
-            "controller": {name: {**registry.default_gains(registry.controller_class(name)),
-                                  **self.controller_gains(name)} for name in names},
+            # implementation written only when it is not the kernels: a configuration reads as before
+            "controller": {**({} if self.law == "kernel" else {"implementation": self.law}),
+                           **{name: {**registry.default_gains(registry.controller_class(name)),
+                                     **self.controller_gains(name)} for name in names}},
             **{name: {**({} if self.kinds[name] == default_kind(name) else {"kind": self.kinds[name]}),
                       **_options_of(getattr(self, name))} for name in COMPONENT_TABLES},
             "safety": {k: v for k, v in to_table(self.safety).items() if v is not None},
@@ -427,9 +450,17 @@ class Setup:
         """
         cls = registry.controller_class(ref)
         try:
-            return registry.make_controller(ref, self.robot, **self.config.controller_gains(cls.name))
+            controller = registry.make_controller(ref, self.robot, **self.config.controller_gains(cls.name))
         except GainError as error:
             raise ConfigError(f"controller.{error}") from None
+        if self.config.law == "c":
+            if not isinstance(controller, HasKernel):
+                raise ConfigError(f"controller.implementation = 'c': {ref} has no compiled law kernel to export")
+            try:
+                return CLaw(controller)
+            except RuntimeError as error:
+                raise ConfigError(f"controller.implementation = 'c': {error}") from None
+        return controller
 
 
 def build(config: Config, controllers=(), progress=None, task=None) -> Setup:

@@ -295,3 +295,27 @@ def test_another_robot_file_gives_its_own_model_in_the_c(tmp_path, name):
         status_c, tau_c = c.torque(*sample)
         status_k, tau_k = kernel.torque(*sample)
         assert status_c == status_k and np.array_equal(_bits(tau_c), _bits(tau_k))
+
+
+def _loops_while(x):
+    y = 0.0
+    while y < x:
+        y += 1.0
+    return y
+
+
+def _cubes(x):
+    return x ** 3
+
+
+def test_a_construct_outside_the_kernels_subset_is_refused_naming_the_function_and_line():
+    from exosmc.cgen import TranslationError, Unit
+
+    with pytest.raises(TranslationError, match=r"test_export_c\._loops_while \(line \d+\): While is not supported"):
+        Unit("t").function(_loops_while, ("double",))
+    with pytest.raises(TranslationError, match=r"_cubes \(line \d+\): an integer power other than x \*\* 2"):
+        Unit("t").function(_cubes, ("long",))
+    with pytest.raises(TranslationError, match=r"_cubes \(line \d+\): an integer power") as caught:
+        Unit("t").function(_cubes, ("double",))
+    line = int(re.search(r"line (\d+)", str(caught.value))[1])
+    assert "x ** 3" in open(__file__).read().splitlines()[line - 1]

@@ -14,7 +14,8 @@ the line.
 The C keeps the Python's order of operations, one IEEE operation for one: compiled without
 floating-point contraction (``-std=c99`` or ``-ffp-contract=off``) it computes the same bits as
 Numba's compilation of the same source (which never contracts without fastmath), given the same
-``libm``. ``x ** 2`` with an integer literal 2 is ``x * x`` in both; every other power is ``pow``.
+``libm``. ``x ** 2`` with an integer literal 2 is ``x * x`` in both; a power of a float exponent is ``pow``;
+other integer powers are refused (Numba multiplies them out, ``pow`` rounds once).
 
 Arrays travel as a pointer and their extents: a 1-D argument ``a`` is ``double *a, long a_n0``, a
 2-D one ``double *a, long a_n0, long a_n1`` (row-major). Tuples are returned through pointers.
@@ -222,11 +223,15 @@ class _FunctionTranslator:
         return None
 
     def declare(self, node, name: str, kind) -> None:
+        """Note that ``name`` holds a ``kind``: a local's kind is the widest it is given; a
+        parameter (a C local too) may be assigned only values of its own kind."""
         if name in self.kinds:
-            if self.kinds[name] != kind and not (not is_array(kind) and not is_array(self.kinds[name])):
-                self.fail(node, f"parameter {name!r} reassigned with another kind")
-            if not is_array(kind) and _promote(self.kinds[name], kind) != self.kinds[name]:
-                self.fail(node, f"parameter {name!r} ({self.kinds[name]}) assigned a {kind}")
+            mine = self.kinds[name]
+            if is_array(mine) or is_array(kind):
+                if mine != kind:
+                    self.fail(node, f"parameter {name!r} ({mine}) assigned a {kind}")
+            elif _promote(mine, kind) != mine:
+                self.fail(node, f"parameter {name!r} ({mine}) assigned a {kind}")
             return
         old = self.locals.get(name)
         self.locals[name] = kind if old is None else _promote(old, kind)
@@ -328,7 +333,7 @@ class _FunctionTranslator:
                 for d, extent in enumerate(value.dims):
                     self.emit(f"{name}_n{d} = {extent};")
                 return
-            self.declare(node, name, value.kind if value.kind != BOOL else BOOL)
+            self.declare(node, name, value.kind)
             kind = self.kind_of(name)
             self.emit(f"{name} = {self.cast(value, kind)};")
         elif isinstance(target, ast.Subscript):
@@ -540,8 +545,7 @@ class _FunctionTranslator:
 
     def attribute(self, node) -> Value:
         if isinstance(node.value, ast.Name) and node.value.id == "math" and node.attr in _MATH_CONSTANTS:
-            kind = DOUBLE
-            return Value(_MATH_CONSTANTS[node.attr], kind)
+            return Value(_MATH_CONSTANTS[node.attr], DOUBLE)
         if isinstance(node.value, ast.Name):
             module = self.globals.get(node.value.id)
             value = getattr(module, node.attr, None) if inspect.ismodule(module) else None
@@ -562,8 +566,9 @@ class _FunctionTranslator:
                 if not isinstance(node.left, (ast.Name, ast.Constant)):
                     self.fail(node, "x ** 2 of an expression (write it with a name)")
                 return Value(f"({left.code} * {left.code})", _promote(lk, rk))
-            if lk == LONG and rk == LONG:
-                self.fail(node, "an integer power")
+            if exponent is not None or (lk == LONG and rk == LONG):
+                # Numba multiplies out an integer power; pow() rounds once: they may differ in the last bit
+                self.fail(node, "an integer power other than x ** 2 (write it as products, or a float exponent)")
             return Value(f"pow({self.cast(left, DOUBLE)}, {self.cast(right, DOUBLE)})", DOUBLE)
         if isinstance(node.op, ast.Div):
             return Value(f"({self.cast(left, DOUBLE)} / {self.cast(right, DOUBLE)})", DOUBLE)

@@ -233,10 +233,11 @@ def test_simulate_metrics_equal_the_python_api_exactly(nominal_cli_runs, nominal
     saved = json.loads((run["dir"] / "metrics.json").read_text())
     assert saved == expected
     assert saved["controller"] == name and saved["duration"] == 1.0
-    # The printed line is these numbers.
+    # The printed line is these numbers (funnel exits only for a controller that has a funnel).
+    exits = f"  funnel exits {expected['funnel_exits']}" if name == "ppf-ftsmc" else ""
     assert run["stdout"] == (
         f"{name}: mse_x {expected['mse_x']:.3e}  mse_y {expected['mse_y']:.3e}  mse_z {expected['mse_z']:.3e} m^2"
-        f"  funnel exits {expected['funnel_exits']}  -> {run['dir']}\n")
+        f"{exits}  -> {run['dir']}\n")
     # On the nominal plant every controller tracks the rectangle closely.
     assert max(expected["mse_x"], expected["mse_y"], expected["mse_z"]) < 1e-8
 
@@ -465,3 +466,29 @@ def test_perturbation_shapes_refused_with_the_key(tmp_path, capsys, table, patte
     assert status == 2
     assert len(err.strip().splitlines()) == 1
     assert re.search(pattern, err), err
+
+
+def test_help_takes_its_defaults_from_the_code(capsys):
+    """Issue 25, item 4: the help restates no default by hand."""
+    from exosmc.experiments.sweep import DEFAULT_DTS, DEFAULT_SCALES
+    from exosmc.plant import DEFAULT_SEED
+    from exosmc.sim import SimOptions
+
+    def help_of(*argv):
+        assert main([*argv, "--help"]) == 0
+        return " ".join(capsys.readouterr().out.split())
+
+    sweep = help_of("sweep")
+    assert ",".join(f"{1e3 * v:g}" for v in DEFAULT_DTS) in sweep and ",".join(f"{v:g}" for v in DEFAULT_SCALES) in sweep
+    assert "both controllers" not in sweep
+    simulate = help_of("simulate")
+    assert f"(default {SimOptions().dt:g})" in simulate and f"else {DEFAULT_SEED})" in simulate
+    assert "sensors' noise" in simulate  # what --seed seeds
+    campaign = help_of("campaign")
+    assert "needed for a new campaign" in campaign and f"(default {DEFAULT_SEED})" in campaign
+
+
+def test_only_on_a_directory_without_a_campaign_is_refused(tmp_path, capsys):
+    code = main(["campaign", "--only", "2", "--out", str(tmp_path / "none"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "holds no campaign" in err

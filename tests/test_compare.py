@@ -395,7 +395,8 @@ def test_paper_keeps_table_ii_and_points_to_compare(tmp_path):
     run = _run(["paper", "--duration", "0.2", "--no-progress", "--out", out])
     assert run["code"] == 0, run["stderr"]
     pointer = [line for line in run["stdout"].splitlines() if "exosmc compare" in line]
-    assert pointer == ["Every registered controller on this plant: exosmc compare --duration 0.2 --out results/compare"]
+    # the follow-up writes beside the user's own --out
+    assert pointer == [f"Every registered controller on this plant: exosmc compare --duration 0.2 --out {tmp_path / 'compare'}"]
     table2 = (out / "table2.csv").read_text().splitlines()
     assert [row.split(",")[0] for row in table2[1:]] == ["ppf-ftsmc", "conventional-smc"]
     report = html.unescape((out / "report.html").read_text(encoding="utf-8"))

@@ -61,10 +61,17 @@ def _name_list(text: str) -> list[str]:
     return names
 
 
+def _listed(values, scale: float = 1.0, unit: str = "") -> str:
+    """Defaults as the help shows them: the code's own values, comma-separated."""
+    return ",".join(f"{scale * v:g}" for v in values) + unit
+
+
 def build_parser() -> argparse.ArgumentParser:
     from exosmc.control import registry
-    from exosmc.plant import SCENARIOS
+    from exosmc.experiments.sweep import DEFAULT_DTS, DEFAULT_SCALES
+    from exosmc.plant import DEFAULT_SEED, SCENARIOS
     from exosmc.plant.engines import ENGINES
+    from exosmc.sim import SimOptions
 
     known = ", ".join(registry.names())
     refs = "a registered name (" + known + "), path/to/file.py:ClassName or package.module:ClassName"
@@ -87,8 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--plant", choices=ENGINES, default=None, dest="engine",
                        help="what computes the plant's dynamics: pinocchio (exosmc's kernels) or mujoco (an "
                             "independent engine; the strapped wearer); default: the config's, else pinocchio")
-        p.add_argument("--duration", type=_positive_float, help="length of the run, s (default: the task's 8 s)")
-        p.add_argument("--seed", type=int, help="seed of the perturbation noise (default: the config's, else 2023)")
+        p.add_argument("--duration", type=_positive_float, help="length of the run, s (default: the task's)")
+        p.add_argument("--seed", type=int, help="seed of the perturbation's noise and of any plant part drawn at "
+                                                "random, and of the sensors' noise and the drives' jitter "
+                                                f"(default: the config's, else {DEFAULT_SEED})")
         p.add_argument("--law", choices=("kernel", "c"), default=None,
                        help="run each law as its compiled kernel (default) or as its exported C, compiled with cc")
         p.add_argument("--out", type=Path, default=out_default, required=out_default is None,
@@ -97,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="one closed-loop run; writes timeseries.csv, metrics.json, config.toml")
     p.add_argument("--controller", required=True, metavar="CONTROLLER", help=refs)
-    p.add_argument("--dt", type=_positive_float, help="controller sampling time, s (default 0.001)")
+    p.add_argument("--dt", type=_positive_float, help=f"controller sampling time, s (default {SimOptions().dt:g})")
     common(p, None)
 
     p = sub.add_parser("paper", help="the paper's experiment: Table II, Figures 2-5, summary.json, report.html")
@@ -105,10 +114,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controllers", type=_name_list, default=[], metavar="LIST",
                    help="more controllers beside the paper's two, comma-separated: each " + refs)
 
-    p = sub.add_parser("sweep", help="MSE against uncertainty scale and sampling time, for both controllers")
+    p = sub.add_parser("sweep", help="MSE against uncertainty scale and sampling time, for each controller")
     common(p, Path("results/sweep"))
-    p.add_argument("--scales", type=_float_list, help="uncertainty scales, comma-separated (default 0..2)")
-    p.add_argument("--dts", type=_float_list, help="sampling times in ms, comma-separated (default 0.25..4)")
+    p.add_argument("--scales", type=_float_list,
+                   help=f"uncertainty scales, comma-separated (default {_listed(DEFAULT_SCALES)})")
+    p.add_argument("--dts", type=_float_list,
+                   help=f"sampling times in ms, comma-separated (default {_listed(DEFAULT_DTS, 1e3)})")
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     p.add_argument("--controllers", type=_name_list, default=None, metavar="LIST",
                    help="controllers, comma-separated (default: the paper's two): each " + refs)
@@ -122,10 +133,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("campaign", help="Monte Carlo robustness campaign over sampled plants: campaign.sqlite "
                                         "(resumable), runs.csv, figures, report.html")
-    p.add_argument("--runs", type=int, help="number of sampled plants (runs); with --resume, more grows the campaign")
+    p.add_argument("--runs", type=int, help="number of sampled plants (runs): needed for a new campaign; with "
+                                             "--resume, a larger number grows it")
     p.add_argument("--controllers", type=_name_list, default=None, metavar="all|LIST",
                    help="'all' (the default: every registered controller) or comma-separated, each " + refs)
-    p.add_argument("--seed", type=int, help="campaign seed S: run r has SeedSequence(S).spawn(N)[r] (default 2023)")
+    p.add_argument("--seed", type=int, help="campaign seed S: run r's plant, sensors and drives are seeded by "
+                                             f"SeedSequence(S).spawn(N)[r] (default {DEFAULT_SEED})")
     p.add_argument("--scenario", choices=SCENARIOS, default=None,
                    help="scenario of the base plant (default: the config's, else 'paper')")
     p.add_argument("--config", type=Path, help="TOML config file: the base configuration and [campaign.distributions]")
@@ -229,7 +242,9 @@ def cmd_simulate(args) -> int:
     out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
     _, setup = _setup(args, [args.controller], progress=bar)
-    name = check_initial_error(setup, args.controller).name
+    controller = check_initial_error(setup, args.controller)
+    name = controller.name
+    funneled = hasattr(controller, "funnel_bound")
     with ResultDirectory(out, kind="simulate") as staging:
         result = run_controller(setup, args.controller, progress=lambda d, t: bar(name, d, t))
         bar.close()
@@ -237,7 +252,8 @@ def cmd_simulate(args) -> int:
         write_text(staging / "config.toml", dumps(setup.merged))
     if len(result.t):
         m = result.metrics()
-        print(f"{name}: {_metrics_line(m)}  funnel exits {m['funnel_exits']}  -> {out}")
+        exits = f"  funnel exits {m['funnel_exits']}" if funneled else ""
+        print(f"{name}: {_metrics_line(m)}{exits}  -> {out}")
     else:  # stopped at its first sample: nothing to measure
         print(f"{name}: {result.status.upper()} at t = 0 (no samples)  -> {out}")
     if not result.ok:
@@ -265,7 +281,7 @@ def cmd_paper(args) -> int:
     print("ratio conventional/proposed: " + "  ".join(f"{k} {v:.3g}" if v is not None else f"{k} -"
                                                       for k, v in ratio.items()))
     print(f"wrote {len(summary['files'])} files to {out} (open {out / 'report.html'})")
-    print(compare_hint(_repeated_options(args)))
+    print(compare_hint(_repeated_options(args), out=args.out.parent / "compare"))
     for name, entry in summary["controllers"].items():
         if entry.get("protective_stop"):
             print(f"{name}: {entry['protective_stop']} (the safety monitor held the arm from then on)")
@@ -399,7 +415,10 @@ def _campaign_only(args) -> int:
     out = args.out.absolute()
     stored = stored_rows(out, args.only)
     held = (out / "campaign.sqlite").exists()
-    campaign = _campaign_from_args(args) if _campaign_args(args) or not held else stored_campaign(out)[0]
+    if not held and not _campaign_args(args):  # not a default campaign run quietly in its place
+        raise UserError(f"--only: --out {out} holds no campaign; point --out at one, or give the campaign's "
+                        "options (--controllers, --seed, --scenario, --plant, --config) to run one of its runs")
+    campaign = _campaign_from_args(args) if _campaign_args(args) else stored_campaign(out)[0]
     rows, results, setup = repeat_run(campaign, args.only, with_results=True)
     for row in rows:
         print(_row_line(row))

@@ -57,10 +57,13 @@ STRAPPED_FIGURES = {f"fig_cuff_{c}.png": f"cuff_{c}_force_peak" for c in ("upper
 DEFAULT_OUT = "results/compare"
 
 
-def compare_hint(options: str = "") -> str:
+def compare_hint(options: str = "", out=DEFAULT_OUT) -> str:
     """The line that points ``exosmc paper``'s readers to the comparison (``options``: command-line
-    options to repeat, e.g. ``" --scenario nominal"``)."""
-    return f"Every registered controller on this plant: exosmc compare{options} --out {DEFAULT_OUT}"
+    options to repeat, e.g. ``" --scenario nominal"``; ``out``: where it is to write, beside the
+    paper's own output)."""
+    import shlex
+
+    return f"Every registered controller on this plant: exosmc compare{options} --out {shlex.quote(str(out))}"
 
 
 def compare_controllers(controllers=None) -> list[str]:

@@ -479,3 +479,21 @@ def test_only_with_animate_draws_the_run_of_every_controller(serial, capsys, tmp
     assert "the run in 3-D: " in out and err.strip().splitlines()[-1].startswith("exosmc: no video: no working OpenGL")
     code, _, err = cli(capsys, "campaign", "--animate", "--out", held, "--no-progress")
     assert code == 2 and "--animate: only with --only RUN" in err
+
+
+def test_resume_on_a_finished_campaign_says_so_and_exports_only_when_asked(serial, capsys, tmp_path):
+    """Issue 25, item 1: nothing to run is said, and the export (and its marker) is left as it is."""
+    import shutil
+
+    held = tmp_path / "campaign"
+    shutil.copytree(serial, held)
+    before = {p.name: p.stat().st_mtime_ns for p in held.iterdir() if p.is_file()}
+    code, out, err = cli(capsys, "campaign", "--resume", "--out", held, "--no-progress")
+    assert code == 0, err
+    assert f"the campaign in {held} is finished" in out and "nothing to run" in out
+    assert {p.name: p.stat().st_mtime_ns for p in held.iterdir() if p.is_file()} == before
+    check_complete(held)
+    code, out, err = cli(capsys, "campaign", "--resume", "--export", "--out", held, "--no-progress")
+    assert code == 0, err
+    assert (held / "runs.csv").stat().st_mtime_ns > before["runs.csv"] and "wrote" in out
+    check_complete(held)

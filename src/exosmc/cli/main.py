@@ -485,13 +485,20 @@ def cmd_campaign(args) -> int:
     workers = args.workers or os.cpu_count() or 1
     bar = ProgressBar(enabled=not args.no_progress)
     try:
+        # --resume on a finished campaign: said so, and exported again only with --export
         summary = run_campaign(campaign, out, runs=args.runs, resume=args.resume, workers=workers,
                                scheduler=args.scheduler, cluster=args.cluster, host=args.host, progress=bar,
-                               accept_changes=args.accept_changes)
+                               accept_changes=args.accept_changes,
+                               export=True if (args.export or not args.resume) else None)
     except (KeyboardInterrupt, Terminated) as stop:
         return stopped(bar, stop, f"every finished share is stored in {out / 'campaign.sqlite'}",
                        f"exosmc campaign --resume --out {args.out}")
     bar.close()
+    if args.resume and summary["new"] == 0 and not summary["files"]:
+        print(f"the campaign in {out} is finished: {summary['runs']} runs, {summary['rows']} rows "
+              f"({summary['failed']} not ok); nothing to run (its export again: exosmc campaign --export "
+              f"--out {args.out}; more runs: --resume --runs N)")
+        return 0
     _print_campaign(out, summary)
     return 0
 

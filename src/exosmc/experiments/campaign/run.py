@@ -215,7 +215,8 @@ def stored_rows(out, run: int) -> list[dict]:
 
 def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, resume: bool = False,
                  workers: int = 1, scheduler: str | None = None, cluster: str | None = None,
-                 host: str = "127.0.0.1", progress=None, export: bool = True, accept_changes: bool = False) -> dict:
+                 host: str = "127.0.0.1", progress=None, export: bool | None = True,
+                 accept_changes: bool = False) -> dict:
     """Run (or resume) a campaign into ``out``.
 
     Parameters
@@ -231,8 +232,10 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
     progress : callable or None
         ``progress(label, done, total, note)``: rows done and to do in this call, and a note with
         the campaign's totals, failures and rate.
-    export : bool
-        Write the export (:func:`exosmc.experiments.campaign.export.export_campaign`) at the end.
+    export : bool or None
+        Write the export (:func:`exosmc.experiments.campaign.export.export_campaign`) at the end; None:
+        only if there was something to run (a finished campaign resumed is left as it is, its
+        export and its marker untouched).
     accept_changes : bool
         Resume although a file the campaign names, or exosmc's source, changed since it started
         (recorded in the store); otherwise that is a CampaignError naming the file.
@@ -250,6 +253,12 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
     started = time.perf_counter()
     with claimed(out):
         store, campaign, runs = open_campaign(out, campaign, runs, resume, accept_changes)
+        if export is None and runs * len(campaign.controllers) == store.counts(below=runs)[0]:
+            # a finished campaign resumed: nothing to run, and its export stands as it is
+            stored, failed = store.counts()
+            store.close()
+            return {"runs": runs, "rows": stored, "failed": failed, "new": 0,
+                    "wall_s": time.perf_counter() - started, "executor": "nothing to run", "files": []}
         try:
             clear_marker(out)  # a directory being added to never passes for complete, even if killed
             write_text(out / INCOMPLETE, json.dumps({
@@ -265,7 +274,7 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
         finally:
             store.close()
         files = []
-        if export:
+        if export is not False:
             try:
                 files = export_campaign(out)
             except OSError as error:  # a full disk, say: the rows are safe in the store

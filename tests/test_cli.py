@@ -492,3 +492,32 @@ def test_only_on_a_directory_without_a_campaign_is_refused(tmp_path, capsys):
     code = main(["campaign", "--only", "2", "--out", str(tmp_path / "none"), "--no-progress"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "holds no campaign" in err
+
+
+def _twice(x):
+    return 2.0 * x
+
+
+def test_a_kernel_compiled_rather_than_loaded_is_announced_once(monkeypatch, capsys):
+    """Issue 25, item 2: the first run's compilation is said, once, instead of a silent minute."""
+    import numba
+
+    from exosmc import jit
+    from exosmc.cli.main import _announce_compilation
+
+    monkeypatch.setattr(jit, "on_compile", None)
+    monkeypatch.setattr(jit, "_in_cache", lambda kernel: False)  # as on a fresh install
+    _announce_compilation()
+    for _ in range(2):
+        kernel = jit.compile_kernel(_twice, numba.float64(numba.float64))
+        assert jit.ready(kernel)(3.0) == 6.0
+    err = capsys.readouterr().err
+    assert err.count("compiling the closed loop and the laws, once after an install or an update") == 1
+
+
+def test_paper_says_each_phase_on_a_pipe(tmp_path, capsys):
+    code = main(["paper", "--duration", "0.2", "--out", str(tmp_path / "paper")])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    for phase in ("inverse kinematics", "ppf-ftsmc", "conventional-smc", "figures", "3-D viewer", "report"):
+        assert re.search(rf"^{re.escape(phase)}: done in [0-9.]+ s$", err, re.M), (phase, err)

@@ -77,6 +77,18 @@ def compile_kernel(function, signature=None, **options):
 
 
 _READY = threading.Lock()
+#: Called as ``on_compile(name)`` just before a kernel is compiled rather than loaded from the
+#: on-disk cache (the first run after an install or an edit of the package): the command line says
+#: so on the screen. None: nothing is said.
+on_compile = None
+
+
+def _in_cache(kernel) -> bool:
+    """Whether the on-disk cache holds an index for ``kernel`` (then it is loaded, not compiled)."""
+    try:
+        return Path(kernel._cache._cache_file._index_path).is_file()
+    except AttributeError:  # no cache, or another numba's layout: say nothing either way
+        return True
 
 
 def ready(kernel):
@@ -88,6 +100,8 @@ def ready(kernel):
         with _READY, warnings.catch_warnings():
             warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
             if not kernel.signatures:
+                if on_compile is not None and not _in_cache(kernel):
+                    on_compile(getattr(kernel, "__name__", "kernel"))
                 kernel.compile(signature)
                 kernel.disable_compile()
     return kernel

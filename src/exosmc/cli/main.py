@@ -234,6 +234,22 @@ def _metrics_line(m: dict) -> str:
     return f"mse_x {m['mse_x']:.3e}  mse_y {m['mse_y']:.3e}  mse_z {m['mse_z']:.3e} m^2"
 
 
+def _announce_compilation() -> None:
+    """Say, once, when the kernels are compiled rather than loaded from the cache (the first run
+    after an install or an update): otherwise that minute is silent."""
+    from exosmc import jit
+
+    said = []
+
+    def announce(name: str) -> None:
+        if not said:
+            said.append(name)
+            print("compiling the closed loop and the laws, once after an install or an update "
+                  "(about a minute on 2 cores; later runs load them)", file=sys.stderr, flush=True)
+
+    jit.on_compile = announce
+
+
 def cmd_simulate(args) -> int:
     from exosmc.experiments.runs import check_initial_error, run_controller
     from exosmc.experiments.toml_writer import dumps
@@ -629,6 +645,8 @@ def main(argv=None) -> int:
         sys.unraisablehook = _flag_interrupts(unraisable)
     try:
         args = build_parser().parse_args(argv)
+        if not getattr(args, "no_progress", False):
+            _announce_compilation()
         # Ctrl-C and SIGTERM set a flag; the package raises it at its next safe point
         with interrupts.deferred(), warnings.catch_warnings():
             warnings.showwarning = _one_line_warning

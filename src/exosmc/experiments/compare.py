@@ -339,7 +339,10 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
     merged = setup.config.merged(setup.robot.n, list(results), task=setup.task)
     write_text(out / "config.toml", dumps(merged))
 
-    for filename, quantity in {**FIGURES, **(STRAPPED_FIGURES if _strapped(rows) else {})}.items():
+    say = progress if progress is not None else (lambda label, done, total: None)
+    figures = {**FIGURES, **(STRAPPED_FIGURES if _strapped(rows) else {})}
+    for done, (filename, quantity) in enumerate(figures.items()):
+        say("figures", done, len(figures))
         if quantity == "mse":
             plot_compare_mse(rows, out / filename)
         elif quantity == "errors":
@@ -358,7 +361,12 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
         "band": band,
         **run_facts(setup, results, merged, sim_wall),
     }
+    say("figures", len(figures), len(figures))
+    say("3-D viewer", 0, 1)
     write_report_page(setup, results, out, title="exosmc compare: the runs in 3-D")
+    say("3-D viewer", 1, 1)
+    say("report", 0, 1)
     write_compare_report(out / "report.html", setup, summary, compare_table(rows), out,
                          header=[header_of(c) for c in shown_columns(rows)])
+    say("report", 1, 1)
     return write_summary(out, summary, started)

@@ -82,9 +82,14 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
         "fig4_errors.png": fig4_errors,
         "fig5_torques.png": fig5_torques,
     }
-    for filename, make in figures.items():
+    say = progress if progress is not None else (lambda label, done, total: None)
+    for done, (filename, make) in enumerate(figures.items()):
+        say("figures", done, len(figures))
         make(results, out / filename)
+    say("figures", len(figures), len(figures))
+    say("3-D viewer", 0, 1)
     write_report_page(setup, results, out, title="exosmc paper: the runs in 3-D")
+    say("3-D viewer", 1, 1)
 
     ppf = results[PAPER_CONTROLLERS[0]]
     N = measured_uncertainty(setup, ppf)
@@ -110,5 +115,7 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
         "stability_condition_26": stability,
         **run_facts(setup, results, setup.merged, sim_wall),
     }
+    say("report", 0, 1)
     write_paper_report(out / "report.html", setup, summary, metrics, out)
+    say("report", 1, 1)
     return write_summary(out, summary, started)

@@ -409,32 +409,25 @@ class _FunctionTranslator:
         self.declare(node, name, LONG)
         compare = "<" if step > 0 else ">"
         increment = f"{name} += {step}" if step != 1 else f"{name}++"
-        self.emit(f"for ({name} = {start}; {name} {compare} {stop}; {increment}) {{")
-        self.depth += 1
-        self.statements(node.body)
-        self.depth -= 1
+        self.block(f"for ({name} = {start}; {name} {compare} {stop}; {increment}) {{", node.body)
         self.emit("}")
 
-    def if_statement(self, node) -> None:
-        test = self.expression(node.test)
-        self.emit(f"if ({test.code}) {{")
+    def block(self, opener: str, body) -> None:
+        """``opener`` (``if (..) {``, ``} else {``, ``for (..) {``), then ``body`` one level in."""
+        self.emit(opener)
         self.depth += 1
-        self.statements(node.body)
+        self.statements(body)
         self.depth -= 1
+
+    def if_statement(self, node) -> None:
+        self.block(f"if ({self.expression(node.test).code}) {{", node.body)
         orelse = node.orelse
         while len(orelse) == 1 and isinstance(orelse[0], ast.If):  # elif
             branch = orelse[0]
-            test = self.expression(branch.test)
-            self.emit(f"}} else if ({test.code}) {{")
-            self.depth += 1
-            self.statements(branch.body)
-            self.depth -= 1
+            self.block(f"}} else if ({self.expression(branch.test).code}) {{", branch.body)
             orelse = branch.orelse
         if orelse:
-            self.emit("} else {")
-            self.depth += 1
-            self.statements(orelse)
-            self.depth -= 1
+            self.block("} else {", orelse)
         self.emit("}")
 
     def return_statement(self, node) -> None:

@@ -109,7 +109,6 @@ class CLaw:
         self._state = whole[:self._state_len]
         start = max(1, self._state_len)
         self._signals = whole[start:start + len(self._signal_names) * n].reshape(len(self._signal_names), n)
-        self._tau = np.zeros(n)
         self.count = 0
 
     def __getattr__(self, name):

@@ -332,13 +332,13 @@ def test_the_export_of_5000_rows_writes_every_file(tmp_path, campaign):
 def test_figures_drawn_in_two_processes_are_the_same_files_as_in_one(tmp_path, campaign, monkeypatch):
     """The export draws every other figure in a forked process (two cores): the same bytes as all
     of them drawn here, one after the other."""
-    from exosmc.experiments.campaign import export
+    from exosmc.plots import parallel
 
     rows = synthetic_rows(campaign, 300, seed=9)
     outs = {}
     for way, threshold in (("serial", 10**6), ("parallel", 1)):
-        monkeypatch.setattr(export, "PARALLEL_FIGURES", threshold)
-        monkeypatch.setattr(export.os, "cpu_count", lambda: 2)
+        monkeypatch.setattr(parallel, "PARALLEL_FIGURES", threshold)
+        monkeypatch.setattr(parallel.os, "cpu_count", lambda: 2)
         (tmp_path / way).mkdir()
         outs[way] = stored(tmp_path / way, campaign, rows, 300)
         export_campaign(outs[way])
@@ -349,7 +349,7 @@ def test_figures_drawn_in_two_processes_are_the_same_files_as_in_one(tmp_path, c
 
 
 def test_a_second_figure_process_that_fails_leaves_its_figures_to_this_one(tmp_path, monkeypatch):
-    from exosmc.experiments.campaign.export import draw_figures
+    from exosmc.plots.parallel import draw_figures
 
     parent = os.getpid()
 

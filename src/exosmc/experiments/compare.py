@@ -25,6 +25,7 @@ from exosmc.experiments.summary import run_facts, write_summary
 from exosmc.files import ResultDirectory, write_text
 from exosmc.metrics import INTERACTION_COLUMNS
 from exosmc.plots import plot_compare_bars, plot_compare_mse, plot_error_norms
+from exosmc.plots.parallel import draw_figures
 from exosmc.report import format_number
 from exosmc.sim.faults import EVENT_PREFIX
 from exosmc.sim.result import ERROR, PROTECTIVE_STOP
@@ -341,14 +342,18 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
 
     say = progress if progress is not None else (lambda label, done, total: None)
     figures = {**FIGURES, **(STRAPPED_FIGURES if _strapped(rows) else {})}
-    for done, (filename, quantity) in enumerate(figures.items()):
-        say("figures", done, len(figures))
+
+    def draw(filename: str, quantity: str) -> None:
         if quantity == "mse":
             plot_compare_mse(rows, out / filename)
         elif quantity == "errors":
             plot_error_norms(results, out / filename)
         else:
             plot_compare_bars(rows, quantity, out / filename, band=band, duration=duration)
+
+    say("figures", 0, len(figures))
+    draw_figures([(name, lambda name=name, quantity=quantity: draw(name, quantity))
+                  for name, quantity in figures.items()])
 
     summary = {
         "columns": shown_columns(rows),

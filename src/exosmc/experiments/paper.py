@@ -18,6 +18,7 @@ from exosmc.files import ResultDirectory, write_text
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.summary import run_facts, write_summary
 from exosmc.plots import fig2_workspace, fig3_joints, fig4_errors, fig5_torques
+from exosmc.plots.parallel import draw_figures
 from exosmc.sim.result import DIVERGED, ERROR, PROTECTIVE_STOP
 
 __all__ = ["AXES", "PAPER_CONTROLLERS", "PAPER_TABLE_II", "measured_uncertainty", "paper_controllers", "run_paper"]
@@ -83,9 +84,8 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
         "fig5_torques.png": fig5_torques,
     }
     say = progress if progress is not None else (lambda label, done, total: None)
-    for done, (filename, make) in enumerate(figures.items()):
-        say("figures", done, len(figures))
-        make(results, out / filename)
+    say("figures", 0, len(figures))
+    draw_figures([(name, lambda make=make, name=name: make(results, out / name)) for name, make in figures.items()])
     say("figures", len(figures), len(figures))
     say("3-D viewer", 0, 1)
     write_report_page(setup, results, out, title="exosmc paper: the runs in 3-D")

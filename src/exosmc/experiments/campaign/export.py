@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import multiprocessing
-import os
 import re
 import time
 from pathlib import Path
@@ -25,11 +23,11 @@ from exosmc.experiments.compare import csv_columns
 from exosmc.experiments.config import Config
 from exosmc.experiments.toml_writer import dumps
 from exosmc.experiments.versions import versions
-from exosmc.interrupts import POLL, checkpoint
 from exosmc.files import INCOMPLETE, atomic_path, clear_marker, mark_complete, write_text
 from exosmc.metrics import CampaignColumns, campaign_rates
 from exosmc.plots import plot_mse_ecdf, plot_rates
 from exosmc.plots.campaign import MseAgainst
+from exosmc.plots.parallel import draw_figures, phase as _phase
 from exosmc.report import BulletList, Figure, Heading, Paragraph, Preformatted, Table, format_number, write_report
 
 AXES = ("x", "y", "z")
@@ -185,63 +183,6 @@ def failure_reasons(rows) -> list[tuple[str, str, int]]:
             key = (controller, f"{status}: {reason}" if reason else status)
             counts[key] = counts.get(key, 0) + 1
     return sorted(((c, why, k) for (c, why), k in counts.items()), key=lambda e: (-e[2], e[0], e[1]))
-
-
-@contextlib.contextmanager
-def _phase(timings: dict | None, name: str):
-    """Add the wall time of the ``with`` block to ``timings[name]`` (nothing if ``timings`` is None)."""
-    start = time.perf_counter()
-    try:
-        yield
-    finally:
-        if timings is not None:
-            timings[name] = timings.get(name, 0.0) + time.perf_counter() - start
-
-
-#: Figures drawn in a second process when there are at least this many and two cores.
-PARALLEL_FIGURES = 4
-
-
-def draw_figures(jobs: list, timings: dict | None = None) -> None:
-    """Draw each figure of ``jobs`` ((file name, draw) pairs, independent of one another).
-
-    A figure costs matplotlib about 0.3-0.7 s whatever the rows (layout, ticks, text), most of a
-    small campaign's export: on a machine of two cores or more, every other figure is drawn by a
-    forked process, the same code on the same rows (the same pixels), while this one draws the
-    rest. Each file appears whole or not at all either way; if the second process fails, its
-    figures are drawn here (so that the error, if any, is this process's)."""
-    if len(jobs) < PARALLEL_FIGURES or (os.cpu_count() or 1) < 2:
-        for name, draw in jobs:
-            with _phase(timings, name):
-                draw()
-        return
-    mine, theirs = jobs[0::2], jobs[1::2]
-    helper = multiprocessing.get_context("fork").Process(target=_draw_and_exit, args=(theirs,), daemon=True)
-    helper.start()
-    try:
-        for name, draw in mine:
-            with _phase(timings, name):
-                draw()
-        with _phase(timings, "figures of the second process (waited for)"):
-            while helper.is_alive():
-                helper.join(timeout=POLL)
-                checkpoint()  # a Ctrl-C is taken here too
-    except BaseException:
-        helper.terminate()
-        helper.join()
-        raise
-    if helper.exitcode != 0:
-        for name, draw in theirs:
-            with _phase(timings, name):
-                draw()
-
-
-def _draw_and_exit(jobs: list) -> None:
-    try:
-        for _, draw in jobs:
-            draw()
-    except BaseException:  # noqa: BLE001 - quietly: the driver draws these again and says what fails
-        os._exit(1)
 
 
 def export_campaign(out, *, timings: dict | None = None) -> list[str]:

@@ -71,8 +71,8 @@ def cmd_animate(args, user_error, setup_of, writable) -> int:
 
 def _animate(args, out: Path, options: dict, bar, user_error, setup_of) -> dict:
     """The animation of the saved runs (``--from``) or of the controllers run now."""
-    from exosmc.control import registry
     from exosmc.experiments.animate import animate_saved, animate_setup
+    from exosmc.experiments.compare import compare_controllers
 
     if args.sources:
         given = [name for name in ("scenario", "config", "engine", "seed", "duration")
@@ -81,6 +81,6 @@ def _animate(args, out: Path, options: dict, bar, user_error, setup_of) -> dict:
             raise user_error(f"--{given[0].replace('engine', 'plant')}: only with --controllers (saved runs keep "
                              "their own configuration)")
         return animate_saved(args.sources, out, progress=bar, **options)
-    refs = registry.names() if args.controllers == ["all"] else args.controllers
+    refs = compare_controllers(args.controllers)  # "all" (alone or among others) as compare reads it
     _, setup = setup_of(args, refs, progress=bar)
     return animate_setup(setup, refs, out, progress=bar, **options)

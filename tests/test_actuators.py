@@ -12,6 +12,7 @@ from exosmc.jit import AVAILABLE
 from exosmc.schema import OptionError
 from exosmc.sim.actuators import DeviceActuator
 from exosmc.sim.slots import RunFacts
+from tiers import slow_but
 
 
 def _drive(actuator, commands, substeps=1, dt=1e-3, rng=None, limit=None):
@@ -96,7 +97,7 @@ def test_jitter_lands_each_update_late_by_whole_substeps_from_the_seeded_generat
 
 
 @pytest.mark.skipif(not AVAILABLE, reason="numba not installed")
-@pytest.mark.parametrize("name", ["ppf-ftsmc", "sta-tde"])
+@pytest.mark.parametrize("name", slow_but(["ppf-ftsmc", "sta-tde"], "sta-tde"))
 def test_both_loops_equal_with_every_actuator_option_on(robot, task, name):
     """sta-tde receives the torque actually applied (the sample's average) on both loops."""
     actuator = DeviceActuator(rate_limit=2000.0, time_constant=0.002, delay_samples=1, jitter=2e-4)

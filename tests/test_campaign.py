@@ -10,6 +10,7 @@ import contextlib
 import csv
 import json
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -110,6 +111,7 @@ def serial(files) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_the_serial_campaign_has_every_row_and_its_export(serial, files):
     rows = rows_of(serial)
     names = ["ppf-ftsmc", "conventional-smc", "slow-pd"]
@@ -188,6 +190,7 @@ def test_only_repeats_a_run_and_its_configuration_repeats_it_with_simulate(seria
     assert (metrics["mse_x"], metrics["mse_y"], metrics["mse_z"]) == (row["mse_x"], row["mse_y"], row["mse_z"])
 
 
+@pytest.mark.slow
 def test_a_controller_that_fails_part_way_is_a_row_with_its_error(files, tmp_path):
     source = files["root"] / "flaky.py"
     source.write_text(OUTSIDE.replace("        if t >= 0.2 and self.heavy:",
@@ -365,6 +368,7 @@ def test_ctrl_c_on_a_local_dask_cluster_stops_it_quietly(files, tmp_path):
     assert _gone(child.pid, 15)
 
 
+@pytest.mark.slow
 def test_resuming_grows_a_campaign_and_refuses_another_one(serial, files, capsys, tmp_path):
     out = tmp_path / "grown"
     run_campaign(_campaign(files), out, runs=2, workers=1, export=False)
@@ -385,6 +389,8 @@ def test_resuming_grows_a_campaign_and_refuses_another_one(serial, files, capsys
     one_line_error(code, err, "holds a campaign already", "--resume")
     code, text, err = cli(capsys, "campaign", "--export", "--out", out)
     assert code == 0 and "wrote" in text, err
+    for phase in ("reading the rows", "runs.csv and runs.parquet", r"\d+ figures", "summary and report"):
+        assert re.search(rf"^export: {phase}: done in [0-9.]+ s$", err, re.M), (phase, err)  # on a pipe
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -427,6 +433,7 @@ def test_without_dask_the_cluster_options_say_what_to_install(capsys, tmp_path, 
     one_line_error(code, err, "exosmc[cluster]")
 
 
+@pytest.mark.slow
 def test_one_process_writes_a_campaign_directory_at_a_time(serial, capsys):
     from exosmc.experiments.campaign.run import claimed
 
@@ -455,6 +462,7 @@ def test_a_plant_that_cannot_be_built_is_a_row_per_controller(tmp_path):
             assert r["status"] == "ok"
 
 
+@pytest.mark.slow
 def test_only_with_animate_draws_the_run_of_every_controller(serial, capsys, tmp_path, monkeypatch):
     """``--only 2 --animate``: run 2 again, its runs saved, its page (and, with OpenGL, its video) in
     run-2/; the runs drawn are the ones that made the printed rows."""
@@ -481,6 +489,7 @@ def test_only_with_animate_draws_the_run_of_every_controller(serial, capsys, tmp
     assert code == 2 and "--animate: only with --only RUN" in err
 
 
+@pytest.mark.slow
 def test_resume_on_a_finished_campaign_says_so_and_exports_only_when_asked(serial, capsys, tmp_path):
     """Issue 25, item 1: nothing to run is said, and the export (and its marker) is left as it is."""
     import shutil

@@ -113,6 +113,7 @@ def test_csv_of_columns_is_the_row_by_row_csv_for_every_kind_of_cell():
     assert csv_columns({k: [] for k in columns}, columns) == old_csv([], columns)
 
 
+@pytest.mark.slow
 def test_runs_csv_and_the_summary_equal_those_of_the_rows_one_by_one(tmp_path, campaign):
     rows = synthetic_rows(campaign, 40)
     rows[3]["params"] = {k: v for k, v in rows[3]["params"].items() if k != "plant.wearer.height"}  # no draw
@@ -269,6 +270,7 @@ def old_against(rows, key, label):
     return draw()
 
 
+@pytest.mark.slow
 def test_one_figure_drawn_against_each_parameter_in_turn_is_each_figure_as_before(tmp_path, campaign):
     rows = synthetic_rows(campaign, 60, seed=6)
     keys = ["plant.wearer.height", "sim.initial_error", "plant.friction.viscous"]
@@ -282,6 +284,7 @@ def test_one_figure_drawn_against_each_parameter_in_turn_is_each_figure_as_befor
     assert sum(len(line.get_xdata()) for line in marks) == sum(r[f"mse_{a}"] is None for r in rows for a in "xyz")
 
 
+@pytest.mark.slow
 def test_light_minor_ticks_are_matplotlibs_own_marks(tmp_path):
     from exosmc.plots.style import new_figure
     from exosmc.plots.ticks import light_minor_ticks
@@ -309,6 +312,7 @@ def test_light_minor_ticks_are_matplotlibs_own_marks(tmp_path):
 
 
 # -- the whole export --------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_the_export_of_5000_rows_writes_every_file(tmp_path, campaign):
     from PIL import Image
 
@@ -329,6 +333,7 @@ def test_the_export_of_5000_rows_writes_every_file(tmp_path, campaign):
     assert not list(out.glob(".*tmp*"))  # every file written whole: no temporary left
 
 
+@pytest.mark.slow
 def test_figures_drawn_in_two_processes_are_the_same_files_as_in_one(tmp_path, campaign, monkeypatch):
     """The export draws every other figure in a forked process (two cores): the same bytes as all
     of them drawn here, one after the other."""
@@ -364,3 +369,23 @@ def test_a_second_figure_process_that_fails_leaves_its_figures_to_this_one(tmp_p
     draw_figures([job(i) for i in range(6)], timings)
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"{i}.txt" for i in range(6)]
     assert "figures of the second process (waited for)" in timings
+
+
+def test_the_work_alongside_runs_here_once_while_the_other_figures_are_drawn(tmp_path, monkeypatch):
+    from exosmc.plots import parallel
+
+    parent, done = os.getpid(), []
+    monkeypatch.setattr(parallel.os, "cpu_count", lambda: 2)
+
+    def job(i):
+        def draw():
+            (tmp_path / f"{i}.txt").write_text(str(os.getpid() == parent))
+        return f"{i}.txt", draw
+
+    for jobs in (6, 1):  # in two processes, and all here
+        for p in tmp_path.iterdir():
+            p.unlink()
+        parallel.draw_figures([job(i) for i in range(jobs)], alongside=lambda: done.append(os.getpid()))
+        here = [(tmp_path / f"{i}.txt").read_text() == "True" for i in range(jobs)]
+        assert here == ([True, False] * 3 if jobs == 6 else [True])
+    assert done == [parent, parent]

@@ -73,6 +73,7 @@ def test_a_normal_whose_mean_lies_far_outside_its_bounds_is_refused():
     assert stats.kstest(x, oracle.cdf).pvalue > 1e-3
 
 
+@pytest.mark.slow
 def test_uniform_loguniform_triangular_and_integers_have_their_moments():
     u = _many(_dist("uniform", 40.0, 100.0))
     assert u.min() >= 40 and u.max() <= 100 and abs(u.mean() - 70) < 4 * 60 / np.sqrt(12 * DRAWS)
@@ -328,9 +329,9 @@ def _rows(statuses, mse):
 
 @pytest.mark.parametrize("rows", [
     _rows(["protective-stop"] * 3, None),  # a controller that never finishes
-    _rows(["ok", "ok"], float("nan")),     # all NaN
-    _rows(["ok"], 1e-6),                   # one row
-    _rows(["diverged"], None),             # one row, not finished
+    pytest.param(_rows(["ok", "ok"], float("nan")), marks=pytest.mark.slow),  # all NaN
+    pytest.param(_rows(["ok"], 1e-6), marks=pytest.mark.slow),                # one row
+    pytest.param(_rows(["diverged"], None), marks=pytest.mark.slow),          # one row, not finished
 ], ids=["never-finishes", "all-nan", "one-row", "one-row-stopped"])
 def test_every_campaign_figure_copes_with_rows_without_an_mse(tmp_path, rows):
     from exosmc.plots.campaign import plot_mse_against, plot_mse_ecdf, plot_rates
@@ -344,6 +345,7 @@ def test_every_campaign_figure_copes_with_rows_without_an_mse(tmp_path, rows):
         assert bool(empty) == (name != "rates" and not finished)
 
 
+@pytest.mark.slow
 def test_a_campaign_none_of_whose_runs_finishes_exports_its_summary_and_report(tmp_path, capsys):
     """The issue's case: the conventional SMC on the device is stopped in every run."""
     from conftest import run_cli

@@ -258,6 +258,7 @@ def test_simulate_run_json_and_config_toml(nominal_cli_runs, name):
     assert all(config["plant"][part] == {"enabled": False} for part in ("uncertainty", "wearer", "friction", "perturbation"))
 
 
+@pytest.mark.slow
 def test_saved_config_reproduces_the_run_bit_for_bit(capsys, tmp_path):
     """config.toml is the whole merged configuration: fed back alone it gives the same bits."""
     config = tmp_path / "mine.toml"
@@ -415,6 +416,7 @@ def test_export_mjcf_loads_in_mujoco_with_seven_joints(capsys, tmp_path):
 
 
 # -- the installed console script -----------------------------------------------------------------
+@pytest.mark.slow
 def test_console_script_entry_point():
     script = shutil.which("exosmc", path=str(Path(sys.executable).parent)) or shutil.which("exosmc")
     assert script, "the exosmc console script is not installed"
@@ -515,9 +517,30 @@ def test_a_kernel_compiled_rather_than_loaded_is_announced_once(monkeypatch, cap
     assert err.count("compiling the closed loop and the laws, once after an install or an update") == 1
 
 
+@pytest.mark.slow
 def test_paper_says_each_phase_on_a_pipe(tmp_path, capsys):
     code = main(["paper", "--duration", "0.2", "--out", str(tmp_path / "paper")])
     err = capsys.readouterr().err
     assert code == 0, err
     for phase in ("ppf-ftsmc", "conventional-smc", "figures", "3-D viewer", "report"):  # (the task may be cached)
         assert re.search(rf"^{re.escape(phase)}: done in [0-9.]+ s$", err, re.M), (phase, err)
+
+
+def test_interleaved_phases_are_each_timed_from_their_own_start(monkeypatch):
+    """The figures are drawn while the 3-D page is written: each phase says its own time."""
+    import io
+
+    from exosmc.cli import progress as progress_module
+
+    now = [0.0]
+    monkeypatch.setattr(progress_module.time, "perf_counter", lambda: now[0])
+    stream = io.StringIO()
+    bar = progress_module.ProgressBar(stream=stream)
+    bar("figures", 0, 4)
+    now[0] = 0.2
+    bar("3-D viewer", 0, 1)
+    now[0] = 0.7
+    bar("3-D viewer", 1, 1)
+    now[0] = 3.0
+    bar("figures", 4, 4)
+    assert stream.getvalue().splitlines() == ["3-D viewer: done in 0.5 s", "figures: done in 3.0 s"]

@@ -325,3 +325,16 @@ def test_workspace_and_joint_error_metrics_by_hand():
     assert metrics["steady_joint_max"] == [0.05, 0.03]
     assert metrics["funnel_exits"] == 3 and metrics["first_exit_time"] == 1.5
     assert metrics["saturated_samples"] == 7 and metrics["duration"] == 3.0
+
+
+def test_timeseries_csv_is_the_text_numpy_savetxt_writes():
+    import io
+
+    from exosmc.sim.result import csv_text
+
+    rng = np.random.default_rng(5)
+    table = rng.standard_normal((40, 6)) * 10.0 ** rng.integers(-15, 15, (40, 6))
+    table[0, 0], table[1, 1], table[2, 2], table[3, 3] = np.nan, np.inf, -0.0, -np.inf
+    expected = io.StringIO()
+    np.savetxt(expected, table, delimiter=",", header="a,b,c,d,e,f", comments="", fmt="%.10g")
+    assert csv_text(list("abcdef"), table) == expected.getvalue()

@@ -315,6 +315,7 @@ def test_figures_are_real_images(compared, figure):
 
 
 # -- a run that diverges --------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_a_diverged_controller_is_kept_as_data_and_the_command_exits_0(diverged):
     assert [row["controller"] for row in diverged["rows"]] == ["conventional-smc", "ppf-ftsmc", "huge-torque"]
     assert is_complete(diverged["dir"])
@@ -390,6 +391,7 @@ def test_all_means_every_registered_controller_and_may_be_combined():
         compare_controllers([])
 
 
+@pytest.mark.slow
 def test_paper_keeps_table_ii_and_points_to_compare(tmp_path):
     out = tmp_path / "paper"
     run = _run(["paper", "--duration", "0.2", "--no-progress", "--out", out])

@@ -63,6 +63,7 @@ def test_a_config_built_field_by_field_keeps_its_stages_under_a_new_scenario():
     assert config.sensors.encoder_counts == 1000 and config.sensors.velocity == "difference"
 
 
+@pytest.mark.slow
 def test_the_device_hold_is_stable_after_a_protective_stop():
     """The conventional SMC's joint 2 sinks past the 0.2 rad error limit; the hold (nominal gravity
     and the device's damping, through the encoders, the delay and the drives) then keeps every
@@ -83,6 +84,7 @@ def device_compare(tmp_path_factory):
     return out, run_compare(setup, out, controllers=["ppf-ftsmc", "conventional-smc"])
 
 
+@pytest.mark.slow
 def test_compare_keeps_a_protective_stop_apart_from_a_divergence(device_compare):
     out, summary = device_compare
     rows = {row["controller"]: row for row in summary["rows"]}
@@ -96,6 +98,7 @@ def test_compare_keeps_a_protective_stop_apart_from_a_divergence(device_compare)
     assert csv_header[-2:] == ["stop_time", "stop_reason"]
 
 
+@pytest.mark.slow
 def test_the_reports_list_the_device_and_every_event(device_compare, tmp_path):
     out, summary = device_compare
     assert summary["device"]["sensor"]["encoder_counts"] == DEVICE_TABLES["sensors"]["encoder_counts"]
@@ -117,6 +120,7 @@ def test_the_reports_list_the_device_and_every_event(device_compare, tmp_path):
     assert "Stopped by the safety monitor" in page and "The device" in page
 
 
+@pytest.mark.slow
 def test_faults_from_the_configuration_are_listed_with_their_events(tmp_path):
     path = tmp_path / "faulty.toml"
     path.write_text('[plant]\nscenario = "device"\n\n[[faults]]\nkind = "sudden-load"\njoint = 1\nstart = 0.3\n'
@@ -130,6 +134,7 @@ def test_faults_from_the_configuration_are_listed_with_their_events(tmp_path):
     assert "Faults injected" in page and "fault sudden-load" in page
 
 
+@pytest.mark.slow
 def test_a_sweep_marks_a_protective_stop_apart_from_a_divergence(tmp_path):
     from exosmc.experiments import run_sweep
     from exosmc.plots.sweep import plot_sweep

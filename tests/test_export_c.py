@@ -24,6 +24,7 @@ from exosmc.experiments.runs import run_controller
 from exosmc.model import load_robot
 
 from conftest import each_task_solved_once
+from tiers import slow_but
 
 ROBOT = load_robot()
 NAMES = tuple(registry.builtin_names())
@@ -101,7 +102,7 @@ def _bits(a):
     return np.asarray(a, dtype=float).view(np.int64)
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", slow_but(NAMES, "ppf-ftsmc"))
 def test_the_c_equals_the_kernel_bit_for_bit_on_10000_random_states(compiled, name):
     c, kernel = compiled[name], Kernel(compiled[name].controller)
     rng = np.random.default_rng(2023)
@@ -230,6 +231,7 @@ def test_export_c_refuses_bad_options_in_one_line(tmp_path, argv, message):
 
 
 @pytest.mark.parametrize("name", ["ppf-ftsmc", "sta-tde"])
+@pytest.mark.slow
 def test_implementation_c_runs_the_exported_law_in_the_closed_loop_as_the_kernel(name):
     """``[controller] implementation = "c"``: the closed loop calls the compiled C through ctypes
     (its reference mode), and the run is the kernel's (to 1e-9 rad; it is the same to the bit)."""

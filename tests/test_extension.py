@@ -121,6 +121,7 @@ def test_a_controller_from_a_file_runs_from_the_cli_with_its_gains_from_the_toml
     assert merged["controller"]["my-pd"] == {"kp": 250.0, "kd": [30] * 7}
 
 
+@pytest.mark.slow
 def test_a_module_controller_and_the_paper_with_extra_controllers(capsys, tmp_path, monkeypatch):
     (tmp_path / "my_module_ctl.py").write_text(USER_CONTROLLER.replace('name = "my-pd"', 'name = "module-pd"'))
     monkeypatch.syspath_prepend(str(tmp_path))

@@ -18,6 +18,7 @@ from exosmc.plant.parts.perturbation import BLOCK, perturbation_at, perturbation
 from exosmc.plant.slots import TORQUE_PART_SIGNATURE
 from exosmc.schema import OptionError
 from exosmc.sim import ReferenceLoopWarning, rk4_step
+from tiers import slow_but
 
 needs_numba = pytest.mark.skipif(not AVAILABLE, reason="numba not installed")
 #: Every built-in controller: each must run on the compiled loop.
@@ -50,8 +51,8 @@ def test_every_builtin_controller_has_a_compiled_law(robot):
 
 
 @needs_numba
-@pytest.mark.parametrize("scenario", ["nominal", "paper"])
-@pytest.mark.parametrize("cls", CONTROLLERS, ids=lambda cls: cls.name)
+@pytest.mark.parametrize("scenario", slow_but(["nominal", "paper"], "paper"))
+@pytest.mark.parametrize("cls", slow_but(CONTROLLERS, "ppf-ftsmc", ids=lambda cls: cls.name))
 def test_compiled_loop_equals_reference_loop_bit_for_bit_over_whole_runs(robot, task, cls, scenario):
     """The issue asks 1e-12 rad; the two loops perform the same operations in the same order, so
     they agree exactly, over the whole 8-s task."""
@@ -226,6 +227,7 @@ def test_a_python_plant_part_takes_the_reference_loop(robot, task):
     np.testing.assert_allclose(q, result.q[-1], rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_tau_p_by_rotation_equals_the_exact_sum_of_sinusoids(robot):
     """Every stage of a whole 8-s run at 3 substeps, block by block, against perturbation_at at the
     same stage times: within 1e-12 of the signal's size (measured: about 1e-13)."""
@@ -250,6 +252,7 @@ def test_tau_p_by_rotation_equals_the_exact_sum_of_sinusoids(robot):
     assert size > 1.0 and worst <= 1e-12 * size
 
 
+@pytest.mark.slow
 def test_tau_p_steps_switch_at_their_time(robot):
     part = exosmc.plant.ExternalPerturbation(n=robot.n, step_time=[0.01], step_amplitude=[[2.0] * robot.n])
     stages = np.zeros((4, 3, robot.n))

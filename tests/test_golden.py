@@ -14,6 +14,9 @@ import pytest
 from conftest import each_task_solved_once
 from golden import ARRAYS, METRICS, REFERENCE, golden_runs, pinned, summarise, task_splines
 
+#: Every law on three scenarios, whole runs: the slow tier.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def runs():

@@ -79,6 +79,7 @@ def _pressed(robot, substeps=1, stops=None, joint=JOINT):
         return plant, exosmc.simulate(plant, GravityPDPush(robot, joint), HoldTask(robot, joint), substeps=substeps)
 
 
+@pytest.mark.slow
 def test_a_joint_pressed_into_its_stop_settles_at_the_penetration_the_stiffness_predicts(robot):
     plant, result = _pressed(robot)
     stops = plant.part("hard_stops")
@@ -93,6 +94,7 @@ def test_a_joint_pressed_into_its_stop_settles_at_the_penetration_the_stiffness_
     assert free.q[-1, JOINT] - stops.upper[JOINT] > 0.5  # without the stop the elbow goes far past it
 
 
+@pytest.mark.slow
 def test_one_substep_resolves_the_default_stop(robot):
     """The module's claim: at 1 ms, 1 substep agrees with 8 to 1e-6 rad over a contact."""
     _, one = _pressed(robot, substeps=1)
@@ -100,6 +102,7 @@ def test_one_substep_resolves_the_default_stop(robot):
     assert np.abs(one.q - eight.q).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_a_stiffer_stop_needs_substeps(robot):
     """At the largest stiffness allowed, 1e6 N m/rad, sqrt(k / D_ii) h exceeds RK4's stability
     bound (2.8) on the wrist at 1 substep: the run diverges. With the substeps the module's rule
@@ -119,6 +122,7 @@ def test_a_stiffer_stop_needs_substeps(robot):
 
 
 @pytest.mark.skipif(not AVAILABLE, reason="numba not installed")
+@pytest.mark.slow
 def test_both_loops_equal_with_the_stops_on_and_the_stops_hold(robot, task):
     """The conventional SMC sags joint 2 to -0.35 rad against a lower limit of 0 on the paper plant;
     with the stops it stays within the gravity torque over the stiffness."""

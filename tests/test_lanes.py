@@ -17,6 +17,7 @@ from exosmc.plant import kernels as plant_kernels
 from exosmc.sim import Fault
 from exosmc.sim.batch import DEFAULT_LANES
 from exosmc.simd import WIDTH
+from tiers import slow_but
 
 DURATION = 3.0
 
@@ -32,6 +33,7 @@ def _models(robot, rng, count):
     return out
 
 
+@pytest.mark.slow
 def test_forward_dynamics_over_lanes_equals_each_lane_alone(robot):
     """The same kernel given (., 4) lane arrays: each lane's ddq equal, bit for bit, to the kernel on
     that lane's arrays alone (AVX arithmetic is IEEE per lane; sines and cosines lane by lane)."""
@@ -54,6 +56,7 @@ def test_forward_dynamics_over_lanes_equals_each_lane_alone(robot):
                                atol=1e-10)
 
 
+@pytest.mark.slow
 def test_a_lane_with_a_non_positive_mass_matrix_gives_nan_in_that_lane_only(robot):
     """A lane whose D(q) is not positive definite (a negative mass) gets NaN, as the scalar kernel
     does; the other lanes are untouched."""
@@ -123,8 +126,8 @@ def _same(a, b) -> None:
         assert np.array_equal(a.signals[name], b.signals[name], equal_nan=True), name
 
 
-@pytest.mark.parametrize("scenario", ["nominal", "paper", "device"])
-@pytest.mark.parametrize("name", registry.builtin_names())
+@pytest.mark.parametrize("scenario", slow_but(["nominal", "paper", "device"], "paper"))
+@pytest.mark.parametrize("name", slow_but(registry.builtin_names(), "ppf-ftsmc"))
 def test_a_run_gives_the_same_bits_in_any_lane_width_and_order(scenario, name):
     """Seven runs of a campaign (faults in some, stops and divergences where the law has them),
     alone and in batches of widths 1, 3 and the default, in order and reversed: every run equal
@@ -178,6 +181,7 @@ def test_simulate_batch_checks_its_lane_width(robot, task):
 
 
 @pytest.mark.parametrize("scenario", ["paper", "device"])
+@pytest.mark.slow
 def test_a_campaign_row_from_its_lane_equals_the_row_from_its_whole_result(scenario):
     """The rows a worker makes in lanes, without a Result (lane_row), against the rows made by
     simulate and Result.metrics (what --only does), for every built-in controller: equal, every

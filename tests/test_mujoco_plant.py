@@ -17,6 +17,7 @@ from exosmc.plant.mujoco_plant import INSTALL_HINT, MujocoPlant, require_mujoco
 from exosmc.sim import simulate, simulate_batch
 
 from conftest import each_task_solved_once, one_line_error, run_cli
+from tiers import slow_but
 
 LAWS = registry.builtin_names()
 
@@ -60,7 +61,7 @@ def test_mujoco_computes_the_true_plants_acceleration(setups, rng):
                                    rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("name", slow_but(LAWS, "ppf-ftsmc"))
 def test_on_the_nominal_plant_every_law_runs_the_same_on_both_engines(setups, name):
     """Issue 21, item 1: on ``nominal`` every built-in controller's run on MuJoCo equals its run on
     the Pinocchio plant to 1e-6 rad over the task (measured: 2.3e-13 rad at most)."""
@@ -102,6 +103,7 @@ def test_on_the_device_every_law_ends_alike_on_both_engines(setups, name):
             assert b.metrics()[axis] == pytest.approx(a.metrics()[axis], rel=0.25)
 
 
+@pytest.mark.slow
 def test_mujoco_runs_give_the_same_bits_in_any_lane_and_in_both_loop_modes(setups):
     """A MuJoCo run is the same alone, in a batch (its own data per lane) and in the reference loop."""
     _, mj = setups["paper"]

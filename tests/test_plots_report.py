@@ -118,6 +118,7 @@ def test_comparison_figure_writes_png(name, results, tmp_path):
     read_png(path, fig.get_size_inches())
 
 
+@pytest.mark.slow
 def test_plot_result_writes_png_via_result_plot(results, tmp_path):
     path = tmp_path / "one.png"
     fig = results["ppf-ftsmc"].plot(path)
@@ -241,6 +242,7 @@ def test_plots_never_import_pyplot(results, tmp_path):
     assert "matplotlib.pyplot" not in sys.modules
 
 
+@pytest.mark.slow
 def test_figures_of_a_short_real_run(tmp_path):
     robot = exosmc.load_robot()
     task = exosmc.RectangleTask(robot)

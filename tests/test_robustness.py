@@ -386,6 +386,7 @@ def test_binary_files_and_robot_files_the_dynamics_library_refuses(capsys, tmp_p
     one_line_error(code, err, "the dynamics library refuses this robot", "mass must be positive")
 
 
+@pytest.mark.slow
 def test_a_closed_pipe_is_one_line_and_the_results_are_whole(tmp_path):
     out = tmp_path / "o"
     child = subprocess.Popen([*EXOSMC, "simulate", "--controller", "computed-torque", "--duration", "0.05",
@@ -629,7 +630,7 @@ def test_a_full_disk_during_a_campaigns_export_says_the_rows_are_stored_and_how_
 
     real = campaign_run.export_campaign
 
-    def full(out):
+    def full(out, progress=None):
         raise OSError(errno.ENOSPC, "No space left on device", str(out / "runs.csv"))
 
     monkeypatch.setattr(campaign_run, "export_campaign", full)
@@ -674,6 +675,7 @@ def test_a_foreign_campaign_store_is_refused_and_left_exactly_as_it_was(capsys, 
 
 
 @pytest.mark.parametrize("left", ["an empty file", "tables without a definition"])
+@pytest.mark.slow
 def test_a_store_killed_before_its_definition_is_recovered(capsys, tmp_path, left):
     """Issue 24, item 4: a kill between creating the store and writing its definition left an
     empty file that stuck the directory (tracebacks; "holds a campaign already"). --resume now says
@@ -786,6 +788,7 @@ def _resume(capsys, out, *more):
     return run_cli(capsys, "campaign", "--resume", "--runs", 3, "--workers", 1, "--out", out, "--no-progress", *more)
 
 
+@pytest.mark.slow
 def test_a_resumed_campaign_works_from_any_directory_and_takes_its_own_options_repeated(capsys, named_files_campaign):
     """Issue 24, item 5: relative file references only worked from where the campaign started,
     and --resume with the campaign's own --seed or --controllers was "another campaign"."""
@@ -801,6 +804,7 @@ def test_a_resumed_campaign_works_from_any_directory_and_takes_its_own_options_r
 
 
 @pytest.mark.parametrize("edited", ["controller file", "robot file", "exosmc source"])
+@pytest.mark.slow
 def test_a_campaign_refuses_to_resume_on_changed_files_unless_told_and_records_it(capsys, named_files_campaign,
                                                                                monkeypatch, edited):
     """Issue 24, item 5: editing the controller or the robot file between runs was not noticed

@@ -79,6 +79,7 @@ def _skew_free_statics(robot, wearer, arm_q, cuffs):
     return weight, moment
 
 
+@pytest.mark.slow
 def test_an_arm_held_still_is_carried_by_its_cuffs_and_its_shoulder():
     """Hand calculation: the exoskeleton held still, the arm's passive joints free, the arm settles
     in its cuffs. Then the cuffs' forces on the arm and the shoulder's reaction carry its weight
@@ -130,6 +131,7 @@ def test_the_cuffs_are_the_measured_ones_and_scale_by_the_stated_rule(robot):
     assert cuffs["forearm"].damping[0] == pytest.approx(2 * 0.3 * np.sqrt(forearm[0] * seg.mass))
 
 
+@pytest.mark.slow
 def test_the_arms_joint_centres_are_displaced_by_the_offsets():
     robot = load_robot()
     shoulder, elbow = np.array([0.01, -0.02, 0.015]), np.array([0.0, 0.012, -0.01])
@@ -352,6 +354,7 @@ def test_a_trial_stores_the_cuff_force_its_finished_runs_put_on_the_patient():
     assert objectives(plain)["cuff_force90"] is None
 
 
+@pytest.mark.slow
 def test_a_comparison_with_the_strapped_wearer_draws_each_cuffs_peak_force(tmp_path):
     from exosmc.experiments import run_compare
     from exosmc.experiments.compare import FIGURES, STRAPPED_FIGURES

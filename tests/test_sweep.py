@@ -139,6 +139,7 @@ def test_sweep_config_and_settings(swept):
     assert settings == {"scales": list(SCALES), "dts": list(DTS), "controllers": list(CONTROLLERS), "duration": 1.0}
 
 
+@pytest.mark.slow
 def test_two_worker_processes_give_the_same_rows(swept, tmp_path, monkeypatch):
     # Workers build their own setups from scratch: no cached setup or task is inherited.
     monkeypatch.setattr(sweep_module, "_SETUPS", {})
@@ -205,6 +206,7 @@ class _NaNController:
         return {}
 
 
+@pytest.mark.slow
 def test_a_point_diverging_at_the_first_sample_is_a_nan_row(tmp_path, monkeypatch, task_solved_once):
     monkeypatch.setattr(sweep_module, "_SETUPS", {})
     real = config_module.Setup.controller

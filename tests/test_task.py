@@ -230,3 +230,58 @@ def test_rectangle_reaching_the_stretched_arm_refused(robot):
 def test_out_of_range_options_refused(robot, options, pattern):
     with pytest.raises(ValueError, match=pattern):
         exosmc.RectangleTask(robot, **options)
+
+
+# -- the solved nodes kept between processes -----------------------------------------------------------
+
+@pytest.fixture
+def node_cache_dir(tmp_path, monkeypatch):
+    """The task's node cache in a directory of the test's own, on."""
+    from exosmc import jit
+
+    monkeypatch.setenv("EXOSMC_TASK_CACHE", "1")
+    monkeypatch.setattr(jit, "cache_directory", lambda kind: tmp_path / kind)
+    return tmp_path / "task"
+
+
+def _references(task):
+    t = np.linspace(0.0, task.duration, 2001)
+    return np.concatenate([np.ravel(a) for a in task.reference(t)])
+
+
+def test_a_task_from_the_cache_is_the_task_solved_afresh_bit_for_bit(robot, node_cache_dir, monkeypatch):
+    from exosmc.task.ik import PositionIK
+
+    fresh = exosmc.RectangleTask(robot, duration=2.0, node_spacing=0.05)
+    assert len(list(node_cache_dir.glob("*.npy"))) == 1
+    monkeypatch.setattr(PositionIK, "solve", lambda *a, **k: pytest.fail("solved again, not read from the cache"))
+    steps = []
+    cached = exosmc.RectangleTask(robot, duration=2.0, node_spacing=0.05, progress=lambda done, total: steps.append((done, total)))
+    assert _references(cached).tobytes() == _references(fresh).tobytes()
+    assert steps and steps[-1][0] == steps[-1][1]  # the progress still ends
+
+
+def test_another_task_or_robot_is_solved_afresh(robot, node_cache_dir):
+    exosmc.RectangleTask(robot, duration=2.0, node_spacing=0.05)
+    exosmc.RectangleTask(robot, duration=2.0, node_spacing=0.05, width=0.12)
+    heavier = robot.with_parameters(robot.params.replace_link(0, mass=robot.params.links[0].mass + 1.0))
+    exosmc.RectangleTask(heavier, duration=2.0, node_spacing=0.05)  # the IK does not use masses, but the key is all the robot
+    assert len(list(node_cache_dir.glob("*.npy"))) == 3
+
+
+def test_a_damaged_cache_file_is_solved_afresh_and_written_again(robot, node_cache_dir):
+    fresh = exosmc.RectangleTask(robot, duration=2.0, node_spacing=0.05)
+    (path,) = node_cache_dir.glob("*.npy")
+    for damage in (b"not an array", np.lib.format.MAGIC_PREFIX):
+        path.write_bytes(damage)
+        again = exosmc.RectangleTask(robot, duration=2.0, node_spacing=0.05)
+        assert _references(again).tobytes() == _references(fresh).tobytes()
+        assert np.load(path).shape[1] == robot.n  # written again, whole
+    np.save(path, np.full(np.load(path).shape, np.nan))
+    assert _references(exosmc.RectangleTask(robot, duration=2.0, node_spacing=0.05)).tobytes() == _references(fresh).tobytes()
+
+
+def test_the_cache_can_be_turned_off(robot, node_cache_dir, monkeypatch):
+    monkeypatch.setenv("EXOSMC_TASK_CACHE", "0")
+    exosmc.RectangleTask(robot, duration=2.0, node_spacing=0.05)
+    assert not node_cache_dir.exists()

@@ -150,6 +150,7 @@ def searched(config, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_trial_0_is_the_defaults_judged_on_the_runs_of_a_plain_campaign(searched, config, tmp_path):
     first = trials_csv(searched)[0]
     assert first["trial"] == "0" and float(first["M[1-3]"]) == 0.1 and float(first["beta[6-7]"]) == 20.0
@@ -211,6 +212,7 @@ def test_validation_seeds_are_the_searchs_never():
     assert not search & held_out and validation_seed(SEED) != SEED
 
 
+@pytest.mark.slow
 def test_tpe_with_the_failure_rate_a_constraint_gives_the_same_trials_for_the_same_seed(config, tmp_path):
     import optuna
 
@@ -254,6 +256,7 @@ def test_a_killed_search_resumes_to_the_trials_of_an_uninterrupted_one(searched,
         assert db.execute("SELECT COUNT(*) FROM rows").fetchone()[0] == RUNS  # no run of it stored twice
 
 
+@pytest.mark.slow
 def test_a_trial_stopped_after_its_runs_is_judged_on_resume_from_its_stored_rows(searched, config, monkeypatch,
                                                                                 tmp_path):
     from exosmc.experiments.tune import run as tune_run
@@ -286,6 +289,7 @@ def test_a_trial_stopped_after_its_runs_is_judged_on_resume_from_its_stored_rows
     assert trials_csv(out) == trials_csv(searched)
 
 
+@pytest.mark.slow
 def test_best_toml_loads_in_simulate_compare_and_campaign(searched, capsys, tmp_path):
     best = searched / "best.toml"
     code, _, err = run_cli(capsys, "simulate", "--controller", "conventional-smc", "--config", best, "--duration",

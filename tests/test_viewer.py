@@ -275,6 +275,7 @@ def _screen(page, t, path):
     return page.screenshot(path)
 
 
+@pytest.mark.slow
 def test_the_page_draws_webgl_and_moves_with_the_time_slider(opened, tmp_path):
     assert opened.evaluate("!!document.querySelector('#scene canvas').getContext('webgl2') || "
                            "!!document.querySelector('#scene canvas').getContext('webgl')")
@@ -332,6 +333,7 @@ def strapped(tmp_path_factory):
     return {"dir": out, "result": Result.load(out / "runs" / "ppf-ftsmc")}
 
 
+@pytest.mark.slow
 def test_a_strapped_page_shows_the_cuff_forces_and_colours_the_cuffs(browser, strapped, tmp_path):
     page = browser.open(strapped["dir"] / "animation.html")
     page.wait_for("window.exosmc && window.exosmc.ready")
@@ -407,6 +409,7 @@ def _decoded_frames(path: Path) -> list:
 
 
 @pytest.mark.parametrize("backend", ["egl", "osmesa"])
+@pytest.mark.slow
 def test_the_video_decodes_to_one_frame_per_scene_frame(device, tmp_path, monkeypatch, backend):
     _video_ready()
     why = _gl_backend_works(backend)
@@ -430,6 +433,7 @@ def test_the_video_decodes_to_one_frame_per_scene_frame(device, tmp_path, monkey
     assert not list(tmp_path.glob(".*tmp*"))  # every file whole or not at all
 
 
+@pytest.mark.slow
 def test_without_a_working_backend_the_next_is_tried_in_a_new_process(device, tmp_path, monkeypatch):
     """glfw needs a display: without one its process fails, and OSMesa's (or EGL's) is tried next."""
     _video_ready()
@@ -456,6 +460,7 @@ def test_without_a_working_backend_the_next_is_tried_in_a_new_process(device, tm
 
 # -- exosmc animate ---------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_animate_from_saved_runs_writes_the_page_and_the_video(device, tmp_path):
     _video_ready()
     if _gl_backend_works("egl") and _gl_backend_works("osmesa"):

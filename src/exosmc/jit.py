@@ -33,23 +33,47 @@ def source_digest() -> str:
     return digest.hexdigest()[:16]
 
 
+#: The kinds of :func:`cache_directory` (and the compiled code's, "numba"): only these are cleaned up.
+CACHE_KINDS = ("numba", "task")
+#: The digest of the package's sources, once (:func:`source_digest`); None where they cannot be read.
+_DIGEST: str | None = None
+
+
+def cache_root() -> Path:
+    """``$XDG_CACHE_HOME/exosmc`` (``~/.cache/exosmc`` by default)."""
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "exosmc"
+
+
+def cache_directory(kind: str) -> Path | None:
+    """Where a result that this version's code computes deterministically is kept between
+    processes: ``cache_root()/<kind>-<source digest>``, so that an edit of any source file starts
+    a new one (None without a home or readable sources). Unused ones go as the compiled code's."""
+    try:
+        return cache_root() / f"{kind}-{_DIGEST or source_digest()}"
+    except (OSError, RuntimeError):
+        return None
+
+
 def _place_cache() -> None:
     """Numba's cache of a compiled function is keyed by its own file only, not by the files of the
     kernels it calls and inlines: after an edit of one kernel, a cached caller would silently run
     the old code. So the cache lives in a directory named after a digest of all the package's
     sources (``~/.cache/exosmc/numba-<digest>``), unless NUMBA_CACHE_DIR is set; the directories of
-    other versions are removed once unused for :data:`STALE_CACHE_AGE`."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
+    other versions (compiled code and :func:`cache_directory`'s) are removed once unused for
+    :data:`STALE_CACHE_AGE`."""
+    global _DIGEST
     try:
-        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "exosmc"
-        here = root / f"numba-{source_digest()}"
-        numba.config.CACHE_DIR = str(here)
-        if here.is_dir():
-            os.utime(here)  # in use: keep it
+        _DIGEST = source_digest()
+        root = cache_root()
+        for kind in CACHE_KINDS:
+            here = root / f"{kind}-{_DIGEST}"
+            if here.is_dir():
+                os.utime(here)  # in use: keep it
+        if not os.environ.get("NUMBA_CACHE_DIR"):
+            numba.config.CACHE_DIR = str(root / f"numba-{_DIGEST}")
         if root.is_dir():
-            for other in root.glob("numba-*"):
-                if other != here and time.time() - other.stat().st_mtime > STALE_CACHE_AGE:
+            for other in (d for kind in CACHE_KINDS for d in root.glob(f"{kind}-*")):
+                if not other.name.endswith(_DIGEST) and time.time() - other.stat().st_mtime > STALE_CACHE_AGE:
                     shutil.rmtree(other, ignore_errors=True)
     except (OSError, RuntimeError):  # no home, unreadable sources: numba's own places
         pass

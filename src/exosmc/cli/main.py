@@ -237,13 +237,18 @@ def _metrics_line(m: dict) -> str:
 def _announce_compilation() -> None:
     """Say, once, when the kernels are compiled rather than loaded from the cache (the first run
     after an install or an update): otherwise that minute is silent."""
+    import multiprocessing
+
     from exosmc import jit
 
-    said = []
+    # Shared with the processes forked from this one (a campaign's workers, which compile side by
+    # side): the first of them to compile says so, the others do not repeat it.
+    said = multiprocessing.get_context("fork").Value("b", 0)
 
     def announce(name: str) -> None:
-        if not said:
-            said.append(name)
+        with said.get_lock():
+            first, said.value = not said.value, 1
+        if first:
             print("compiling the closed loop and the laws, once after an install or an update "
                   "(about a minute on 2 cores; later runs load them)", file=sys.stderr, flush=True)
 
@@ -485,7 +490,9 @@ def cmd_campaign(args) -> int:
     if args.export and not args.resume:
         if _campaign_args(args) or args.runs is not None:
             raise UserError("--export: writes the export of the campaign in --out; leave out the campaign's options")
-        files = export_stored(out)
+        bar = ProgressBar(enabled=not args.no_progress)
+        files = export_stored(out, progress=bar)
+        bar.close()
         print(f"wrote {len(files)} files to {out} (open {out / 'report.html'})")
         return 0
     if not args.resume and args.runs is None:

@@ -22,6 +22,7 @@ class ProgressBar:
         self._label = None
         self._last_draw = 0.0
         self._started = time.perf_counter()
+        self._starts: dict[str, float] = {}  # a phase's start, while it is not done
         self.every = every
         self._next_line = 1.0
 
@@ -32,11 +33,15 @@ class ProgressBar:
             if self._label is not None and self.tty:
                 self.stream.write("\n")
             self._label = label
-            self._started = time.perf_counter()
+            # Phases may interleave (the figures drawn while the 3-D page is written): each is timed
+            # from its own first call.
+            self._started = self._starts.setdefault(label, time.perf_counter())
             self._next_line = 1.0
         now = time.perf_counter()
         elapsed = now - self._started
         finished = done >= total
+        if finished:
+            self._starts.pop(label, None)
         left = f", ~{elapsed * (total - done) / done:.0f} s left" if 0 < done < total else ""
         left += f"  {note}" if note else ""
         if self.tty and (finished or now - self._last_draw > 0.1):

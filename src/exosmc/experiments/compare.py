@@ -351,9 +351,14 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
         else:
             plot_compare_bars(rows, quantity, out / filename, band=band, duration=duration)
 
+    def alongside():  # while the second process draws
+        say("3-D viewer", 0, 1)
+        write_report_page(setup, results, out, title="exosmc compare: the runs in 3-D")
+        say("3-D viewer", 1, 1)
+
     say("figures", 0, len(figures))
     draw_figures([(name, lambda name=name, quantity=quantity: draw(name, quantity))
-                  for name, quantity in figures.items()])
+                  for name, quantity in figures.items()], alongside=alongside)
 
     summary = {
         "columns": shown_columns(rows),
@@ -367,9 +372,6 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
         **run_facts(setup, results, merged, sim_wall),
     }
     say("figures", len(figures), len(figures))
-    say("3-D viewer", 0, 1)
-    write_report_page(setup, results, out, title="exosmc compare: the runs in 3-D")
-    say("3-D viewer", 1, 1)
     say("report", 0, 1)
     write_compare_report(out / "report.html", setup, summary, compare_table(rows), out,
                          header=[header_of(c) for c in shown_columns(rows)])

@@ -77,23 +77,28 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
 
     write_text(out / "table2.csv", table2_csv(metrics))
     write_text(out / "table2.md", table2_markdown(metrics))
-    figures = {
-        "fig2_workspace.png": fig2_workspace,
-        "fig3_joints.png": fig3_joints,
+    figures = {  # in an order that halves the drawing between two processes alike (fig 4 is the dearest)
         "fig4_errors.png": fig4_errors,
+        "fig3_joints.png": fig3_joints,
+        "fig2_workspace.png": fig2_workspace,
         "fig5_torques.png": fig5_torques,
     }
     say = progress if progress is not None else (lambda label, done, total: None)
-    say("figures", 0, len(figures))
-    draw_figures([(name, lambda make=make, name=name: make(results, out / name)) for name, make in figures.items()])
-    say("figures", len(figures), len(figures))
-    say("3-D viewer", 0, 1)
-    write_report_page(setup, results, out, title="exosmc paper: the runs in 3-D")
-    say("3-D viewer", 1, 1)
-
     ppf = results[PAPER_CONTROLLERS[0]]
-    N = measured_uncertainty(setup, ppf)
-    n_bar = np.abs(N).max(axis=0)
+    found = {}
+
+    def alongside():  # while the second process draws: the 3-D page, the uncertainty met
+        say("3-D viewer", 0, 1)
+        write_report_page(setup, results, out, title="exosmc paper: the runs in 3-D")
+        say("3-D viewer", 1, 1)
+        found["N"] = measured_uncertainty(setup, ppf)
+
+    say("figures", 0, len(figures))
+    draw_figures([(name, lambda make=make, name=name: make(results, out / name)) for name, make in figures.items()],
+                 alongside=alongside)
+    say("figures", len(figures), len(figures))
+
+    n_bar = np.abs(found["N"]).max(axis=0)
     beta_4 = np.asarray(ppf.info.gains["beta_4"])
     condition = stability_condition(ppf.t, ppf.signals["r"], ppf.signals["phi"], n_bar, beta_4)
     stability = {

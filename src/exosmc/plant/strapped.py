@@ -38,7 +38,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from exosmc.jit import compile_kernel
 
@@ -203,6 +202,8 @@ def shoulder_angles(R03: np.ndarray) -> np.ndarray:
     """The arm's shoulder angles (3,) rad whose upper arm has the orientation R03 (3, 3) (the robot's
     link 3 in the base frame): SHOULDER_TURN Rz(h1) Ry(h2) Rz(h3) = R03, h2 in (0, pi) away from
     the turned shoulder's lock."""
+    from scipy.spatial.transform import Rotation  # 0.4 s to import: only where a strapped arm is built
+
     return Rotation.from_matrix(SHOULDER_TURN.T @ R03).as_euler("ZYZ")
 
 
@@ -271,6 +272,8 @@ def _fmt(values) -> str:
 
 
 def _quat(R: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_matrix(R).as_quat(scalar_first=True)
 
 

@@ -25,15 +25,21 @@ def phase(timings: dict | None, name: str):
 PARALLEL_FIGURES = 4
 
 
-def draw_figures(jobs: list, timings: dict | None = None) -> None:
+def draw_figures(jobs: list, timings: dict | None = None, alongside=None) -> None:
     """Draw each figure of ``jobs`` ((file name, draw) pairs, independent of one another).
 
-    A figure costs matplotlib about 0.3-0.7 s whatever the data (layout, ticks, text), most of a
-    report's or a small campaign's export: on a machine of two cores or more, every other figure is drawn by a
-    forked process, the same code on the same data (the same pixels), while this one draws the
-    rest. Each file appears whole or not at all either way; if the second process fails, its
-    figures are drawn here (so that the error, if any, is this process's)."""
+    A figure costs matplotlib about 0.3-1 s whatever the data (layout, ticks, text), most of a
+    report's or a small campaign's export: on a machine of two cores or more, some figures are drawn
+    by a forked process, the same code on the same data (the same pixels), while this one draws the
+    rest (the second process takes every other one, from the second: order them so that the halves
+    cost alike). ``alongside``, if given, is this process's own other work (the 3-D page, say), done
+    here first while the second process draws. Each file appears whole or not at all either
+    way; if the second process fails, its figures are drawn here (so that the error, if any, is
+    this process's)."""
     if len(jobs) < PARALLEL_FIGURES or (os.cpu_count() or 1) < 2:
+        if alongside is not None:
+            with phase(timings, "alongside"):
+                alongside()
         for name, draw in jobs:
             with phase(timings, name):
                 draw()
@@ -42,6 +48,9 @@ def draw_figures(jobs: list, timings: dict | None = None) -> None:
     helper = multiprocessing.get_context("fork").Process(target=_draw_and_exit, args=(theirs,), daemon=True)
     helper.start()
     try:
+        if alongside is not None:
+            with phase(timings, "alongside"):
+                alongside()
         for name, draw in mine:
             with phase(timings, name):
                 draw()

@@ -4,7 +4,6 @@ read-back and a plot."""
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import zipfile
 from dataclasses import dataclass, field
@@ -93,6 +92,14 @@ class RunInfo:
         """The inverse of :meth:`to_dict` (unknown keys are ignored, for files of later versions)."""
         names = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: v for k, v in data.items() if k in names})
+
+
+def csv_text(header: list[str], table: np.ndarray) -> str:
+    """``timeseries.csv``: the header, then each row of ``table`` (m, k) as ``%.10g`` numbers, as
+    ``numpy.savetxt`` writes them (the same text, tested) at about 60 % of its time: the rows are
+    formatted from Python floats, one format string a row."""
+    row = ",".join(["%.10g"] * table.shape[1])
+    return ",".join(header) + "\n" + "".join([row % values + "\n" for values in map(tuple, table.tolist())])
 
 
 @dataclass(frozen=True)
@@ -235,9 +242,7 @@ class Result:
         clear_marker(directory)  # a rewrite in progress never passes for complete
         metrics = self.metrics() if len(self.t) else {}  # computed before anything is written
         header, table = self.columns()
-        text = io.StringIO()
-        np.savetxt(text, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
-        write_text(directory / "timeseries.csv", text.getvalue())
+        write_text(directory / "timeseries.csv", csv_text(header, table))
         rows = "".join(f"{e['t']:.10g},{e['joint']},{e['kind']},{e['detail']:.10g}\n" for e in self.events)
         write_text(directory / "events.csv", "t,joint,kind,detail\n" + rows)
         arrays = {name: getattr(self, name) for name in _ARRAYS}

@@ -11,11 +11,14 @@ derivatives vanish at the corners; nothing is solved inside the control loop.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from exosmc.interrupts import checkpoint
 from exosmc.model.robot import Robot
+from exosmc.task import node_cache
 from exosmc.task.ik import IKError, PositionIK
 from exosmc.task.options import DEFAULT_POSTURE_DEG, TaskOptions
 
@@ -130,30 +133,54 @@ class RectangleTask:
 
     # -- joint references --------------------------------------------------------------------------
     def _fit_joint_splines(self, node_spacing, joint_margin, progress=None):
-        lower, upper = self.robot.joint_limits
-        splines, q_seed = [], self.posture.copy()
         bc = ([(1, np.zeros(self.robot.n)), (2, np.zeros(self.robot.n))],) * 2
         sides = [np.linspace(t0, t1, max(8, int(np.ceil((t1 - t0) / node_spacing)) + 1))
                  for t0, t1 in zip(self.corner_times[:-1], self.corner_times[1:])]
-        total, done = sum(len(nodes) for nodes in sides), 0
-        for nodes in sides:
-            q_nodes = np.empty((len(nodes), self.robot.n))
-            for i, x in enumerate(self.position(nodes)):
-                done += 1
+        targets = [self.position(nodes) for nodes in sides]
+        q_sides = self._solve_nodes(sides, targets, joint_margin, progress)
+        return [make_interp_spline(nodes, q_side, k=5, bc_type=bc) for nodes, q_side in zip(sides, q_sides)]
+
+    def _check_side(self, q_side: np.ndarray, joint_margin: float) -> None:
+        lower, upper = self.robot.joint_limits
+        too_close = (q_side < lower + 0.1 * joint_margin) | (q_side > upper - 0.1 * joint_margin)
+        if too_close.any():
+            joint = int(np.argwhere(too_close)[0, 1]) + 1
+            raise ValueError(f"task: the rectangle drives joint {joint} to its limit; move or shrink it")
+
+    def _solve_nodes(self, sides, targets, joint_margin, progress=None) -> list[np.ndarray]:
+        """The joint positions at each side's nodes, (nodes, n) rad a side, each side checked
+        against the joint limits: each node's inverse kinematics seeded by the previous node's
+        solution; from the on-disk cache (:mod:`exosmc.task.node_cache`) when this robot, task and
+        code solved them before."""
+        counts = [len(nodes) for nodes in sides]
+        total, ik = sum(counts), self._ik
+        settings = {f.name: getattr(ik, f.name) for f in dataclasses.fields(ik) if f.name != "robot"}
+        name = node_cache.key(self.robot.params, settings, sides, targets)
+        q_nodes = node_cache.load(name, (total, self.robot.n))
+        if q_nodes is not None:
+            q_sides = np.split(q_nodes, np.cumsum(counts)[:-1])
+            for q_side in q_sides:
+                self._check_side(q_side, joint_margin)
+            if progress is not None:
+                progress(total, total)
+            return q_sides
+        q_sides, q_seed, done = [], self.posture.copy(), 0
+        for nodes, points in zip(sides, targets):
+            q_side = np.empty((len(nodes), self.robot.n))
+            for i, (t, x) in enumerate(zip(nodes, points)):
                 checkpoint()  # a few ms a node; many with a fine node_spacing
+                try:
+                    q_seed = ik.solve(x, q_seed)
+                except IKError as error:
+                    raise ValueError(f"task: rectangle not reachable at t = {t:.3f} s: {error}") from None
+                q_side[i] = q_seed
+                done += 1
                 if progress is not None:
                     progress(done, total)
-                try:
-                    q_seed = self._ik.solve(x, q_seed)
-                except IKError as error:
-                    raise ValueError(f"task: rectangle not reachable at t = {nodes[i]:.3f} s: {error}") from None
-                q_nodes[i] = q_seed
-            too_close = (q_nodes < lower + 0.1 * joint_margin) | (q_nodes > upper - 0.1 * joint_margin)
-            if too_close.any():
-                joint = int(np.argwhere(too_close)[0, 1]) + 1
-                raise ValueError(f"task: the rectangle drives joint {joint} to its limit; move or shrink it")
-            splines.append(make_interp_spline(nodes, q_nodes, k=5, bc_type=bc))
-        return splines
+            self._check_side(q_side, joint_margin)
+            q_sides.append(q_side)
+        node_cache.store(name, np.concatenate(q_sides))
+        return q_sides
 
     def reference(self, t):
         """(q_d, dq_d, ddq_d) at time t: each (n,) for scalar t, (m, n) for an array; rad, rad/s, rad/s^2.

@@ -185,14 +185,32 @@ def failure_reasons(rows) -> list[tuple[str, str, int]]:
     return sorted(((c, why, k) for (c, why), k in counts.items()), key=lambda e: (-e[2], e[0], e[1]))
 
 
-def export_campaign(out, *, timings: dict | None = None) -> list[str]:
+def _tell(progress, label: str, done: int) -> None:
+    """A phase of the export on the screen: ``progress(label, done, 1)``, 0 at its start and 1 at
+    its end (nothing without ``progress``)."""
+    if progress is not None:
+        progress(label, done, 1)
+
+
+@contextlib.contextmanager
+def _said(progress, label: str):
+    """:func:`_tell` before and after the block."""
+    _tell(progress, label, 0)
+    yield
+    _tell(progress, label, 1)
+
+
+def export_campaign(out, *, timings: dict | None = None, progress=None) -> list[str]:
     """Write the export of the campaign in ``out`` (see the module docstring); returns the files written.
 
     ``timings``, if given, receives the wall time (s) of each phase of the export, by name (the
-    rows read, each file written, the summary): for the export's benchmark.
+    rows read, each file written, the summary): for the export's benchmark. ``progress``, if given,
+    is called as ``progress(label, done, total)`` at the start and the end of each phase (the
+    rows, the tables, the figures, the summary and the report).
     """
     out = Path(out).absolute()
     started = time.perf_counter()
+    _tell(progress, "export: reading the rows", 0)
     with _phase(timings, "read rows"), CampaignStore(out / DATABASE) as store:
         record, runs = store.meta("campaign"), store.meta("runs")
         campaign = Campaign.from_record(record)
@@ -206,11 +224,13 @@ def export_campaign(out, *, timings: dict | None = None) -> list[str]:
     with _phase(timings, "table"):
         table = flat_columns(stored, params)
         rows = CampaignColumns({**table, "params": stored["params"]})
-    with _phase(timings, "runs.csv"):
-        files = [write_text(out / "runs.csv", csv_columns(table, columns))]
-    with _phase(timings, "runs.parquet"):
-        if write_parquet(out / "runs.parquet", table, columns):
-            files.append(out / "runs.parquet")
+    _tell(progress, "export: reading the rows", 1)
+    with _said(progress, "export: runs.csv and runs.parquet"):
+        with _phase(timings, "runs.csv"):
+            files = [write_text(out / "runs.csv", csv_columns(table, columns))]
+        with _phase(timings, "runs.parquet"):
+            if write_parquet(out / "runs.parquet", table, columns):
+                files.append(out / "runs.parquet")
     figures = {"fig_mse_ecdf.png": "Empirical CDF of the workspace MSE per axis over the runs of each controller "
                                    "(a curve that stops below 1: runs that did not go to their end).",
                "fig_rates.png": "Success rate (runs that went to their end) and funnel-exit rate of each "
@@ -227,11 +247,13 @@ def export_campaign(out, *, timings: dict | None = None) -> list[str]:
                 else "")
             jobs.append((name, lambda key=dist.key, name=name, label=label: against.plot(key, out / name, label=label)))
             figures[name] = f"Workspace MSE against {label}; ticks at the bottom: runs that did not go to their end."
-        draw_figures(jobs, timings)
+        with _said(progress, f"export: {len(jobs)} figures"):
+            draw_figures(jobs, timings)
     else:
         figures = {}
     files += [out / f for f in figures]
     expected = runs * len(campaign.controllers)
+    _tell(progress, "export: summary and report", 0)
     with _phase(timings, "summary: controllers"):
         per_controller = controller_summary(rows)
     with _phase(timings, "summary: failures"):
@@ -261,6 +283,7 @@ def export_campaign(out, *, timings: dict | None = None) -> list[str]:
                                            f"{len(campaign.controllers)} controllers, seed {campaign.seed}, "
                                            f"scenario {campaign.scenario}",
                                   sections=_sections(campaign, rows, summary, figures, out)))
+    _tell(progress, "export: summary and report", 1)
     with _phase(timings, "marker"):
         if summary["complete"]:
             with contextlib.suppress(FileNotFoundError):

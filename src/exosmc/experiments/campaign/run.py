@@ -187,12 +187,13 @@ def repeat_run(campaign: Campaign, run: int, with_results: bool = False):
     return (rows, results, setup) if with_results else rows
 
 
-def export_stored(out) -> list[str]:
-    """Write the export of the campaign in ``out`` (claimed meanwhile: not while it is running)."""
+def export_stored(out, progress=None) -> list[str]:
+    """Write the export of the campaign in ``out`` (claimed meanwhile: not while it is running);
+    ``progress(label, done, total)`` follows its phases."""
     out = Path(out).absolute()
     stored_campaign(out)
     with claimed(out):
-        return export_campaign(out)
+        return export_campaign(out, progress=progress)
 
 
 def stored_campaign(out) -> tuple[Campaign, int]:
@@ -276,7 +277,7 @@ def run_campaign(campaign: Campaign | None, out, *, runs: int | None = None, res
         files = []
         if export is not False:
             try:
-                files = export_campaign(out)
+                files = export_campaign(out, progress=progress)
             except OSError as error:  # a full disk, say: the rows are safe in the store
                 where = f"{error.filename}: " if error.filename else ""
                 raise CampaignError(f"the export failed ({where}{error.strerror or error}); every row is stored in "

@@ -38,6 +38,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
+#: ``exosmc`` run by this interpreter (whatever else is on PATH).
+EXOSMC = (sys.executable, "-c", "import sys; from exosmc.cli import main; sys.exit(main())")
 BLOCK = re.compile(r"(<!-- generated: (?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- /generated -->)", re.S)
 
 
@@ -90,13 +92,13 @@ class Workspace:
             self.wall[out] = found["wall_s"]
 
     def run(self, *args: str, config: str | None = None, name: str | None = None) -> Path:
-        """``exosmc ARGS --out DIR`` (with ``config``, a TOML text, as ``--config``; ``name``: the
+        """``exosmc ARGS --out DIR``, by this interpreter (with ``config``, a TOML text, as ``--config``; ``name``: the
         directory's name, which some tables show): the output directory, run once."""
         key = json.dumps([args, config])
         if key in self.done:
             return self.done[key]
         out = self.path / (name or f"run{len(list(self.path.glob('*.command.json')))}")
-        command = ["exosmc", *args, "--out", str(out), "--no-progress"]
+        command = [*EXOSMC, *args, "--out", str(out), "--no-progress"]
         if config is not None:
             path = out.with_name(out.name + ".toml")
             path.write_text(config)
@@ -104,7 +106,7 @@ class Workspace:
         started = time.perf_counter()
         _call(command)
         wall = time.perf_counter() - started
-        print(f"  {' '.join(command[:3])} ... {wall:.1f} s", file=sys.stderr)
+        print(f"  exosmc {' '.join(args[:2])} ... {wall:.1f} s", file=sys.stderr)
         out.with_name(out.name + ".command.json").write_text(json.dumps({"key": key, "out": out.name,
                                                                          "wall_s": wall}))
         self.done[key], self.wall[out] = out, wall
@@ -279,9 +281,11 @@ def _campaign(ws: Workspace, runs: int, *options: str, config: str | None = None
     return json.loads((out / "summary.json").read_text()), ws.wall[out]
 
 
-def _measured(command: str, summaries: list[dict], wall: float) -> str:
+def _measured(command: str, summaries: list[dict], wall: float, also: str = "") -> str:
+    """The line above a campaign's table: the command (and ``also``, what else was run), its rows and
+    its wall time."""
     rows = sum(s["rows"] for s in summaries)
-    return f"`{command}`: {rows} rows in {wall:.0f} s on 2 processes.\n\n"
+    return f"`{command}`{also}: {rows} rows in {wall:.0f} s on 2 processes.\n\n"
 
 
 def campaign_paper(ws: Workspace) -> str:
@@ -293,8 +297,8 @@ def campaign_paper(ws: Workspace) -> str:
 def campaign_device(ws: Workspace) -> str:
     summary, wall = _campaign(ws, 100, "--controllers", "all", "--scenario", "device")
     sensed, more = _campaign(ws, 100, "--controllers", "sta-tde", "--scenario", "device", config=TORQUE_SENSOR)
-    return _measured("exosmc campaign --runs 100 --controllers all --scenario device --seed 2023, and STA-TDE "
-                     "again with a torque sensor", [summary, sensed], wall + more) + \
+    return _measured("exosmc campaign --runs 100 --controllers all --scenario device --seed 2023", [summary, sensed],
+                     wall + more, also=", and STA-TDE again with a torque sensor") + \
         campaign_table([("", summary), (", joint torque sensor", sensed)])
 
 

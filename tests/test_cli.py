@@ -544,3 +544,16 @@ def test_interleaved_phases_are_each_timed_from_their_own_start(monkeypatch):
     now[0] = 3.0
     bar("figures", 4, 4)
     assert stream.getvalue().splitlines() == ["3-D viewer: done in 0.5 s", "figures: done in 3.0 s"]
+
+
+def test_a_runs_phase_starts_with_the_run():
+    """The compiled loop reports only its end: run_controller says (0, 1) first, so that a run's
+    phase is timed from its start, not shown as "done in 0.0 s"."""
+    from exosmc.experiments.config import Config, build
+    from exosmc.experiments.runs import run_controller
+
+    setup = build(Config.from_dict({"plant": {"scenario": "nominal"}, "sim": {"duration": 0.05}}))
+    calls = []
+    result = run_controller(setup, "computed-torque", progress=lambda done, total: calls.append((done, total)))
+    assert result.status == "ok"
+    assert calls[0] == (0, 1) and calls[-1][0] == calls[-1][1] > 1

@@ -85,20 +85,19 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
     }
     say = progress if progress is not None else (lambda label, done, total: None)
     ppf = results[PAPER_CONTROLLERS[0]]
-    found = {}
 
     def alongside():  # while the second process draws: the 3-D page, the uncertainty met
         say("3-D viewer", 0, 1)
         write_report_page(setup, results, out, title="exosmc paper: the runs in 3-D")
         say("3-D viewer", 1, 1)
-        found["N"] = measured_uncertainty(setup, ppf)
+        return measured_uncertainty(setup, ppf)
 
     say("figures", 0, len(figures))
-    draw_figures([(name, lambda make=make, name=name: make(results, out / name)) for name, make in figures.items()],
-                 alongside=alongside)
+    N = draw_figures([(name, lambda make=make, name=name: make(results, out / name))
+                      for name, make in figures.items()], alongside=alongside)
     say("figures", len(figures), len(figures))
 
-    n_bar = np.abs(found["N"]).max(axis=0)
+    n_bar = np.abs(N).max(axis=0)
     beta_4 = np.asarray(ppf.info.gains["beta_4"])
     condition = stability_condition(ppf.t, ppf.signals["r"], ppf.signals["phi"], n_bar, beta_4)
     stability = {

@@ -15,8 +15,8 @@ def run_controller(setup, ref: str, progress=None, **sim_overrides) -> Result:
     """Simulate controller ``ref`` (a name or ``file.py:Class``) on the setup's plant and task.
 
     A diverged run is returned with ``status == "diverged"`` and its message. ``progress(done,
-    total)`` is called with (0, 1) as the run starts, then passed to :func:`exosmc.simulate`; ``sim_overrides`` replace fields of the setup's
-    :class:`~exosmc.sim.SimOptions` (e.g. ``dt``).
+    total)`` is called with (0, 1) as the run starts, then passed to :func:`exosmc.simulate`;
+    ``sim_overrides`` replace fields of the setup's :class:`~exosmc.sim.SimOptions` (e.g. ``dt``).
     """
     options = dataclasses.replace(setup.sim, on_divergence="return", **sim_overrides)
     controller = check_initial_error(setup, ref, options.initial_error)

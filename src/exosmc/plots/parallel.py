@@ -25,7 +25,7 @@ def phase(timings: dict | None, name: str):
 PARALLEL_FIGURES = 4
 
 
-def draw_figures(jobs: list, timings: dict | None = None, alongside=None) -> None:
+def draw_figures(jobs: list, timings: dict | None = None, alongside=None):
     """Draw each figure of ``jobs`` ((file name, draw) pairs, independent of one another).
 
     A figure costs matplotlib about 0.3-1 s whatever the data (layout, ticks, text), most of a
@@ -33,24 +33,20 @@ def draw_figures(jobs: list, timings: dict | None = None, alongside=None) -> Non
     by a forked process, the same code on the same data (the same pixels), while this one draws the
     rest (the second process takes every other one, from the second: order them so that the halves
     cost alike). ``alongside``, if given, is this process's own other work (the 3-D page, say), done
-    here first while the second process draws. Each file appears whole or not at all either
-    way; if the second process fails, its figures are drawn here (so that the error, if any, is
-    this process's)."""
+    here first while the second process draws; its return value is returned. Each file appears
+    whole or not at all either way; if the second process fails, its figures are drawn here (so
+    that the error, if any, is this process's)."""
     if len(jobs) < PARALLEL_FIGURES or (os.cpu_count() or 1) < 2:
-        if alongside is not None:
-            with phase(timings, "alongside"):
-                alongside()
+        done = _alongside(alongside, timings)
         for name, draw in jobs:
             with phase(timings, name):
                 draw()
-        return
+        return done
     mine, theirs = jobs[0::2], jobs[1::2]
     helper = multiprocessing.get_context("fork").Process(target=_draw_and_exit, args=(theirs,), daemon=True)
     helper.start()
     try:
-        if alongside is not None:
-            with phase(timings, "alongside"):
-                alongside()
+        done = _alongside(alongside, timings)
         for name, draw in mine:
             with phase(timings, name):
                 draw()
@@ -66,6 +62,15 @@ def draw_figures(jobs: list, timings: dict | None = None, alongside=None) -> Non
         for name, draw in theirs:
             with phase(timings, name):
                 draw()
+    return done
+
+
+def _alongside(work, timings):
+    """``work()``, timed as "alongside" (None without work)."""
+    if work is None:
+        return None
+    with phase(timings, "alongside"):
+        return work()
 
 
 def _draw_and_exit(jobs: list) -> None:

@@ -8,6 +8,7 @@ bit. Runs are 1 s long (the task itself is 8 s; the loop stops at --duration).
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -163,6 +164,27 @@ def test_user_error_exits_2_with_one_line_naming_the_problem(capsys, tmp_path, a
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("command, config", [
+    (["simulate", "--controller", "ppf-ftsmc"], "[sim]\ninitial_error = 0.5\n"),
+    (["paper"], "[sim]\ninitial_error = 0.5\n"),
+    (["compare"], "[controller.ppf-ftsmc]\nphi_f = 0.2\n"),
+], ids=["simulate-initial-error", "paper-initial-error", "compare-gain"])
+def test_a_refused_option_is_one_line_on_cold_caches_and_compiles_nothing(tmp_path, command, config):
+    """On a first run (no compiled code, no solved task), a bad gain or initial error is refused
+    before anything is compiled or solved: one line, no notice of a compilation or of the inverse
+    kinematics before it (the in-process tests above run on warm caches)."""
+    (tmp_path / "c.toml").write_text(config)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "XDG_CACHE_HOME": str(tmp_path / "xdg")}
+    done = subprocess.run([sys.executable, "-c", "import sys; from exosmc.cli import main; sys.exit(main())", *command,
+                           "--config", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 2, done.stderr
+    assert done.stdout == "" and len(done.stderr.splitlines()) == 1, done.stderr
+    assert done.stderr.startswith("exosmc: error: ")
+    assert not list((tmp_path / "numba").rglob("*.nbi"))  # no kernel compiled (nor loaded: none were there)
+    assert not (tmp_path / "out").exists()
+
+
 def test_unknown_gain_message_lists_every_allowed_key(capsys, tmp_path):
     config = tmp_path / "c.toml"
     config.write_text("[controller.conventional-smc]\nbeta = 5\nK = 1\n")
@@ -204,8 +226,10 @@ def test_simulate_writes_the_five_files_and_marks_them_complete(nominal_cli_runs
                                                             "events.csv", "metrics.json", "run.json",
                                                             "timeseries.csv"]
     assert is_complete(run["dir"])
-    # Not a terminal: the progress bar says once that the run is done.
-    assert re.fullmatch(rf"{re.escape(name)}: done in \d+\.\d s\n", run["stderr"])
+    # Not a terminal: the progress bar says once that the run is done (after the task's inverse
+    # kinematics, in the first of these runs to solve it in this session)
+    assert re.fullmatch(rf"(inverse kinematics: done in \d+\.\d s\n)?{re.escape(name)}: done in \d+\.\d s\n",
+                        run["stderr"])
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))

@@ -17,6 +17,7 @@ import pytest
 
 from exosmc.cli import main
 from exosmc.control import registry
+from exosmc.jit import ready
 from exosmc.control.c_law import CLibrary, compile_library
 from exosmc.control.export_c import CFLAGS, export_c, export_files
 from exosmc.experiments import Config, build
@@ -70,7 +71,7 @@ class Kernel:
 
     def torque(self, t, q, dq, q_d, dq_d, ddq_d):
         tau = np.zeros(self.n)
-        status = self.k.function(self.k.model, float(t), q, dq, q_d, dq_d, ddq_d, self.applied, self.k.gains,
+        status = ready(self.k.function)(self.k.model, float(t), q, dq, q_d, dq_d, ddq_d, self.applied, self.k.gains,
                                  self.state, self.signals, tau, self.work)
         self.applied[:] = tau
         return status, tau

@@ -39,7 +39,7 @@ def add_animate_parser(sub, refs: str, scenarios, engines, name_list, positive_f
 
 
 def cmd_animate(args, user_error, setup_of, writable) -> int:
-    """Run ``exosmc animate``; ``setup_of(args, controllers, progress=)`` builds the run's setup."""
+    """Run ``exosmc animate``; ``setup_of(args, controllers, progress=, funnels=)`` builds the run's setup."""
     from exosmc.viewer.video import check_size
 
     lo, hi = FPS_RANGE
@@ -82,5 +82,5 @@ def _animate(args, out: Path, options: dict, bar, user_error, setup_of) -> dict:
                              "their own configuration)")
         return animate_saved(args.sources, out, progress=bar, **options)
     refs = compare_controllers(args.controllers)  # "all" (alone or among others) as compare reads it
-    _, setup = setup_of(args, refs, progress=bar)
+    _, setup = setup_of(args, refs, progress=bar, funnels=refs)
     return animate_setup(setup, refs, out, progress=bar, **options)

@@ -185,10 +185,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _setup(args, controllers=(), with_duration=True, progress=None):
+def _setup(args, controllers=(), with_duration=True, progress=None, funnels=()):
     """The configuration and its setup; controllers named by reference are loaded first, so that
-    their ``[controller.<name>]`` tables are known when the config is checked. ``--duration`` goes
-    into the configuration unless ``with_duration`` is false (the sweep keeps it apart)."""
+    their ``[controller.<name>]`` tables are known when the config is checked, and the initial
+    error is checked against the funnel of each of ``funnels`` (the controllers that will run from
+    it) before any work. ``--duration`` goes into the configuration unless ``with_duration`` is
+    false (the sweep keeps it apart)."""
     from exosmc.control import registry
     from exosmc.experiments import Config, build
 
@@ -198,7 +200,7 @@ def _setup(args, controllers=(), with_duration=True, progress=None):
                                                    engine=getattr(args, "engine", None), dt=getattr(args, "dt", None),
                                                    law=getattr(args, "law", None),
                                                    duration=args.duration if with_duration else None)
-    return config, build(config, controllers=controllers, progress=progress)
+    return config, build(config, controllers=controllers, progress=progress, funnels=funnels)
 
 
 def _writable(out: Path) -> Path:
@@ -262,7 +264,7 @@ def cmd_simulate(args) -> int:
 
     out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
-    _, setup = _setup(args, [args.controller], progress=bar)
+    _, setup = _setup(args, [args.controller], progress=bar, funnels=[args.controller])
     controller = check_initial_error(setup, args.controller)
     name = controller.name
     funneled = hasattr(controller, "funnel_bound")
@@ -287,13 +289,10 @@ def cmd_paper(args) -> int:
     from exosmc.experiments import run_paper
     from exosmc.experiments.compare import compare_hint
     from exosmc.experiments.paper import paper_controllers
-    from exosmc.experiments.runs import check_initial_error
 
     out = _writable(args.out)
     bar = ProgressBar(enabled=not args.no_progress)
-    _, setup = _setup(args, args.controllers, progress=bar)
-    for ref in paper_controllers(args.controllers):
-        check_initial_error(setup, ref)
+    _, setup = _setup(args, args.controllers, progress=bar, funnels=paper_controllers(args.controllers))
     summary = run_paper(setup, out, progress=bar, controllers=args.controllers)
     bar.close()
     for name, entry in summary["controllers"].items():
@@ -365,7 +364,7 @@ def cmd_compare(args) -> int:
     out = _writable(args.out)
     controllers = compare_controllers(args.controllers)  # "all": the registered ones, before any reference
     bar = ProgressBar(enabled=not args.no_progress)
-    _, setup = _setup(args, controllers, progress=bar)
+    _, setup = _setup(args, controllers, progress=bar, funnels=controllers)
     summary = run_compare(setup, out, controllers=controllers, progress=bar)
     bar.close()
     print(text_table(summary["rows"]))

@@ -135,7 +135,9 @@ class CompiledLaw:
         names = [g.name for g in self.declared_gains]
         table = np.ascontiguousarray(np.array([self.gains[name] for name in names], dtype=float).reshape(-1, n))
         table.setflags(write=False)
-        self.law_kernel = LawKernel(function=ready(type(self).law), model=self.robot.tables, gains=table,
+        # the law is compiled (or loaded) when a run first needs it, not here: building a controller
+        # to check its gains or its funnel (a campaign's export, a refused option) compiles nothing
+        self.law_kernel = LawKernel(function=type(self).law, model=self.robot.tables, gains=table,
                                     state=self.initial_state(n), signals=np.full((len(self.signal_names), n), np.nan),
                                     applied=np.zeros(n), work=np.zeros(workspace_size(n)),
                                     signal_names=tuple(self.signal_names))
@@ -149,7 +151,7 @@ class CompiledLaw:
         t, q, dq, q_d, dq_d, ddq_d = checked_inputs(self.robot.n, t, q, dq, q_d, dq_d, ddq_d)
         k = self.law_kernel
         tau = np.empty(self.robot.n)
-        k.function(k.model, t, q, dq, q_d, dq_d, ddq_d, k.applied, k.gains, k.state, k.signals, tau, k.work)
+        ready(k.function)(k.model, t, q, dq, q_d, dq_d, ddq_d, k.applied, k.gains, k.state, k.signals, tau, k.work)
         return tau
 
     def counters_of(self, state: np.ndarray) -> dict:

@@ -42,6 +42,7 @@ from exosmc.sim import SimOptions
 from exosmc.sim.actuators import DeviceActuator
 from exosmc.plant.device_scenario import DEVICE_TABLE_NAMES, scenario_tables
 from exosmc.sim.faults import Fault, check_faults
+from exosmc.sim.loop import funnel_violation
 from exosmc.sim.safety import SafetyMonitor
 from exosmc.sim.registry import component_class, default_kind
 from exosmc.sim.sensors import EncoderSensor
@@ -463,9 +464,11 @@ class Setup:
         return controller
 
 
-def build(config: Config, controllers=(), progress=None, task=None) -> Setup:
+def build(config: Config, controllers=(), progress=None, task=None, funnels=()) -> Setup:
     """Build a :class:`Setup`; every built-in controller and each of ``controllers`` (names or
-    references) is built once, so that bad gains are refused before any run starts.
+    references) is built once, so that bad gains are refused before any run starts, and the
+    funnel of each of ``funnels`` is checked against the initial error
+    (:func:`check_initial_error`), before the task is solved: a refused option costs no work.
     ``progress(label, done, total)`` follows the task's inverse kinematics; ``task``: the task of
     this config's robot and ``[task]`` options, solved before by the caller (None: solved here).
 
@@ -484,6 +487,11 @@ def build(config: Config, controllers=(), progress=None, task=None) -> Setup:
     except OptionError as error:
         raise ConfigError(str(error)) from None
     plant = build_plant(config, robot)
+    setup = Setup(config=config, robot=robot, plant=plant, task=task, sim=config.sim)
+    for name in dict.fromkeys([*registry.builtin_names(), *controllers]):
+        setup.controller(name)
+    for ref in funnels:
+        check_initial_error(setup, ref)
     try:
         follow = None if progress is None else (lambda done, total: progress("inverse kinematics", done, total))
         if task is None:
@@ -499,12 +507,26 @@ def build(config: Config, controllers=(), progress=None, task=None) -> Setup:
             check_timing(config.sim.dt)
     except OptionError as error:
         raise ConfigError(str(error)) from None
-    setup = Setup(config=config, robot=robot, plant=plant, task=task, sim=config.sim)
-    names = list(dict.fromkeys([*registry.builtin_names(), *controllers]))
-    for name in names:
-        setup.controller(name)
+    setup.task = task
     setup.merged = config.merged(robot.n, [registry.controller_class(c).name for c in controllers], task=task)
     return setup
+
+
+def check_initial_error(setup, ref: str, initial_error=None):
+    """A fresh controller ``ref`` of the setup, after checking that the initial error (default: the
+    setup's) lies inside its funnel, if it has one.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``sim.initial_error`` and the allowed bound.
+    """
+    controller = setup.controller(ref)
+    e0 = setup.sim.initial_error if initial_error is None else initial_error
+    outside = funnel_violation(controller, np.broadcast_to(np.asarray(e0, dtype=float), (setup.robot.n,)))
+    if outside is not None:
+        raise ConfigError(f"sim.initial_error = {e0!r} is outside the {controller.name} funnel: {outside}")
+    return controller
 
 
 def build_plant(config: Config, robot):

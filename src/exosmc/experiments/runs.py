@@ -6,9 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from exosmc.experiments.config import SENSOR_STREAM, ConfigError
+from exosmc.experiments.config import SENSOR_STREAM, check_initial_error
 from exosmc.sim import Result, simulate, simulate_batch
-from exosmc.sim.loop import funnel_violation
 
 
 def run_controller(setup, ref: str, progress=None, **sim_overrides) -> Result:
@@ -38,18 +37,3 @@ def run_batch(setup, ref: str, plants, progress=None, workers: int | None = None
                           workers=workers, **components)
 
 
-def check_initial_error(setup, ref: str, initial_error=None):
-    """A fresh controller ``ref`` of the setup, after checking that the initial error (default: the
-    setup's) lies inside its funnel, if it has one.
-
-    Raises
-    ------
-    ConfigError
-        Naming ``sim.initial_error`` and the allowed bound.
-    """
-    controller = setup.controller(ref)
-    e0 = setup.sim.initial_error if initial_error is None else initial_error
-    outside = funnel_violation(controller, np.broadcast_to(np.asarray(e0, dtype=float), (setup.robot.n,)))
-    if outside is not None:
-        raise ConfigError(f"sim.initial_error = {e0!r} is outside the {controller.name} funnel: {outside}")
-    return controller

@@ -542,7 +542,6 @@ if AVAILABLE:
     _rnea_passes = compile_kernel(_rnea_passes, inline="always")
     _crba_passes = compile_kernel(_crba_passes, inline="always")
     _cholesky_solve = compile_kernel(_cholesky_solve, inline="always")
-    workspace_size = compile_kernel(workspace_size)
     rnea = compile_kernel(rnea)
     crba = compile_kernel(crba)
     forward_dynamics = compile_kernel(forward_dynamics)

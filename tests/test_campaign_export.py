@@ -235,9 +235,11 @@ def pixels(fig, path):
 
 
 def old_against(rows, key, label):
-    """The figure as plot_mse_against drew it: a Figure per parameter, matplotlib's own minor ticks."""
+    """The figure as plot_mse_against drew it: a Figure per parameter, matplotlib's own minor ticks
+    (the labels of the log axes as the package writes them)."""
     from exosmc.plots.campaign import AXES, _legend, _mark_empty
     from exosmc.plots.style import controller_color, display_name, new_figure, style_axes, styled
+    from exosmc.plots.ticks import log_scale
 
     @styled
     def draw():
@@ -258,11 +260,11 @@ def old_against(rows, key, label):
                     ax.plot(x[~good], np.zeros(int(np.sum(~good))), "|", color=controller_color(name), markersize=8,
                             transform=ax.get_xaxis_transform(), gid="not-finished")
         for ax, a in zip(axes, AXES):
-            ax.set_yscale("log")
+            log_scale(ax, "y")
             if a not in drawn:
                 _mark_empty(ax, "y")
             ax.set_xlabel(label)
-            ax.set_title(f"MSE {a.upper()} (m$^2$)")
+            ax.set_title(f"MSE {a.upper()} (m²)")
             style_axes(ax)
         _legend(fig, axes, markerscale=2)
         return fig
@@ -389,3 +391,41 @@ def test_the_work_alongside_runs_here_once_while_the_other_figures_are_drawn(tmp
         here = [(tmp_path / f"{i}.txt").read_text() == "True" for i in range(jobs)]
         assert here == ([True, False] * 3 if jobs == 6 else [True])
     assert done == [parent, parent]
+
+
+def test_plain_log_labels_are_matplotlibs_labels_as_text():
+    """Every label PlainLogFormatter writes is matplotlib's own mathtext label with its powers as
+    superscripts, read back by an independent rewrite (here, character by character); major and
+    minor, on wide and narrow axes."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    from exosmc.plots.style import new_figure
+    from exosmc.plots.ticks import PlainLogFormatter, log_scale
+
+    superscript = dict(zip("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789"))
+
+    def as_mathtext(text):  # 2×10⁻⁶ -> $\mathdefault{2\times10^{-6}}$
+        if text == "":
+            return ""
+        head = "".join(c for c in text if c not in superscript)
+        power = "".join(superscript[c] for c in text if c in superscript)
+        return "$\\mathdefault{" + head.replace("×", "\\times") + (f"^{{{power}}}" if power else "") + "}$"
+
+    for low, high in ((1e-9, 1e-1), (2e-6, 9e-6), (0.3, 30.0)):
+        fig = new_figure(height=2.0)
+        plain, own = fig.subplots(1, 2)
+        for ax in (plain, own):
+            ax.plot([0, 1], [low, high])
+        log_scale(plain, "y")
+        own.set_yscale("log")
+        fig.canvas.draw()
+        for which in ("major", "minor"):
+            ours = getattr(plain.yaxis, f"get_{which}_formatter")()
+            theirs = getattr(own.yaxis, f"get_{which}_formatter")()
+            assert type(ours) is PlainLogFormatter and type(theirs) is LogFormatterSciNotation
+            locs = getattr(own.yaxis, f"get_{which}_locator")()()
+            written, expected = ours.format_ticks(locs), theirs.format_ticks(locs)
+            if which == "major" or high / low < 10:  # minor labels only on a narrow axis
+                assert any(expected), (low, high, which)
+            assert [as_mathtext(w) for w in written] == expected, (low, high, which)
+            assert not any("$" in w for w in written)

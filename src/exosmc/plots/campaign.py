@@ -21,7 +21,7 @@ from matplotlib.transforms import Bbox
 
 from exosmc.metrics import CampaignColumns, campaign_rates
 from exosmc.plots.style import controller_color, display_name, new_figure, save, style_axes, styled
-from exosmc.plots.ticks import light_minor_ticks
+from exosmc.plots.ticks import light_minor_ticks, log_scale
 
 AXES = ("x", "y", "z")
 
@@ -52,7 +52,7 @@ def _mark_empty(ax, axis: str) -> None:
 
 def _log_axis(ax, axis: str, drawn: bool) -> None:
     """An MSE axis ("x" or "y"): log-scaled, light minor ticks, and marked empty where nothing was drawn."""
-    getattr(ax, f"set_{axis}scale")("log")
+    log_scale(ax, axis)
     light_minor_ticks(getattr(ax, f"{axis}axis"))
     if not drawn:
         _mark_empty(ax, axis)
@@ -98,7 +98,7 @@ def plot_mse_ecdf(rows: list[dict], path=None) -> Figure:
                         label=display_name(name), linewidth=1.2)
     for ax, a in zip(axes, AXES):
         _log_axis(ax, "x", a in drawn)
-        ax.set_xlabel(f"MSE {a.upper()} (m$^2$)")
+        ax.set_xlabel(f"MSE {a.upper()} (m²)")
         ax.set_ylim(0, 1.02)
         style_axes(ax)
     axes[0].set_ylabel("fraction of runs")
@@ -168,7 +168,7 @@ class MseAgainst:
                 self.series.append((ax, controller_color(name), display_name(name), index, good, mse[good]))
         for ax, a in zip(axes, AXES):
             _log_axis(ax, "y", a in drawn)
-            ax.set_title(f"MSE {a.upper()} (m$^2$)")
+            ax.set_title(f"MSE {a.upper()} (m²)")
             style_axes(ax)
         self.legend = False
 

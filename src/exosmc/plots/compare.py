@@ -27,6 +27,7 @@ from exosmc.plots.style import (
     style_axes,
     styled,
 )
+from exosmc.plots.ticks import log_scale
 from exosmc.report.formatting import format_number
 
 #: A bar axis is logarithmic when its largest positive value exceeds the smallest by more than this.
@@ -158,7 +159,7 @@ def plot_compare_bars(rows: list[dict], key: str, path=None, *, log: bool | None
     ax = fig.add_subplot()
     style_axes(ax)
     if use_log:
-        ax.set_yscale("log")
+        log_scale(ax, "y")
     missing = "never" if key == "time_in_band" else "–"
     for i, (row, value) in enumerate(zip(rows, values)):
         color = controller_color(names[i])
@@ -222,7 +223,7 @@ def plot_compare_mse(rows: list[dict], path=None, *, log: bool | None = None) ->
     ax = fig.add_subplot()
     style_axes(ax)
     if use_log:
-        ax.set_yscale("log")
+        log_scale(ax, "y")
     width = 0.26
     for i, (row, group) in enumerate(zip(rows, values)):
         color = controller_color(names[i])
@@ -296,7 +297,7 @@ def plot_error_norms(results: dict, path=None) -> Figure:
                 mark, = ax.plot([result.t[last[-1]]], [shown[last[-1]]], ls="none", marker="x", ms=8, mew=2.0,
                                 color=color, zorder=5)
                 mark.set_gid("diverged")
-    ax.set_yscale("log")
+    log_scale(ax, "y")
     values = np.concatenate(positive) if positive else np.array([])
     if values.size:
         # every run's bulk in view (its 1st percentile), start-up samples near zero below it

@@ -19,6 +19,7 @@ from exosmc.plots.style import (
     style_axes,
     styled,
 )
+from exosmc.plots.ticks import log_scale
 
 MSE_KEYS = ("mse_x", "mse_y", "mse_z")
 #: Height, in axes fraction, at which diverged runs are marked (one row per controller below it).
@@ -134,11 +135,11 @@ def plot_sweep(rows: list[dict], path=None, x_key: str = "value", x_label: str |
                 ax.axhline(levels[key], color=controller_color(controller), ls="--", lw=0.8, zorder=1,
                            label=f"{display_name(controller)}: paper's Table II")
                 low, high = min(low, levels[key]), max(high, levels[key])
-        ax.set_yscale("log")
+        log_scale(ax, "y")
         if symlog:
             ax.set_xscale("symlog", linthresh=float(positive.min()), linscale=0.5)
         elif x_log:
-            ax.set_xscale("log")
+            log_scale(ax, "x")
         ax.set_title(f"MSE of {key[-1].upper()}", fontsize=SMALL_FONT_SIZE + 1)
         ax.set_xlabel(x_label or x_key)
     if np.isfinite(low):

@@ -1,4 +1,8 @@
-"""The unlabelled minor ticks of a log axis, drawn by one artist.
+"""Log axes drawn for less: their labels as plain text, their unlabelled minor ticks by one artist.
+
+:func:`log_scale` sets an axis's log scale with its labels written as plain text with Unicode
+superscripts (:class:`PlainLogFormatter`: ``10⁻⁶`` rather than the mathtext ``10^{-6}``, which
+matplotlib parses again for every label of every figure it draws).
 
 Matplotlib keeps one :class:`~matplotlib.axis.Tick` (two lines, two texts) per minor tick and
 updates each on every layout pass and draw: on a log axis over six decades, 48 of them per axis,
@@ -12,9 +16,11 @@ axis draws them itself, as before.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 from matplotlib import artist as martist
-from matplotlib.ticker import Locator
+from matplotlib.ticker import Locator, LogFormatterSciNotation
 
 
 class _Unlabelled(Locator):
@@ -98,3 +104,42 @@ def light_minor_ticks(axis) -> None:
     locator = _Unlabelled(axis.get_minor_locator(), axis)
     axis.set_minor_locator(locator)
     axis.axes.add_artist(_MinorMarks(axis, locator))
+
+
+#: Unicode superscripts of the characters of an integer exponent.
+_SUPERSCRIPT = str.maketrans("-0123456789", "\N{SUPERSCRIPT MINUS}⁰¹²³⁴⁵⁶⁷⁸⁹")
+_MATHTEXT = re.compile(r"\$\\mathdefault\{(.*)\}\$")
+_POWER = re.compile(r"\^\{(-?\d+)\}")
+
+
+class PlainLogFormatter(LogFormatterSciNotation):
+    """The labels of :class:`~matplotlib.ticker.LogFormatterSciNotation` (``10^{-6}``,
+    ``2\\times10^{-6}``) as plain text with Unicode superscripts (``10⁻⁶``, ``2×10⁻⁶``): the same
+    labels, without a mathtext parse of each one at each draw (a log axis's labels were most of
+    the text time of a campaign's figures). A label it cannot write so (a fractional exponent) is
+    left as mathtext."""
+
+    def __call__(self, x, pos=None):
+        label = super().__call__(x, pos)
+        math = _MATHTEXT.fullmatch(label)
+        if math is None:
+            return label
+        text = _POWER.sub(lambda power: power.group(1).translate(_SUPERSCRIPT), math.group(1)).replace(r"\times", "×")
+        return label if any(c in text for c in "\\{}^$") else text
+
+
+def plain_log_labels(axis) -> None:
+    """Give a log-scaled ``axis`` (an :class:`~matplotlib.axis.Axis`) the labels of its own
+    formatters as plain text (:class:`PlainLogFormatter`), major and minor, with the same settings."""
+    for which in ("major", "minor"):
+        own = getattr(axis, f"get_{which}_formatter")()
+        if type(own) is LogFormatterSciNotation:
+            plain = PlainLogFormatter(own._base, labelOnlyBase=own.labelOnlyBase, minor_thresholds=own.minor_thresholds,
+                                      linthresh=own._linthresh)
+            getattr(axis, f"set_{which}_formatter")(plain)
+
+
+def log_scale(ax, which: str) -> None:
+    """Log-scale the ``which`` axis ("x" or "y") of ``ax``, its labels as plain text."""
+    getattr(ax, f"set_{which}scale")("log")
+    plain_log_labels(getattr(ax, f"{which}axis"))

@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.colors import LogNorm
 
 from exosmc.plots.style import controller_color, display_name, new_figure, save, style_axes, styled
+from exosmc.plots.ticks import log_scale
 
 
 @styled
@@ -36,8 +37,8 @@ def pareto_figure(by_controller: dict, pareto: dict, path=None):
         first = [i for i, r in enumerate(rows) if r["trial"] == 0]
         ax.scatter(x[first], y[first], marker="*", s=180, color=controller_color(name), edgecolors="black",
                    zorder=4, label="defaults (trial 0)")
-        ax.set_xscale("log")
-        ax.set_xlabel("90 % workspace MSE (m$^2$; a run that did not finish counts as its penalty)")
+        log_scale(ax, "x")
+        ax.set_xlabel("90 % workspace MSE (m²; a run that did not finish counts as its penalty)")
         ax.set_ylabel("failure rate (%)")
         ax.set_ylim(-5, 105)
         ax.set_title(display_name(name), fontsize="medium")
@@ -52,7 +53,7 @@ def pareto_figure(by_controller: dict, pareto: dict, path=None):
 @styled
 def history_figure(by_controller: dict, path=None):
     """Each searched objective trial by trial (dots) and the best so far (line), per controller."""
-    panels = (("failure_rate", "failure rate (%)", 100.0, False), ("mse90", "90 % MSE (m$^2$)", 1.0, True),
+    panels = (("failure_rate", "failure rate (%)", 100.0, False), ("mse90", "90 % MSE (m²)", 1.0, True),
               ("chattering90", "90 % chattering (N m/s)", 1.0, True))
     fig = new_figure(height=6.5)
     axes = fig.subplots(len(panels), 1, sharex=True)
@@ -64,7 +65,7 @@ def history_figure(by_controller: dict, path=None):
             ax.step(trials, np.minimum.accumulate(values), where="post", color=controller_color(name),
                     label=display_name(name))
         if log:
-            ax.set_yscale("log")
+            log_scale(ax, "y")
         ax.set_ylabel(label)
         style_axes(ax)
     axes[-1].set_xlabel("trial")

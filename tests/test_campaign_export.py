@@ -400,32 +400,37 @@ def test_plain_log_labels_are_matplotlibs_labels_as_text():
     from matplotlib.ticker import LogFormatterSciNotation
 
     from exosmc.plots.style import new_figure
-    from exosmc.plots.ticks import PlainLogFormatter, log_scale
+    from exosmc.plots.ticks import PlainLogFormatter, log_scale, plain_log_labels
 
     superscript = dict(zip("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789"))
 
-    def as_mathtext(text):  # 2×10⁻⁶ -> $\mathdefault{2\times10^{-6}}$
+    def as_mathtext(text):  # 2×10⁻⁶ -> $\mathdefault{2\times10^{-6}}$, −10⁻³ -> $\mathdefault{-10^{-3}}$
         if text == "":
             return ""
-        head = "".join(c for c in text if c not in superscript)
+        head = "".join(c for c in text if c not in superscript).replace("\N{MINUS SIGN}", "-")
         power = "".join(superscript[c] for c in text if c in superscript)
         return "$\\mathdefault{" + head.replace("×", "\\times") + (f"^{{{power}}}" if power else "") + "}$"
 
-    for low, high in ((1e-9, 1e-1), (2e-6, 9e-6), (0.3, 30.0)):
+    for low, high in ((1e-9, 1e-1), (2e-6, 9e-6), (0.3, 30.0), (-0.5, 0.2)):
         fig = new_figure(height=2.0)
         plain, own = fig.subplots(1, 2)
         for ax in (plain, own):
             ax.plot([0, 1], [low, high])
-        log_scale(plain, "y")
-        own.set_yscale("log")
+        if low < 0:  # a symlog axis (fig 4's): negative labels and a linear band
+            for ax in (plain, own):
+                ax.set_yscale("symlog", linthresh=1e-3)
+            plain_log_labels(plain.yaxis)
+        else:
+            log_scale(plain, "y")
+            own.set_yscale("log")
         fig.canvas.draw()
-        for which in ("major", "minor"):
+        for which in ("major",) if low < 0 else ("major", "minor"):  # symlog's minor ticks have no labels
             ours = getattr(plain.yaxis, f"get_{which}_formatter")()
             theirs = getattr(own.yaxis, f"get_{which}_formatter")()
             assert type(ours) is PlainLogFormatter and type(theirs) is LogFormatterSciNotation
             locs = getattr(own.yaxis, f"get_{which}_locator")()()
             written, expected = ours.format_ticks(locs), theirs.format_ticks(locs)
-            if which == "major" or high / low < 10:  # minor labels only on a narrow axis
+            if which == "major" or 0 < high / low < 10:  # minor labels only on a narrow log axis
                 assert any(expected), (low, high, which)
             assert [as_mathtext(w) for w in written] == expected, (low, high, which)
             assert not any("$" in w for w in written)

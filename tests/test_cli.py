@@ -546,7 +546,7 @@ def test_paper_says_each_phase_on_a_pipe(tmp_path, capsys):
     code = main(["paper", "--duration", "0.2", "--out", str(tmp_path / "paper")])
     err = capsys.readouterr().err
     assert code == 0, err
-    for phase in ("ppf-ftsmc", "conventional-smc", "figures", "3-D viewer", "report"):  # (the task may be cached)
+    for phase in ("ppf-ftsmc", "conventional-smc", "figures and run files", "3-D viewer", "report"):  # (the task may be cached)
         assert re.search(rf"^{re.escape(phase)}: done in [0-9.]+ s$", err, re.M), (phase, err)
 
 

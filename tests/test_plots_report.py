@@ -146,6 +146,11 @@ def test_fig4_draws_the_funnel_of_the_run_that_has_one(results):
         assert len(ax.get_lines()) == 4
         assert ax.get_yscale() == "symlog"
         assert ax.get_ylim()[1] >= np.abs(results["conventional-smc"].e[:, j]).max()
+        # its labels as plain text (no mathtext to parse at each draw), 0 and minus signs included
+        fig.canvas.draw()
+        labels = [label.get_text() for label in ax.get_yticklabels() if label.get_text()]
+        assert "0" in labels and any(label.startswith("\N{MINUS SIGN}10") for label in labels)
+        assert not any("$" in label for label in labels)
 
 
 def test_fig4_linear_scale_on_request_and_without_funnel(results):

@@ -325,7 +325,6 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
     for name, ref in by_name.items():
         callback = None if progress is None else (lambda done, total, name=name: progress(name, done, total))
         results[name] = run_controller(setup, ref, progress=callback)
-        results[name].save(out / "runs" / name)
     sim_wall = time.perf_counter() - started
     metrics = {name: {**(r.metrics() if len(r.t) else {"controller": name, "status": r.status,
                                                           "stop_time": r.stop_time}), "message": r.message}
@@ -356,9 +355,12 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
         write_report_page(setup, results, out, title="exosmc compare: the runs in 3-D")
         say("3-D viewer", 1, 1)
 
-    say("figures", 0, len(figures))
-    draw_figures([(name, lambda name=name, quantity=quantity: draw(name, quantity))
-                  for name, quantity in figures.items()], alongside=alongside)
+    # the runs' files (about 0.15 s a run, most of it timeseries.csv) are written beside the figures
+    say("figures and run files", 0, len(figures) + len(results))
+    draw_figures([*((name, lambda name=name, quantity=quantity: draw(name, quantity))
+                    for name, quantity in figures.items()),
+                  *((f"runs/{name}", lambda r=r, name=name: r.save(out / "runs" / name)) for name, r in results.items())],
+                 alongside=alongside)
 
     summary = {
         "columns": shown_columns(rows),
@@ -371,7 +373,7 @@ def _write_compare(setup, out: Path, by_name: dict, progress) -> dict:
         "band": band,
         **run_facts(setup, results, merged, sim_wall),
     }
-    say("figures", len(figures), len(figures))
+    say("figures and run files", len(figures) + len(results), len(figures) + len(results))
     say("report", 0, 1)
     write_compare_report(out / "report.html", setup, summary, compare_table(rows), out,
                          header=[header_of(c) for c in shown_columns(rows)])

@@ -71,7 +71,6 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
         name = registry.controller_class(ref).name
         callback = None if progress is None else (lambda done, total, name=name: progress(name, done, total))
         results[name] = run_controller(setup, ref, progress=callback)
-        results[name].save(out / "runs" / name)
     metrics = {name: result.metrics() for name, result in results.items()}
     sim_wall = time.perf_counter() - started
 
@@ -92,10 +91,12 @@ def _write_paper(setup, out: Path, progress, controllers) -> dict:
         say("3-D viewer", 1, 1)
         return measured_uncertainty(setup, ppf)
 
-    say("figures", 0, len(figures))
-    N = draw_figures([(name, lambda make=make, name=name: make(results, out / name))
-                      for name, make in figures.items()], alongside=alongside)
-    say("figures", len(figures), len(figures))
+    # the runs' files (about 0.15 s a run, most of it timeseries.csv) are written beside the figures
+    jobs = [*((name, lambda make=make, name=name: make(results, out / name)) for name, make in figures.items()),
+            *((f"runs/{name}", lambda r=r, name=name: r.save(out / "runs" / name)) for name, r in results.items())]
+    say("figures and run files", 0, len(jobs))
+    N = draw_figures(jobs, alongside=alongside)
+    say("figures and run files", len(jobs), len(jobs))
 
     n_bar = np.abs(N).max(axis=0)
     beta_4 = np.asarray(ppf.info.gains["beta_4"])

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from exosmc.plots.ticks import plain_log_labels
 from exosmc.plots.style import (
     DESIRED_COLOR,
     FIG_WIDTH,
@@ -176,6 +177,7 @@ def fig4_errors(results: dict, path=None, *, scale: str = "auto") -> Figure:
             top = max(top, float(np.nanmax(np.abs(funnel[:, j]))))
         if threshold is not None:
             ax.set_yscale("symlog", linthresh=threshold, linscale=1.0)
+            plain_log_labels(ax.yaxis)
             top = max(top, threshold)
             # whole decades above the data keep the symlog ticks tidy
             ax.set_ylim(-10 ** np.ceil(np.log10(top * 1.05)), 10 ** np.ceil(np.log10(top * 1.05)))

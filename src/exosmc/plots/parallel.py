@@ -1,4 +1,5 @@
-"""Figures drawn side by side: every other one in a forked process, where there are two cores."""
+"""Figures (and other files) written side by side: every other one in a forked process, where there
+are two cores."""
 
 from __future__ import annotations
 
@@ -26,7 +27,8 @@ PARALLEL_FIGURES = 4
 
 
 def draw_figures(jobs: list, timings: dict | None = None, alongside=None):
-    """Draw each figure of ``jobs`` ((file name, draw) pairs, independent of one another).
+    """Draw each figure of ``jobs`` ((file name, draw) pairs, independent of one another; a job may
+    write any files, a run's directory say, whole or not at all).
 
     A figure costs matplotlib about 0.3-1 s whatever the data (layout, ticks, text), most of a
     report's or a small campaign's export: on a machine of two cores or more, some figures are drawn

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import re
 
+import matplotlib as mpl
 import numpy as np
 from matplotlib import artist as martist
 from matplotlib.ticker import Locator, LogFormatterSciNotation
@@ -116,8 +117,8 @@ class PlainLogFormatter(LogFormatterSciNotation):
     """The labels of :class:`~matplotlib.ticker.LogFormatterSciNotation` (``10^{-6}``,
     ``2\\times10^{-6}``) as plain text with Unicode superscripts (``10⁻⁶``, ``2×10⁻⁶``): the same
     labels, without a mathtext parse of each one at each draw (a log axis's labels were most of
-    the text time of a campaign's figures). A label it cannot write so (a fractional exponent) is
-    left as mathtext."""
+    the text time of a campaign's figures); on a symlog axis, ``−10⁻³`` with mathtext's minus sign.
+    A label it cannot write so (a fractional exponent) is left as mathtext."""
 
     def __call__(self, x, pos=None):
         label = super().__call__(x, pos)
@@ -125,7 +126,10 @@ class PlainLogFormatter(LogFormatterSciNotation):
         if math is None:
             return label
         text = _POWER.sub(lambda power: power.group(1).translate(_SUPERSCRIPT), math.group(1)).replace(r"\times", "×")
-        return label if any(c in text for c in "\\{}^$") else text
+        if any(c in text for c in "\\{}^$"):
+            return label
+        # mathtext draws a hyphen as a minus sign; plain text does so only where asked
+        return text.replace("-", "\N{MINUS SIGN}") if mpl.rcParams["axes.unicode_minus"] else text
 
 
 def plain_log_labels(axis) -> None:

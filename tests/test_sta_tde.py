@@ -110,7 +110,7 @@ def test_registered_with_its_name_style_and_capabilities(robot):
     assert isinstance(controller, NeedsAppliedTorque) and isinstance(controller, HasKernel)
     assert controller.law_kernel.compiled == AVAILABLE
     assert controller.law_kernel.signal_names == ("s", "H_hat")
-    assert controller.law_kernel.state.shape == (4 * robot.n + 2,)
+    assert controller.law_kernel.state.shape == (5 * robot.n + 2,)
     np.testing.assert_array_equal(controller.gains["M_bar"], M_BAR_DEFAULT)
     # the tuning rule's C = 10 rad/s^3 through Levant's k1 = 1.5 sqrt(C), k2 = 1.1 C
     assert {k: controller.gains[k][0] for k in ("Lambda", "k1", "k2", "accel_cutoff")} == {

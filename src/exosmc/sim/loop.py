@@ -240,7 +240,7 @@ def prepare(plant, controller, task, *, options: SimOptions, components: dict | 
     facts = RunFacts(n=n, samples=len(t), dt=dt, substeps=substeps, rng=rng,
                      faults={"encoder": encoder_faults, "drive": drive_faults},
                      nominal=getattr(controller, "robot", None), funnel=funnel,
-                     readings=int(getattr(plant, "reading_size", 0)))
+                     readings=int(getattr(plant, "reading_size", 0)), reference=(q_d, dq_d, ddq_d))
     components = {"sensor": sensor, "actuator": actuator, "safety": safety, "monitors": tuple(monitors)}
     loop = assemble(plant, controller, components, facts, (t, q_d, dq_d, ddq_d), (q, dq), options,
                     own_law_arrays=own_law_arrays)

@@ -1,5 +1,6 @@
 """Joint sensors of the real device: encoder quantisation, measurement noise, the velocity the
-controller gets (the true one, or a filtered backward difference of the measured position), and an
+controller gets (the true one, a filtered backward difference of the measured position, or an
+estimator's: :mod:`exosmc.sim.estimators`), and an
 optional joint torque sensor (:mod:`exosmc.sim.torque_sensor`: what a law that asks for the previous
 torque is given).
 
@@ -16,87 +17,21 @@ from typing import ClassVar
 
 import numpy as np
 
-from exosmc.jit import compile_kernel, ready
-from exosmc.packing import pack, table
+from exosmc.jit import ready
+from exosmc.packing import pack
 from exosmc.schema import option, validate_options
-from exosmc.sim.faults import DROPOUT, STUCK, encoder_fault, no_faults
-from exosmc.sim.slots import SENSOR_SIGNATURE
+from exosmc.sim.encoder import TABLE_ROWS, encoder_slot, ideal_slot, ideal_table, measure_kernel
 from exosmc.sim.torque_sensor import feedback_slot_of, torque_table
 
-VELOCITIES = ("true", "difference")
-#: Rows of the sensor table.
-TABLE_ROWS = ("step", "noise_std", "difference", "cutoff")
+from exosmc.sim.estimators import high_gain, kalman, levant
 
+#: The velocity estimators by name: (module with ``design(sensor, run)``, its slot kernel).
+ESTIMATORS = {"levant": (levant, levant.levant_slot), "kalman": (kalman, kalman.kalman_slot),
+              "high-gain": (high_gain, high_gain.high_gain_slot)}
+VELOCITIES = ("true", "difference", *ESTIMATORS)
 
-def measure_kernel(table, noise, faults, k, t, state, dt, q, dq, q_out, dq_out):
-    """The measured (q, dq) at sample k, time t s, written into ``q_out``, ``dq_out`` (n,).
-
-    table : (4, n): encoder step rad (0: exact), noise standard deviation rad, 1.0 for the
-    velocity by difference (0.0: the true velocity), the difference's low-pass cut-off Hz (0: none).
-    noise : (m, n) standard normal draws (row k is this sample's; a single row of zeros when the
-    noise is off). faults : (F, 5) the encoder faults (:func:`exosmc.sim.faults.fault_table`).
-    state : (2n + 1,) the last measured position, the filtered velocity, and 1.0 once a sample has
-    been measured. dt : the sampling period, s.
-
-    q_m = step round((q + std w_k + bias) / step), or the last q_m while stuck, or 0 in a dropout;
-    the velocity by difference is (q_m,k - q_m,k-1) / dt through y_k = y_k-1 + a (x_k - y_k-1),
-    a = 1 - exp(-2 pi f_c dt), and 0 at the first sample.
-    """
-    n = q.shape[0]
-    started = state[2 * n] > 0.0
-    row = k if noise.shape[0] > 1 else 0
-    for i in range(n):
-        value = q[i]
-        std = table[1, i]
-        if std > 0.0:
-            value = value + std * noise[row, i]
-        mode = 0
-        if faults.shape[0] > 0:
-            mode, bias = encoder_fault(faults, t, i)
-            value = value + bias
-        step = table[0, i]
-        if step > 0.0:
-            value = step * math.floor(value / step + 0.5)
-        if mode == STUCK and started:
-            value = state[i]
-        elif mode == DROPOUT:
-            value = 0.0
-        q_out[i] = value
-        if table[2, i] > 0.0:
-            raw = (value - state[i]) / dt if started else 0.0
-            cutoff = table[3, i]
-            if cutoff > 0.0 and started:
-                a = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
-                raw = state[n + i] + a * (raw - state[n + i])
-            state[n + i] = raw
-            dq_out[i] = raw
-        else:
-            dq_out[i] = dq[i]
-        state[i] = value
-    state[2 * n] = 1.0
-
-
-measure_kernel = compile_kernel(measure_kernel)
-
-
-def encoder_slot(params, state, k, t, dt, q, dq, q_out, dq_out):
-    """The sensor-slot kernel (:data:`~exosmc.sim.slots.SENSOR_SIGNATURE`) of the encoders:
-    :func:`measure_kernel` with ``params`` the packed (table, noise, faults)."""
-    measure_kernel(table(params, 0), table(params, 1), table(params, 2), k, t, state, dt, q, dq, q_out, dq_out)
-
-
-encoder_slot = compile_kernel(encoder_slot, SENSOR_SIGNATURE)
-
-
-def ideal_table(n: int) -> np.ndarray:
-    """The sensor table of a sensor that measures the true state."""
-    return np.zeros((len(TABLE_ROWS), n))
-
-
-def ideal_slot(n: int) -> tuple:
-    """The sensor slot of the ideal sensor: the true state (the encoder kernel with an exact table,
-    no noise and no faults)."""
-    return ready(encoder_slot), pack(ideal_table(n), np.zeros((1, n)), no_faults()), np.zeros(2 * n + 1)
+#: The estimators' options (each named for its estimator).
+ESTIMATOR_OPTIONS = ("levant_order", "levant_margin", "kalman_margin", "high_gain_epsilon", "high_gain_saturation")
 
 
 @dataclass
@@ -109,10 +44,22 @@ class EncoderSensor:
         Counts per joint revolution after the gear, 0: exact positions; in [0, 2^32].
     noise_std : float
         Gaussian measurement noise, rad, in [0, 0.1] (drawn from the run's Generator).
-    velocity : {"true", "difference"}
-        The true joint velocity, or the backward difference of the measured position.
+    velocity : {"true", "difference", "levant", "kalman", "high-gain"}
+        The true joint velocity, the backward difference of the measured position, or an estimate
+        from the measured position (:mod:`exosmc.sim.estimators`: Levant's differentiator, a Kalman
+        filter, a high-gain observer).
     velocity_cutoff : float
         Hz, first-order low-pass of the difference, in [0, 1e4]; 0: none.
+    levant_order : int
+        The differentiator's order r, in [1, 4] (2: velocity and acceleration).
+    levant_margin : float
+        L_i = margin x max |q_d,i^(r+1)| of the task's reference, in [0.01, 1e6].
+    kalman_margin : float
+        The Kalman filter's jerk bound J_i = margin x max |q_d,i^(3)| of the reference, in [0.01, 1e6].
+    high_gain_epsilon : float
+        s, the high-gain observer's eps (poles at -1/eps), in [1e-4, 1].
+    high_gain_saturation : float
+        rad/s, its output's saturation, in [0, 100]; 0: 2 max |dq_d,i| + 1 rad/s from the reference.
     torque_sensor : bool
         A joint torque sensor on every joint: a law that asks for the previous torque gets its
         reading of the torque applied over the sample; without one (the default) it gets the
@@ -129,9 +76,20 @@ class EncoderSensor:
     encoder_counts: int = option(0, "int", low=0, high=2**32, doc="counts per joint revolution (0: exact)")
     noise_std: float = option(0.0, "number", low=0.0, high=0.1, unit="rad", doc="Gaussian measurement noise")
     velocity: str = option("true", "string", choices=VELOCITIES,
-                           doc='"true", or "difference" of the measured position')
+                           doc='"true", "difference" of the measured position, or an estimator of it: "levant", '
+                               '"kalman", "high-gain"')
     velocity_cutoff: float = option(0.0, "number", low=0.0, high=1e4, unit="Hz",
                                     doc="low-pass of the velocity by difference (0: none)")
+    levant_order: int = option(2, "int", low=1, high=max(levant.ORDERS), doc="order of Levant's differentiator")
+    levant_margin: float = option(1e4, "number", low=0.01, high=1e6,
+                                  doc="Levant's L = margin x the reference's largest (order+1)-th derivative")
+    kalman_margin: float = option(1000.0, "number", low=0.01, high=1e6,
+                                  doc="the Kalman filter's jerk bound = margin x the reference's largest jerk")
+    high_gain_epsilon: float = option(0.002, "number", low=1e-4, high=1.0, unit="s",
+                                      doc="the high-gain observer's eps (both poles at -1/eps)")
+    high_gain_saturation: float = option(0.0, "number", low=0.0, high=100.0, unit="rad/s",
+                                         doc="saturation of the high-gain observer's velocity (0: twice the "
+                                             "reference's peak speed + 1 rad/s)")
     torque_sensor: bool = option(False, "bool", doc="a joint torque sensor: a law asking for the previous torque "
                                                     "reads it (false: it gets its own command)")
     torque_noise_std: float = option(0.0, "number", low=0.0, high=10.0, unit="N m",
@@ -168,7 +126,12 @@ class EncoderSensor:
             raise ValueError("sensors.noise_std > 0 needs a numpy.random.Generator (simulate(..., rng=))")
         n = run.n
         noise = run.rng.standard_normal((run.samples, n)) if self.noise_std > 0.0 else np.zeros((1, n))
-        return ready(encoder_slot), pack(self.table(n), noise, run.fault_table("encoder")), np.zeros(2 * n + 1)
+        encoders = (self.table(n), noise, run.fault_table("encoder"))
+        if self.velocity in ESTIMATORS:
+            module, kernel = ESTIMATORS[self.velocity]
+            design, size = module.design(self, run)
+            return ready(kernel), pack(*encoders, design), np.zeros(2 * n + 1 + size)
+        return ready(encoder_slot), pack(*encoders), np.zeros(2 * n + 1)
 
     def feedback_slot(self, run) -> tuple:
         """(kernel, params, state) of the torque-feedback slot: the torque sensor, or the law's own
@@ -184,9 +147,16 @@ class EncoderSensor:
                  else np.zeros((1, n)))
         return feedback_slot_of(torque, noise, n)
 
+    def _estimator_options(self) -> dict:
+        """The options of the chosen estimator (none for the true velocity and the difference)."""
+        prefix = {"levant": "levant_", "kalman": "kalman_", "high-gain": "high_gain_"}.get(self.velocity)
+        return {} if prefix is None else {name: getattr(self, name) for name in ESTIMATOR_OPTIONS
+                                          if name.startswith(prefix)}
+
     def describe(self) -> dict:
         """Plain data for reports."""
         return {"kind": self.kind, "encoder_counts": self.encoder_counts, "step_rad": self.step,
                 "noise_std": self.noise_std, "velocity": self.velocity, "velocity_cutoff": self.velocity_cutoff,
+                **self._estimator_options(),
                 "torque_sensor": self.torque_sensor, "torque_noise_std": self.torque_noise_std,
                 "torque_cutoff": self.torque_cutoff}

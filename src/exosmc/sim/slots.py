@@ -94,6 +94,9 @@ class RunFacts:
     readings : int
         Floats the plant's measured interaction holds (the strapped wearer's load cells: 6 a
         cuff), 0 without.
+    reference : (q_d, dq_d, ddq_d) or None
+        The task's reference at every sample, each (m, n) (what a velocity estimator is designed
+        from), None when not known.
     """
 
     n: int
@@ -105,6 +108,7 @@ class RunFacts:
     nominal: object = None
     funnel: object = None
     readings: int = 0
+    reference: tuple | None = None
 
     def fault_table(self, kind: str) -> np.ndarray:
         """The (F, 5) fault table of one kind of component (no rows when none)."""

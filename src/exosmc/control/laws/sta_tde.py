@@ -44,6 +44,14 @@ Points the spec leaves to the implementation
    y_2 = x_2). The filtered y is what enters H_hat. The double difference amplifies measurement
    quantisation by 1/Ts^2 (one encoder count of 3e-5 rad at 1 kHz is 30 rad/s^2); the filter trades
    that noise for lag in the estimate.
+6. The acceleration from the measured velocity (``accel_from_dq`` = w in [0, 1], default 0): with
+   a velocity estimator in the sensors (``[sensors] velocity = "levant" | "kalman" | "high-gain"``)
+   the law may difference that estimate once instead of the position twice,
+
+       ddq_k-1 = (1 - w) (q_k - 2 q_{k-1} + q_{k-2}) / Ts_k^2 + w (dq_k - dq_{k-1}) / Ts_k
+
+   (the second term is centred half a sample later than the first). The estimators' own
+   acceleration estimates are not handed to a law: the law signature carries q and dq only.
 
 The law is one function, :func:`sta_tde_law`, with scalar per-joint math and no allocation: compiled
 with Numba when it is installed (for ``torque`` and for the compiled closed loop alike), run as
@@ -101,6 +109,11 @@ GAINS = (
     gain("accel_cutoff", 0.0, low_open=False, unit="Hz",
          doc="cut-off of the first-order low-pass on the double-differenced acceleration (0: off)",
          search=search(0.0, 200.0, "0 (off) to 200 Hz, below the 500-Hz Nyquist frequency of 1 kHz sampling", log=False)),
+    gain("accel_from_dq", 0.0, low_open=False, high=1.0, high_open=False,
+         doc="weight of the once-differenced measured velocity in the TDE's acceleration (0: the double "
+             "difference of q alone; 1: the difference of a velocity estimator's output alone)",
+         search=search(0.0, 1.0, "the whole blend, from the position's double difference to the velocity's difference",
+                       log=False)),
 )
 
 #: Rows of the signals table.
@@ -126,9 +139,9 @@ def m_bar_rule(robot: Robot, fraction: float = 0.5, samples: int = 4096, seed: i
 def sta_tde_law(model, t, q, dq, q_d, dq_d, ddq_d, tau_applied, g, state, signals, tau_out, work):
     """The STA + TDE law per joint (see the module docstring), as a compiled law kernel
     (:mod:`exosmc.control.kernel`). Gain rows follow :data:`GAINS`: M_bar, Lambda, k1, k2,
-    accel_cutoff.
+    accel_cutoff, accel_from_dq.
 
-    state (4n + 2,):
+    state (5n + 2,):
 
     ======================  =========================================================================
     [0, n)                  w_k, the STA integral term (w_{k+1} after the call)
@@ -137,6 +150,7 @@ def sta_tde_law(model, t, q, dq, q_d, dq_d, ddq_d, tau_applied, g, state, signal
     [3n, 4n)                the acceleration estimate of the last TDE (filtered when accel_cutoff > 0)
     [4n]                    the count of samples seen (k before the call, k + 1 after)
     [4n + 1]                t_{k-1}, the time of the previous call (t_k after the call)
+    [4n + 2, 5n + 2)        dq_{k-1}, the measured velocities of the previous call (dq_k after it)
     ======================  =========================================================================
 
     signals: row 0 s, row 1 H_hat (N m). Returns 0.
@@ -156,9 +170,11 @@ def sta_tde_law(model, t, q, dq, q_d, dq_d, ddq_d, tau_applied, g, state, signal
             zero[i] = 0.0
         rbd_kernels.rnea(model, q, zero, zero, gravity, work[LAW_VECTORS * n:])
     for i in range(n):
-        m_bar, lam, k1, k2, cutoff = g[0, i], g[1, i], g[2, i], g[3, i], g[4, i]
+        m_bar, lam, k1, k2, cutoff, from_dq = g[0, i], g[1, i], g[2, i], g[3, i], g[4, i], g[5, i]
         if count >= 2.0:
             x = (q[i] - 2.0 * state[n + i] + state[2 * n + i]) / (ts * ts)
+            if from_dq > 0.0:  # point 6 (0 leaves the double difference untouched, bit for bit)
+                x = (1.0 - from_dq) * x + from_dq * (dq[i] - state[4 * n + 2 + i]) / ts
             if cutoff > 0.0 and count > 2.0:
                 decay = math.exp(-2.0 * math.pi * cutoff * ts)
                 y = state[3 * n + i]
@@ -182,6 +198,7 @@ def sta_tde_law(model, t, q, dq, q_d, dq_d, ddq_d, tau_applied, g, state, signal
             state[i] = w - ts * k2 * sign_s
         state[2 * n + i] = state[n + i]
         state[n + i] = q[i]
+        state[4 * n + 2 + i] = dq[i]
         signals[0, i] = s
         signals[1, i] = h_hat
     state[4 * n] = count + 1.0
@@ -211,6 +228,9 @@ class STATDE(CompiledLaw):
         rad/s^3, > 0 (default 11 = 1.1 C, C = 10 by the tuning rule).
     accel_cutoff : float or (n,) array
         Hz, >= 0: cut-off of the low-pass on the double-differenced acceleration (default 0: off).
+    accel_from_dq : float or (n,) array
+        In [0, 1]: weight of the once-differenced measured velocity in the acceleration (default
+        0: the double difference alone; see point 6).
 
     The law needs the previous torque: :meth:`applied_torque` (the closed loop calls it before each
     ``torque`` call with the previous command, or a torque sensor's reading). It assumes uniform sampling; a call at the same time
@@ -240,7 +260,7 @@ class STATDE(CompiledLaw):
 
     def initial_state(self, n: int) -> np.ndarray:
         """w = 0, no samples seen (see :func:`sta_tde_law` for the layout)."""
-        return np.zeros(4 * n + 2)
+        return np.zeros(5 * n + 2)
 
     def applied_torque(self, tau: np.ndarray) -> None:
         """The previous torque, (n,) N m: the command of the previous sample, or a torque sensor's

@@ -302,6 +302,82 @@ def campaign_device(ws: Workspace) -> str:
         campaign_table([("", summary), (", joint torque sensor", sensed)])
 
 
+# ---------------------------------------------------------------------------------------- the velocity estimators
+
+#: The velocity each observer campaign gives the controllers: (label, [sensors] lines over the device's).
+OBSERVERS = (
+    ("true velocity", 'velocity = "true"'),
+    ("difference, 50 Hz (the device's)", ""),
+    ("levant, order 2", 'velocity = "levant"'),
+    ("levant, order 1", 'velocity = "levant"\nlevant_order = 1\nlevant_margin = 100.0'),
+    ("kalman", 'velocity = "kalman"'),
+    ("high-gain", 'velocity = "high-gain"'),
+)
+
+
+def _observer_campaign(ws: Workspace, controllers: str, sensors: str, extra: str = "") -> tuple[dict, Path]:
+    config = f"[sensors]\n{sensors}\n{extra}" if sensors or extra else None
+    out = ws.run("campaign", "--runs", "100", "--seed", "2023", "--workers", "2", "--controllers", controllers,
+                 "--scenario", "device", config=config)
+    return json.loads((out / "summary.json").read_text()), out
+
+
+def _chattering(out: Path) -> dict:
+    """Per controller: the chattering (N m/s) of its finished runs, from the campaign's runs.csv."""
+    import csv
+
+    import numpy as np
+
+    found: dict = {}
+    with open(out / "runs.csv", newline="") as handle:
+        for row in csv.DictReader(handle):
+            if row["status"] == "ok" and row["chattering"]:
+                found.setdefault(row["controller"], []).append(float(row["chattering"]))
+    return {name: (float(np.quantile(v, 0.5)), float(np.quantile(v, 0.9))) for name, v in found.items()}
+
+
+def _observer_rows(label: str, summary: dict, out: Path, suffix: str = "") -> list[list[str]]:
+    chattering = _chattering(out)
+    rows = []
+    for e in summary["controllers"]:
+        name = e["controller"]
+        chat = chattering.get(name)
+        rows.append([display_name(name) + suffix, label, _interval(e), *(_quantiles(e, a) for a in "xyz"),
+                     "–" if chat is None else f"{num(chat[0], 3)} / {num(chat[1], 3)}"])
+    return rows
+
+
+def observers(ws: Workspace) -> str:
+    """Every built-in controller on the device population (100 runs, seed 2023) with each velocity
+    estimate, and STA-TDE with a torque sensor differencing each estimate once (accel_from_dq = 1)
+    or the position twice."""
+    header = ["controller", "velocity", "finished (95 % Wilson)", "MSE X median / 90 % (m²)", "MSE Y median / 90 %",
+              "MSE Z median / 90 %", "chattering median / 90 % (N m/s)"]
+    by_law: dict = {}
+    rows_total, wall = 0, 0.0
+    for label, sensors in OBSERVERS:
+        summary, out = _observer_campaign(ws, "all", sensors)
+        rows_total, wall = rows_total + summary["rows"], wall + ws.wall[out]
+        for row in _observer_rows(label, summary, out):
+            by_law.setdefault(row[0], []).append(row)
+    sensed = []
+    for label, sensors in OBSERVERS[1:]:
+        for weight in (0.0, 1.0):
+            extra = "torque_sensor = true\n" + ("" if weight == 0.0 else "[controller.sta-tde]\naccel_from_dq = 1.0\n")
+            summary, out = _observer_campaign(ws, "sta-tde", sensors, extra)
+            rows_total, wall = rows_total + summary["rows"], wall + ws.wall[out]
+            how = ", torque sensor, " + ("dq differenced once" if weight else "q differenced twice")
+            sensed += _observer_rows(label, summary, out, suffix=how)
+    cells = [row for rows in by_law.values() for row in rows] + sensed
+    return (f"`exosmc campaign --runs 100 --controllers all --scenario device --seed 2023` with each `[sensors] "
+            f"velocity`, and STA-TDE with a torque sensor: {rows_total} rows in {wall:.0f} s on 2 processes.\n\n"
+            + table(header, cells))
+
+
+def observer_quality(ws: Workspace) -> str:
+    return script(["-m", "exosmc.experiments.estimator_quality"])
+
+
 # ---------------------------------------------------------------------------------------- the strapped wearer
 
 def output_block(*runs: tuple[list[str], str]) -> str:
@@ -409,6 +485,8 @@ BLOCKS = {
     "faults": ("single", faults),
     "campaign-paper": ("campaign", campaign_paper),
     "campaign-device": ("campaign", campaign_device),
+    "observers": ("campaign", observers),
+    "observer-quality": ("single", observer_quality),
     "engine-agreement": ("strapped", engine_agreement),
     "strapped-single": ("strapped", strapped_single),
     "strapped-campaign": ("strapped", strapped_campaign),

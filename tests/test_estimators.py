@@ -159,7 +159,7 @@ def test_derivative_bound_of_a_polynomial_reference():
 # ------------------------------------------------------------------------------- in the closed loop
 
 ESTIMATOR_SENSORS = {
-    "levant": dict(velocity="levant", levant_order=1, levant_margin=30.0),
+    "levant": dict(velocity="levant", levant_order=1, levant_margin=100.0),
     "levant-2": dict(velocity="levant"),
     "kalman": dict(velocity="kalman"),
     "high-gain": dict(velocity="high-gain"),
@@ -172,9 +172,10 @@ def _device_run(robot, task, sensor, loop="auto", duration=0.4):
                            rng=np.random.default_rng(7), duration=duration, loop=loop)
 
 
-def _design_facts(result, robot):
-    return RunFacts(n=robot.n, samples=len(result.t), dt=DT, substeps=1,
-                    reference=(result.q_d, result.dq_d, result.ddq_d))
+def _largest(ddq_d, differences):
+    """The largest |d^(2 + differences) q_d / dt^(2 + differences)| over joints and samples, by
+    backward differences of the reference's acceleration."""
+    return float(np.abs(np.diff(ddq_d, differences, axis=0)).max() / DT**differences)
 
 
 @pytest.mark.parametrize("name", list(ESTIMATOR_SENSORS))
@@ -184,14 +185,14 @@ def test_the_loop_gives_the_law_the_oracle_of_the_measured_positions(robot, task
     options = ESTIMATOR_SENSORS[name]
     result = _device_run(robot, task, options)
     sensor = EncoderSensor(encoder_counts=200_000, noise_std=1e-5, **options)
-    facts = _design_facts(result, robot)
     f = result.q_meas
     if options["velocity"] == "levant":
         order = sensor.levant_order
-        L = np.maximum(sensor.levant_margin * derivative_bound(facts.reference, DT, order + 1), levant.L_FLOOR)
+        # one bound for every joint: the margin times the reference's largest over the joints
+        L = np.full(robot.n, max(sensor.levant_margin * _largest(result.ddq_d, order - 1), levant.L_FLOOR))
         expected = levant_oracle(f, DT, order, L)
     elif options["velocity"] == "kalman":
-        jerk = np.maximum(sensor.kalman_margin * derivative_bound(facts.reference, DT, 3), kalman.JERK_FLOOR)
+        jerk = np.full(robot.n, max(sensor.kalman_margin * _largest(result.ddq_d, 1), kalman.JERK_FLOOR))
         variance = 1e-5**2 + (2 * np.pi / 200_000) ** 2 / 12
         expected = kalman_oracle(f, DT, np.array([riccati_gain(DT, j * j * DT, variance) for j in jerk]).T)
     else:
@@ -342,3 +343,32 @@ def test_estimators_are_configuration_keys_with_ranges():
         EncoderSensor(velocity="luenberger")
     described = EncoderSensor(velocity="kalman", kalman_margin=50.0).describe()
     assert described["kalman_margin"] == 50.0 and "levant_order" not in described
+
+
+def test_a_campaign_draws_and_a_search_searches_the_estimators_options(tmp_path):
+    """The estimators' options are keys like any other: a campaign draws them per run (into the run's
+    configuration and its parameters), a gain search searches them (into the trial's document)."""
+    from exosmc.experiments.campaign import Campaign
+    from exosmc.experiments.tune import Space
+
+    config = tmp_path / "c.toml"
+    config.write_text('[plant]\nscenario = "device"\n[sensors]\nvelocity = "kalman"\n'
+                      '[campaign.distributions]\n'
+                      '"sensors.kalman_margin" = { distribution = "loguniform", low = 100.0, high = 10000.0 }\n'
+                      '"sensors.levant_order" = { distribution = "integers", low = 1, high = 3 }\n')
+    campaign = Campaign.create(seed=4, controllers=["ppf-ftsmc"], config=config)
+    drawn = [campaign.run_config(r).sensors for r in range(20)]
+    margins = [s.kalman_margin for s in drawn]
+    assert all(100.0 <= m <= 10000.0 for m in margins) and len(set(margins)) == 20
+    assert {s.levant_order for s in drawn} <= {1, 2, 3} and all(s.velocity == "kalman" for s in drawn)
+
+    table = {"space": {"sensors.high_gain_epsilon": {"low": 0.0005, "high": 0.01},
+                       "sensors.levant_margin": {"low": 1.0, "high": 1e5}}}
+    base = {"plant": {"scenario": "device"}, "sensors": {"velocity": "high-gain"}}
+    space = Space("ppf-ftsmc", base, 7, table)
+    by_name = {p.name: p for p in space.parameters}
+    assert by_name["sensors.high_gain_epsilon"].default == 0.001 and by_name["sensors.high_gain_epsilon"].log
+    document = space.document(base, {**space.defaults(), "sensors.high_gain_epsilon": 0.004})
+    assert document["sensors"]["high_gain_epsilon"] == 0.004
+    with pytest.raises(Exception, match="sensors.high_gain_epsilon"):
+        Space("ppf-ftsmc", base, 7, {"space": {"sensors.high_gain_epsilon": {"low": 0.0, "high": 2.0}}})

@@ -70,6 +70,19 @@ def measure_kernel(table, noise, faults, k, t, state, dt, q, dq, q_out, dq_out):
 measure_kernel = compile_kernel(measure_kernel)
 
 
+def encoder_stage(params, state, k, t, dt, q, dq, q_out, dq_out):
+    """The encoders of an estimator's sensor slot: :func:`measure_kernel` on ``params``' tables 0-2
+    and ``state[:2n + 1]``; returns the rest of ``state`` (the estimator's). ``dq_out`` gets the
+    encoders' velocity output, for the estimator to overwrite."""
+    n = q.shape[0]
+    measure_kernel(table(params, 0), table(params, 1), table(params, 2), k, t, state[:2 * n + 1], dt, q, dq,
+                   q_out, dq_out)
+    return state[2 * n + 1:]
+
+
+encoder_stage = compile_kernel(encoder_stage)
+
+
 def encoder_slot(params, state, k, t, dt, q, dq, q_out, dq_out):
     """The sensor-slot kernel (:data:`~exosmc.sim.slots.SENSOR_SIGNATURE`) of the encoders:
     :func:`measure_kernel` with ``params`` the packed (table, noise, faults)."""

@@ -53,9 +53,9 @@ class EncoderSensor:
     levant_order : int
         The differentiator's order r, in [1, 4] (2: velocity and acceleration).
     levant_margin : float
-        L_i = margin x max |q_d,i^(r+1)| of the task's reference, in [0.01, 1e6].
+        L = margin x the largest |q_d^(r+1)| of the task's reference over its joints, in [0.01, 1e6].
     kalman_margin : float
-        The Kalman filter's jerk bound J_i = margin x max |q_d,i^(3)| of the reference, in [0.01, 1e6].
+        The Kalman filter's jerk bound J = margin x the reference's largest |q_d^(3)|, in [0.01, 1e6].
     high_gain_epsilon : float
         s, the high-gain observer's eps (poles at -1/eps), in [1e-4, 1].
     high_gain_saturation : float
@@ -85,7 +85,7 @@ class EncoderSensor:
                                   doc="Levant's L = margin x the reference's largest (order+1)-th derivative")
     kalman_margin: float = option(1000.0, "number", low=0.01, high=1e6,
                                   doc="the Kalman filter's jerk bound = margin x the reference's largest jerk")
-    high_gain_epsilon: float = option(0.002, "number", low=1e-4, high=1.0, unit="s",
+    high_gain_epsilon: float = option(0.001, "number", low=1e-4, high=1.0, unit="s",
                                       doc="the high-gain observer's eps (both poles at -1/eps)")
     high_gain_saturation: float = option(0.0, "number", low=0.0, high=100.0, unit="rad/s",
                                          doc="saturation of the high-gain observer's velocity (0: twice the "

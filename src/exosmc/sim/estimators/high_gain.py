@@ -30,7 +30,7 @@ import numpy as np
 
 from exosmc.jit import compile_kernel
 from exosmc.packing import table
-from exosmc.sim.encoder import measure_kernel
+from exosmc.sim.encoder import encoder_stage
 from exosmc.sim.estimators.bounds import derivative_bound
 from exosmc.sim.slots import SENSOR_SIGNATURE
 
@@ -78,10 +78,8 @@ high_gain_kernel = compile_kernel(high_gain_kernel)
 def high_gain_slot(params, state, k, t, dt, q, dq, q_out, dq_out):
     """The sensor slot: the encoders for the position (tables 0-2, state [0, 2n + 1)), then
     :func:`high_gain_kernel` (table 3, the rest of the state) for the velocity."""
-    n = q.shape[0]
-    measure_kernel(table(params, 0), table(params, 1), table(params, 2), k, t, state[:2 * n + 1], dt, q, dq,
-                   q_out, dq_out)
-    high_gain_kernel(table(params, 3), state[2 * n + 1:], dt, q_out, dq_out)
+    rest = encoder_stage(params, state, k, t, dt, q, dq, q_out, dq_out)
+    high_gain_kernel(table(params, 3), rest, dt, q_out, dq_out)
 
 
 high_gain_slot = compile_kernel(high_gain_slot, SENSOR_SIGNATURE)

@@ -21,9 +21,10 @@ The noise rule
   quantisation (uniform over one step), at least (1e-9 rad)^2 (an exact encoder).
 - Process: q = J^2 T, so that the acceleration changes over a period by about J T (the cited
   section's rule: sqrt(q T) of the order of the largest change of the acceleration in a period),
-  with J_i = ``kalman_margin`` x max_t |q_d,i^(3)(t)|, the task's reference's jerk (the margin, as in
-  :mod:`~exosmc.sim.estimators.levant`, for what the tracked arm adds), at least
-  :data:`JERK_FLOOR`.
+  with J_i = ``kalman_margin`` x max_j max_t |q_d,j^(3)(t)|, the largest jerk of the task's
+  reference over its joints, the same for every joint, at least :data:`JERK_FLOOR` (the margin,
+  default 1000, and the one bound for all joints as in :mod:`~exosmc.sim.estimators.levant`, point
+  3: with each joint's own, the wrist's filter was too slow and the runs stopped at its speed limit).
 - Start: x_0 = (y_0, 0, 0) (the arm at rest); the filter runs at its steady-state gain from the
   first sample on.
 """
@@ -34,7 +35,7 @@ import numpy as np
 
 from exosmc.jit import compile_kernel
 from exosmc.packing import table
-from exosmc.sim.encoder import measure_kernel
+from exosmc.sim.encoder import encoder_stage
 from exosmc.sim.estimators.bounds import derivative_bound
 from exosmc.sim.slots import SENSOR_SIGNATURE
 
@@ -108,10 +109,8 @@ kalman_kernel = compile_kernel(kalman_kernel)
 def kalman_slot(params, state, k, t, dt, q, dq, q_out, dq_out):
     """The sensor slot: the encoders for the position (tables 0-2, state [0, 2n + 1)), then
     :func:`kalman_kernel` (table 3, the rest of the state) for the velocity."""
-    n = q.shape[0]
-    measure_kernel(table(params, 0), table(params, 1), table(params, 2), k, t, state[:2 * n + 1], dt, q, dq,
-                   q_out, dq_out)
-    kalman_kernel(table(params, 3), state[2 * n + 1:], dt, q_out, dq_out)
+    rest = encoder_stage(params, state, k, t, dt, q, dq, q_out, dq_out)
+    kalman_kernel(table(params, 3), rest, dt, q_out, dq_out)
 
 
 kalman_slot = compile_kernel(kalman_slot, SENSOR_SIGNATURE)
@@ -119,7 +118,7 @@ kalman_slot = compile_kernel(kalman_slot, SENSOR_SIGNATURE)
 
 def design(sensor, run) -> tuple[np.ndarray, int]:
     """(gain table (3, n), state size) for ``run`` by the noise rule of the module docstring."""
-    jerk = np.maximum(sensor.kalman_margin * derivative_bound(run.reference, run.dt, 3), JERK_FLOOR)
+    jerk = np.full(run.n, max(sensor.kalman_margin * derivative_bound(run.reference, run.dt, 3).max(), JERK_FLOOR))
     variance = max(sensor.noise_std**2 + sensor.step**2 / 12.0, NOISE_FLOOR**2)
     gains = np.array([steady_state_gain(run.dt, j * j * run.dt, variance) for j in jerk]).T
     return np.ascontiguousarray(gains), 3 * run.n + 1

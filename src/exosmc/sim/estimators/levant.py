@@ -29,13 +29,17 @@ Points the literature leaves to the implementation
 1. Timing: z_k is a function of f_0 .. f_{k-1} (the form above); at sample k the controller gets
    z_1,k, then f_k updates the state to z_k+1.
 2. Start: z_0,0 = f_0, the other z_j,0 = 0 (the arm starts at rest); the velocity of sample 0 is 0.
-3. The Lipschitz constant per joint (the rule): L_i = ``levant_margin`` x max_t |q_d,i^(r+1)(t)|,
-   the task's reference's (r+1)-th derivative on the sample grid (:func:`~exosmc.sim.estimators.
-   bounds.derivative_bound`), and at least :data:`L_FLOOR`. The tracked arm's own (r+1)-th
-   derivative exceeds the reference's by what the switching and the plant's perturbation add, hence
-   the margin (default 10, a campaign or a search may draw it). A bound from the plant's own limits
-   (the drives' torque rate through the smallest inertia) is 10^5-10^6 rad/s^3 here, and with it
-   the estimate is noise, not velocity (the error grows as L^(1/3)).
+3. The Lipschitz constant (the rule), held per joint: L_i = ``levant_margin`` x max_j max_t
+   |q_d,j^(r+1)(t)|, the largest (r+1)-th derivative of the task's reference over its joints, on
+   the sample grid (:func:`~exosmc.sim.estimators.bounds.derivative_bound`), the same for every
+   joint, and at least :data:`L_FLOOR`. The tracked arm's own (r+1)-th derivative exceeds the
+   reference's by what the laws' switching and the plant's perturbation add, hence the margin
+   (default 10^4, a campaign or a search may draw it); and it does so at every joint, the ones the
+   reference barely moves too: with each joint's own reference bound (10^3 times smaller at the
+   wrist than at the elbow here) the wrist's estimate was too slow and the runs stopped at its
+   speed limit. A bound from the plant's own limits (the drives' torque rate through the smallest
+   inertia) is 10^5-10^6 rad/s^3 here, and with it the estimate is noise, not velocity (the error
+   grows as L^(1/3)).
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ import numpy as np
 
 from exosmc.jit import compile_kernel
 from exosmc.packing import table
-from exosmc.sim.encoder import measure_kernel
+from exosmc.sim.encoder import encoder_stage
 from exosmc.sim.estimators.bounds import derivative_bound
 from exosmc.sim.slots import SENSOR_SIGNATURE
 
@@ -100,10 +104,8 @@ def levant_slot(params, state, k, t, dt, q, dq, q_out, dq_out):
     """The sensor slot: the encoders (:func:`~exosmc.sim.encoder.measure_kernel`, params' tables
     0-2, state [0, 2n + 1)) for the position, then :func:`levant_kernel` (table 3, the rest of the
     state) for the velocity; the encoders' own velocity output is overwritten."""
-    n = q.shape[0]
-    measure_kernel(table(params, 0), table(params, 1), table(params, 2), k, t, state[:2 * n + 1], dt, q, dq,
-                   q_out, dq_out)
-    levant_kernel(table(params, 3), state[2 * n + 1:], dt, q_out, dq_out)
+    rest = encoder_stage(params, state, k, t, dt, q, dq, q_out, dq_out)
+    levant_kernel(table(params, 3), rest, dt, q_out, dq_out)
 
 
 levant_slot = compile_kernel(levant_slot, SENSOR_SIGNATURE)
@@ -113,5 +115,6 @@ def design(sensor, run) -> tuple[np.ndarray, int]:
     """(table, state size) of the differentiator for ``run`` (:class:`~exosmc.sim.slots.RunFacts`),
     by the rule of the module docstring (point 3)."""
     order = sensor.levant_order
-    lipschitz = np.maximum(sensor.levant_margin * derivative_bound(run.reference, run.dt, order + 1), L_FLOOR)
+    largest = derivative_bound(run.reference, run.dt, order + 1).max()
+    lipschitz = np.full(run.n, max(sensor.levant_margin * largest, L_FLOOR))
     return coefficients(order, lipschitz), run.n * (order + 1) + 1

@@ -78,7 +78,9 @@ def test_the_sensors_table_of_the_configuration(robot):
     stages = setup.components()
     assert stages["sensor"].encoder_counts == COUNTS and isinstance(stages["rng"], np.random.Generator)
     assert setup.merged["sensors"] == {"encoder_counts": COUNTS, "noise_std": 1e-5, "velocity": "difference",
-                                       "velocity_cutoff": 0.0, "torque_sensor": False,
+                                       "velocity_cutoff": 0.0, "levant_order": 2, "levant_margin": 1e4,
+                                       "kalman_margin": 1000.0, "high_gain_epsilon": 0.001,
+                                       "high_gain_saturation": 0.0, "torque_sensor": False,
                                        "torque_noise_std": 0.0, "torque_cutoff": 0.0}
     assert build(Config()).components() == {}  # exact sensors: simulate's defaults
     with pytest.raises(OptionError, match=r"sensors.noise_std .*allowed: \[0, 0.1\]"):

@@ -14,6 +14,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
+from exosmc import libm
 from scipy.interpolate import make_interp_spline
 
 from exosmc.interrupts import checkpoint
@@ -127,7 +129,7 @@ class RectangleTask:
     def _position(self, t) -> np.ndarray:
         t, side, t0, T = self._locate(t)
         tau = (t - t0) / T
-        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        s = libm.power(tau, 3) * (10 - 15 * tau + 6 * tau**2)  # the C library's pow: the same bits on every CPU
         a, b = self.corners[side], self.corners[side + 1]
         return a + np.multiply.outer(s, np.ones(3)) * (b - a) if np.ndim(t) else a + s * (b - a)
 

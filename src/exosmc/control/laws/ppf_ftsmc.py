@@ -37,6 +37,7 @@ import math
 
 import numpy as np
 
+from exosmc import libm
 from exosmc.checks import finite_time
 from exosmc.control.contract import register
 from exosmc.control.gains import SLOPE, GainError, gain, resolve_gains, search
@@ -216,7 +217,7 @@ class PPFTSMC(CompiledLaw):
     def funnel(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(phi, dphi, ddphi) at time t s, each (n,) rad, rad/s, rad/s^2 (eq. 7 and derivatives)."""
         g = self.gains
-        decay = np.exp(-g["alpha"] * finite_time("t", t))
+        decay = libm.exp(-g["alpha"] * finite_time("t", t))
         gap = g["phi_0"] - g["phi_f"]
         return g["phi_f"] + gap * decay, -g["alpha"] * gap * decay, g["alpha"] ** 2 * gap * decay
 
@@ -226,7 +227,7 @@ class PPFTSMC(CompiledLaw):
         if not np.all(np.isfinite(t)):
             raise ValueError("t: not finite (NaN or inf)")
         g = self.gains
-        phi = g["phi_f"] + (g["phi_0"] - g["phi_f"]) * np.exp(-np.multiply.outer(t, g["alpha"]))
+        phi = g["phi_f"] + (g["phi_0"] - g["phi_f"]) * libm.exp(-np.multiply.outer(t, g["alpha"]))
         return g["delta"] * phi
 
     # -- bookkeeping -------------------------------------------------------------------------------

@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from exosmc import libm
 from exosmc.jit import compile_kernel
 from exosmc.packing import table
 from exosmc.sim.encoder import encoder_stage
@@ -63,7 +64,7 @@ def coefficients(order: int, lipschitz: np.ndarray) -> np.ndarray:
     """The (order + 1, n) table of lambda_{r-j} L_i^{(j+1)/(r+1)} the kernel takes (row j)."""
     lipschitz = np.asarray(lipschitz, dtype=float)
     lam = LAMBDA[order]
-    return np.array([lam[order - j] * lipschitz ** ((j + 1) / (order + 1)) for j in range(order + 1)])
+    return np.array([lam[order - j] * libm.power(lipschitz, (j + 1) / (order + 1)) for j in range(order + 1)])
 
 
 def levant_kernel(c, state, dt, y, dq_out):

@@ -1,4 +1,4 @@
-"""A run's numbers do not depend on which SIMD loops NumPy picks for this CPU.
+"""A run's numbers do not depend on which SIMD loops NumPy, or which kernels OpenBLAS, picks for this CPU.
 
 NumPy chooses its ``exp``, ``log`` and ``power`` loops at import by the CPU's features (AVX2,
 AVX-512), and on AVX-512 they differ from the C library's in the last bit; the task's time law and
@@ -6,7 +6,8 @@ the funnel once went through them, and a sliding-mode law turned that bit into a
 (:mod:`exosmc.libm`). Here the same script runs twice in fresh processes, once as NumPy finds the
 CPU and once with every dispatched feature it found turned off (``NPY_DISABLE_CPU_FEATURES``):
 the task solved afresh, the PPF-FTSMC's funnel, Levant's gains and a second of the FTSMC (whose
-switching amplifies any difference in its input) must be the same bits.
+switching amplifies any difference in its input) must be the same bits. OpenBLAS's kernels are
+pinned by ``import exosmc`` (:mod:`exosmc.blas`): checked by what OpenBLAS says it loaded.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import sys
 import numpy as np
 import pytest
 
-from exosmc import libm
+from exosmc import blas, libm
 
 SCRIPT = """
 import hashlib
@@ -68,3 +69,23 @@ def test_a_run_is_the_same_bits_whatever_simd_loops_numpy_picks():
     if not features:
         pytest.skip("NumPy dispatches no SIMD loops on this CPU beyond its baseline: nothing to turn off")
     assert _digest() == _digest(NPY_DISABLE_CPU_FEATURES=" ".join(features))
+
+
+def _loaded_kernels(code: str, **env) -> str:
+    environment = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+    done = subprocess.run([sys.executable, "-c", code], env={**environment, "OPENBLAS_VERBOSE": "2", **env},
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout + done.stderr
+
+
+def test_import_exosmc_pins_openblas_kernels_before_numpy_loads():
+    runs_them = blas.NEEDS <= blas.cpu_flags() and sys.platform.startswith("linux")
+    if not runs_them:
+        pytest.skip("no AVX2 and FMA here (or no /proc/cpuinfo): OpenBLAS keeps its own choice")
+    first = _loaded_kernels("import exosmc, os, numpy; print('pinned', os.environ['OPENBLAS_CORETYPE'], exosmc.blas.PINNED)")
+    assert "Core: Haswell" in first and "pinned Haswell Haswell" in first
+    late = _loaded_kernels("import numpy, os, exosmc; print('pinned', exosmc.blas.PINNED, 'OPENBLAS_CORETYPE' in os.environ)")
+    assert "pinned None False" in late  # NumPy first: its kernels are chosen, nothing is changed
+    own = _loaded_kernels("import exosmc; print('pinned', exosmc.blas.PINNED)", OPENBLAS_CORETYPE="Prescott")
+    assert "pinned Prescott" in own and "Core: Haswell" not in own

@@ -11,11 +11,11 @@ The task's joint reference is pinned: ``golden_reference.npz`` holds the knots a
 the four quintic splines the runs followed, and :func:`golden_runs` follows those, not the splines
 the task fits here. The fit (inverse kinematics, SciPy's banded solve) runs through OpenBLAS's
 kernels, which pick by the CPU (Haswell or SkylakeX: AVX2 or AVX-512) unless ``exosmc.blas``
-pinned them first (NumPy's own SIMD loops no longer enter, see ``exosmc.libm``); they move its last bits (q_d by 3e-15 rad, ddq_d by 4e-10
-rad/s^2), and a sliding-mode law, switching on the sign of an error of that size, turns them into
-2e-5 rad within a second. The loop itself is compiled scalar
-code, the same bits on any x86-64 CPU; ``test_golden.py`` checks the fitted reference against the
-pinned one to its rounding separately.
+pinned them first (NumPy's own SIMD loops no longer enter, see ``exosmc.libm``); they move its
+last bits (q_d by 3e-15 rad, ddq_d by 4e-10 rad/s^2), and a sliding-mode law, switching on the
+sign of an error of that size, turns them into 2e-5 rad within a second. The loop itself is
+compiled scalar code, the same bits on any x86-64 CPU; ``test_golden.py`` checks the fitted
+reference against the pinned one to its rounding separately.
 """
 
 from __future__ import annotations

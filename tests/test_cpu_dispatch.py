@@ -83,9 +83,11 @@ def test_import_exosmc_pins_openblas_kernels_before_numpy_loads():
     runs_them = blas.NEEDS <= blas.cpu_flags() and sys.platform.startswith("linux")
     if not runs_them:
         pytest.skip("no AVX2 and FMA here (or no /proc/cpuinfo): OpenBLAS keeps its own choice")
-    first = _loaded_kernels("import exosmc, os, numpy; print('pinned', os.environ['OPENBLAS_CORETYPE'], exosmc.blas.PINNED)")
+    first = _loaded_kernels("import exosmc, os, numpy\n"
+                            "print('pinned', os.environ['OPENBLAS_CORETYPE'], exosmc.blas.PINNED)")
     assert "Core: Haswell" in first and "pinned Haswell Haswell" in first
-    late = _loaded_kernels("import numpy, os, exosmc; print('pinned', exosmc.blas.PINNED, 'OPENBLAS_CORETYPE' in os.environ)")
+    late = _loaded_kernels("import numpy, os, exosmc\n"
+                           "print('pinned', exosmc.blas.PINNED, 'OPENBLAS_CORETYPE' in os.environ)")
     assert "pinned None False" in late  # NumPy first: its kernels are chosen, nothing is changed
     own = _loaded_kernels("import exosmc; print('pinned', exosmc.blas.PINNED)", OPENBLAS_CORETYPE="Prescott")
     assert "pinned Prescott" in own and "Core: Haswell" not in own

@@ -4,7 +4,8 @@ Layers, data flowing one way: robots (data) -> model -> plant -> control -> task
 metrics, plots, report -> experiments -> cli.
 """
 
-from exosmc.blas import PINNED as _BLAS_KERNELS  # first: OpenBLAS's kernels chosen before NumPy loads (exosmc.blas)
+# first: OpenBLAS's kernels are chosen before NumPy loads (exosmc.blas)
+from exosmc.blas import PINNED as _BLAS_KERNELS
 from exosmc.control import (ComputedTorquePD, ConventionalSMC, ControllerError, GainError, PPFTSMC,
                             make_controller)
 from exosmc.failures import ComponentError

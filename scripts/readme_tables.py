@@ -383,32 +383,34 @@ def observers(ws: Workspace) -> str:
 #: The sweep the estimators' defaults were chosen from: each option's values, on a population (seed 7) that is
 #: not the table's (seed 2023), so that the table does not measure the defaults on the runs they were fitted to.
 OBSERVER_SWEEP = (
-    ("difference, 50 Hz", "", ""),
-    ("true velocity", 'velocity = "true"', ""),
+    ("difference, 50 Hz", "", None),
+    ("true velocity", 'velocity = "true"', None),
     ("kalman", 'velocity = "kalman"', ("kalman_margin", (100.0, 300.0, 1000.0, 3000.0))),
     ("levant, order 2", 'velocity = "levant"', ("levant_margin", (1e3, 1e4, 3e4, 1e5))),
     ("levant, order 1", 'velocity = "levant"\nlevant_order = 1', ("levant_margin", (10.0, 30.0, 100.0, 300.0, 1000.0))),
     ("high-gain", 'velocity = "high-gain"', ("high_gain_epsilon", (0.001, 0.0015, 0.002, 0.003))),
 )
-SWEEP_RUNS = 20
+SWEEP_RUNS, SWEEP_SEED = 20, 7
 
 
 def observer_sweep(ws: Workspace) -> str:
-    """The PPF-FTSMC on 20 device runs (seed 7) with each estimator at each value of its option."""
+    """The PPF-FTSMC on :data:`SWEEP_RUNS` device runs (seed :data:`SWEEP_SEED`) with each estimator at
+    each value of its option."""
     rows, wall = [], 0.0
     for label, sensors, option in OBSERVER_SWEEP:
         found = []
         for value in (option[1] if option else (None,)):
             text = sensors + (f"\n{option[0]} = {value!r}" if option else "")
-            out = ws.run("campaign", "--runs", str(SWEEP_RUNS), "--seed", "7", "--workers", "2", "--controllers",
-                         "ppf-ftsmc", "--scenario", "device", config=f"[sensors]\n{text}\n" if text else None)
+            out = ws.run("campaign", "--runs", str(SWEEP_RUNS), "--seed", str(SWEEP_SEED), "--workers", "2",
+                         "--controllers", "ppf-ftsmc", "--scenario", "device",
+                         config=f"[sensors]\n{text}\n" if text else None)
             wall += ws.wall[out]
             entry = json.loads((out / "summary.json").read_text())["controllers"][0]
             finished = round(entry["success_rate"] * SWEEP_RUNS)
             found.append(f"{value:g}: {finished}" if option else str(finished))
         rows.append([label, f"`{option[0]}`" if option else "–", ", ".join(found)])
-    return (f"`exosmc campaign --runs {SWEEP_RUNS} --controllers ppf-ftsmc --scenario device --seed 7` with each "
-            f"estimator at each value of its option: {wall:.0f} s on 2 processes.\n\n"
+    return (f"`exosmc campaign --runs {SWEEP_RUNS} --controllers ppf-ftsmc --scenario device --seed {SWEEP_SEED}` "
+            f"with each estimator at each value of its option: {wall:.0f} s on 2 processes.\n\n"
             + table(["velocity", "option", f"runs finished of {SWEEP_RUNS}, by the option's value"], rows))
 
 

@@ -63,6 +63,15 @@ def test_libm_is_the_c_library_bit_for_bit():
     assert libm.power(base.reshape(100, 200), 3).shape == (100, 200)
 
 
+def test_libm_raises_where_numpy_would_return_inf_or_nan():
+    with np.errstate(all="ignore"):
+        assert np.isinf(np.exp(np.array([1000.0])))[0] and np.isnan(np.power(np.array([-8.0]), 1 / 3))[0]
+    with pytest.raises(OverflowError):
+        libm.exp(np.array([0.0, 1000.0]))
+    with pytest.raises(ValueError):
+        libm.power(np.array([8.0, -8.0]), 1 / 3)
+
+
 @pytest.mark.slow
 def test_a_run_is_the_same_bits_whatever_simd_loops_numpy_picks():
     features = _dispatched_features()

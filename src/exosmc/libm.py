@@ -4,9 +4,11 @@ NumPy picks its ``exp``, ``log`` and ``power`` loops by the CPU: on one with AVX
 SIMD approximations that differ from the C library's in the last bit for about one value in
 twenty (``x ** 3`` for one in four), elsewhere they are the C library's. A reference or a funnel
 computed with them had other bits on another machine, and a sliding-mode loop makes a last bit
-a visible digit (the FTSMC's torque peak on ``compare``: 27.95 or 27.96 N m by the CPU). The
+a visible digit (the FTSMC's torque peak on ``compare``: 27.948 or 27.961 N m by the CPU). The
 compiled kernels call the C library (``math.exp`` in Numba); these do too, so a table and the
-kernel that shares its formula agree, on every machine.
+kernel that shares its formula agree, on every machine. Where NumPy would return inf or NaN
+(an overflow, a negative base to a fractional power) these raise, as ``math`` does: nothing
+non-finite reaches a table silently.
 """
 
 from __future__ import annotations

@@ -14,10 +14,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-
-from exosmc import libm
 from scipy.interpolate import make_interp_spline
 
+from exosmc import libm
 from exosmc.interrupts import checkpoint
 from exosmc.model.robot import Robot
 from exosmc.task import node_cache
@@ -129,7 +128,7 @@ class RectangleTask:
     def _position(self, t) -> np.ndarray:
         t, side, t0, T = self._locate(t)
         tau = (t - t0) / T
-        s = libm.power(tau, 3) * (10 - 15 * tau + 6 * tau**2)  # the C library's pow: the same bits on every CPU
+        s = libm.power(tau, 3) * (10 - 15 * tau + 6 * tau**2)  # not tau**3: the same bits on every CPU
         a, b = self.corners[side], self.corners[side + 1]
         return a + np.multiply.outer(s, np.ones(3)) * (b - a) if np.ndim(t) else a + s * (b - a)
 

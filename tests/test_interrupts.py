@@ -183,3 +183,26 @@ def test_the_command_line_takes_a_signal_during_its_figures_without_a_traceback(
     assert child.returncode in (0, status), err  # 0: the figures were done before the next safe point
     if child.returncode == status:
         assert err.splitlines()[-1].startswith("exosmc: ")
+
+
+def _blas_threads() -> tuple:
+    from threadpoolctl import threadpool_info
+
+    return [(pool["internal_api"], pool["num_threads"]) for pool in threadpool_info()], os.environ.get(
+        "OPENBLAS_NUM_THREADS")
+
+
+def test_a_pool_worker_keeps_blas_to_one_thread():
+    """A worker is one process a core: BLAS threads of its own would spin on the other workers' cores."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from threadpoolctl import threadpool_info
+
+    import numpy  # noqa: F401 - its BLAS loaded before the fork, as in a campaign's workers
+
+    with ProcessPoolExecutor(max_workers=1, initializer=interrupts.worker_started) as pool:
+        pools, variable = pool.submit(_blas_threads).result()
+    assert pools and all(threads == 1 for _, threads in pools), pools
+    assert variable == "1"  # and a BLAS loaded later starts with one
+    if (os.cpu_count() or 1) > 1 and "OPENBLAS_NUM_THREADS" not in os.environ:
+        assert max(p["num_threads"] for p in threadpool_info()) > 1  # the driver's own are left alone

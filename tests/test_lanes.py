@@ -35,7 +35,7 @@ def _models(robot, rng, count):
 
 @pytest.mark.slow
 def test_forward_dynamics_over_lanes_equals_each_lane_alone(robot):
-    """The same kernel given (., 4) lane arrays: each lane's ddq equal, bit for bit, to the kernel on
+    """The same kernel given (., WIDTH) lane arrays: each lane's ddq equal, bit for bit, to the kernel on
     that lane's arrays alone (AVX arithmetic is IEEE per lane; sines and cosines lane by lane)."""
     rng = np.random.default_rng(19)
     n = robot.n
@@ -79,11 +79,11 @@ def test_a_lane_with_a_non_positive_mass_matrix_gives_nan_in_that_lane_only(robo
 
 
 def test_lane_models_pads_a_group_with_the_last_model(robot):
-    models = _models(robot, np.random.default_rng(0), 5)
+    models = _models(robot, np.random.default_rng(0), WIDTH + 1)  # one lane into a second group
     stacked = plant_kernels.lane_models(models)
     assert stacked.shape == (2, robot.n + 1, 26, WIDTH) and not stacked.flags.writeable
-    for lane in range(8):
-        assert np.array_equal(stacked[lane // WIDTH, :, :, lane % WIDTH], models[min(lane, 4)])
+    for lane in range(2 * WIDTH):
+        assert np.array_equal(stacked[lane // WIDTH, :, :, lane % WIDTH], models[min(lane, WIDTH)])
 
 
 def _population(scenario: str, controller: str, runs: int, seed: int = 2023):

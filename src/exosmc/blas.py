@@ -11,6 +11,12 @@ and FMA), before NumPy is loaded: ``import exosmc`` does it first thing, so ever
 worker processes (which inherit the environment) and a script that imports exosmc before NumPy
 compute the same fit. A user's own ``OPENBLAS_CORETYPE`` is left as it is; once NumPy is loaded
 its kernels are chosen and nothing is changed.
+
+:func:`one_thread` keeps a pool's worker process (one a core) to one BLAS thread: OpenBLAS starts
+a thread a core in every process, and the NumPy products a worker makes between runs (building
+plants, metrics) then wake threads that spin on the core the other worker computes on. On two cores a
+``device`` campaign's shares each took 38 % longer on two workers than on one; with one BLAS
+thread a worker, about 10 % longer.
 """
 
 from __future__ import annotations
@@ -47,6 +53,16 @@ def pin_openblas_kernels() -> str | None:
         return None
     os.environ["OPENBLAS_CORETYPE"] = KERNELS
     return KERNELS
+
+
+def one_thread() -> None:
+    """Limit this process's BLAS and OpenMP pools to one thread: those loaded (threadpoolctl) and,
+    through the environment, those loaded later."""
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[name] = "1"
+    from threadpoolctl import threadpool_limits  # deferred: only pool workers need it
+
+    threadpool_limits(1)
 
 
 #: What :func:`pin_openblas_kernels` found or set when exosmc was imported.

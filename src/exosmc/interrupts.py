@@ -15,7 +15,8 @@ one comparison.
 Forked children (the sweep's and the campaign's worker processes) start with the default
 handlers and no pending interrupt: the driver stops them, they do not defer. Their pools start
 them with :func:`worker_started` (Ctrl-C left to the driver; a worker whose driver is gone, even
-killed with SIGKILL, exits) and end them with :func:`stop_pool`.
+killed with SIGKILL, exits; one BLAS thread, as the pool has a process a core) and end them
+with :func:`stop_pool`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ import signal
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, wait
+
+from exosmc.blas import one_thread
 
 #: How long a wait for workers blocks before it looks at the flag again, s.
 POLL = 0.2
@@ -115,8 +118,10 @@ def worker_started() -> None:
     and the worker dies with its driver. A driver killed by SIGKILL runs no handler, so a worker
     that outlived it would go on (a share's CPU and memory) and keep a campaign directory claimed:
     on Linux the kernel sends the worker SIGKILL when the driver dies (``PR_SET_PDEATHSIG``), and
-    everywhere a thread sees the driver gone (the worker re-parented) within :data:`PARENT_POLL` s."""
+    everywhere a thread sees the driver gone (the worker re-parented) within :data:`PARENT_POLL` s.
+    Its BLAS runs on one thread (:func:`exosmc.blas.one_thread`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    one_thread()
     parent = os.getppid()
     _kill_with_parent()
     if os.getppid() != parent or parent == 1:  # the driver died before the kernel could be told

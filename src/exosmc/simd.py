@@ -1,16 +1,20 @@
-"""A four-lane float64 vector for Numba kernels, so that one kernel's source serves one run and
-four runs side by side.
+"""A float64 vector of :data:`WIDTH` lanes for Numba kernels, so that one kernel's source serves
+one run and several runs side by side.
 
 A kernel written with the accessors below (:func:`get`, :func:`get2`, :func:`put`) and the math
 helpers (:func:`cosine`, :func:`sine`, :func:`inverse_root`) compiles, for plain arrays, to the
 scalar code it would be with ``a[i]``; given *lane arrays*, with one more trailing axis of
-:data:`WIDTH` (a (rows, 4) array for a vector, (rows, cols, 4) for a table), every value it
-computes is a :data:`float64x4`, one run per lane, and every ``+ - * /`` an AVX instruction on
-four doubles. IEEE arithmetic is exact per lane, so lane i of the vector code gives the same bits
+:data:`WIDTH` (a (rows, W) array for a vector, (rows, cols, W) for a table), every value it
+computes is a :data:`float64xW`, one run per lane, and every ``+ - * /`` a vector instruction on
+W doubles. IEEE arithmetic is exact per lane, so lane i of the vector code gives the same bits
 as the scalar code on lane i's data (no fused multiply-add: Numba does not contract without
 fastmath). Sines and cosines are taken lane by lane with the scalar function.
 
-A Python float or int meets a vector as four copies of itself (``0.0`` starts a sum of vectors);
+The width is the CPU's: 8 where it has AVX-512 (one register of eight doubles; 10 % less time
+in the rigid body than two of four on a Zen 5), 4 elsewhere (AVX). Which lanes share a vector
+changes no lane's bits.
+
+A Python float or int meets a vector as W copies of itself (``0.0`` starts a sum of vectors);
 comparisons and branches on vectors are not defined: a kernel branches on scalars only (loop
 bounds, flags) and selects per lane with a helper such as :func:`inverse_root`.
 """
@@ -27,17 +31,19 @@ from numba.core.extending import intrinsic, lower_builtin, lower_cast, models, o
 from numba.core.typeconv import Conversion
 from numba.core.typing.templates import AbstractTemplate, infer_global, signature
 
-#: Lanes of a vector: four doubles, one AVX register.
-WIDTH = 4
+from exosmc.blas import cpu_flags
+
+#: Lanes of a vector: eight doubles (an AVX-512 register) on a CPU that has them, else four (AVX).
+WIDTH = 8 if "avx512f" in cpu_flags() else 4
 _VECTOR = ir.VectorType(ir.DoubleType(), WIDTH)
 _I32 = ir.IntType(32)
 
 
-class Float64x4(types.Type):
-    """Numba type of four float64 lanes (an LLVM ``<4 x double>``)."""
+class Float64xW(types.Type):
+    """Numba type of :data:`WIDTH` float64 lanes (an LLVM ``<W x double>``)."""
 
     def __init__(self):
-        super().__init__(name="float64x4")
+        super().__init__(name=f"float64x{WIDTH}")
 
     def unify(self, typingctx, other):
         # a variable that starts as 0.0 and then holds vectors is a vector
@@ -47,10 +53,10 @@ class Float64x4(types.Type):
         return Conversion.safe if isinstance(other, (types.Float, types.Integer)) else None
 
 
-float64x4 = Float64x4()
+float64xW = Float64xW()
 
 
-@register_model(Float64x4)
+@register_model(Float64xW)
 class _VectorModel(models.PrimitiveModel):
     def __init__(self, dmm, fe_type):
         super().__init__(dmm, fe_type, _VECTOR)
@@ -63,24 +69,24 @@ def _splat(builder, value):
     return vector
 
 
-@lower_cast(types.Float, float64x4)
-@lower_cast(types.Integer, float64x4)
+@lower_cast(types.Float, float64xW)
+@lower_cast(types.Integer, float64xW)
 def _number_to_vector(context, builder, fromty, toty, value):
     return _splat(builder, context.cast(builder, value, fromty, types.float64))
 
 
 def _is_operand(t) -> bool:
-    return t == float64x4 or isinstance(t, (types.Float, types.Integer))
+    return t == float64xW or isinstance(t, (types.Float, types.Integer))
 
 
 def _arithmetic(op, method: str) -> None:
     @infer_global(op)
     class _Typing(AbstractTemplate):
         def generic(self, args, kws):
-            if len(args) == 2 and float64x4 in args and all(_is_operand(a) for a in args):
-                return signature(float64x4, float64x4, float64x4)
+            if len(args) == 2 and float64xW in args and all(_is_operand(a) for a in args):
+                return signature(float64xW, float64xW, float64xW)
 
-    @lower_builtin(op, float64x4, float64x4)
+    @lower_builtin(op, float64xW, float64xW)
     def _lower(context, builder, sig, args):
         return getattr(builder, method)(*args)
 
@@ -94,11 +100,11 @@ for _op, _method in ((operator.add, "fadd"), (operator.sub, "fsub"), (operator.m
 @infer_global(operator.neg)
 class _Negation(AbstractTemplate):
     def generic(self, args, kws):
-        if len(args) == 1 and args[0] == float64x4:
-            return signature(float64x4, float64x4)
+        if len(args) == 1 and args[0] == float64xW:
+            return signature(float64xW, float64xW)
 
 
-@lower_builtin(operator.neg, float64x4)
+@lower_builtin(operator.neg, float64xW)
 def _lower_negation(context, builder, sig, args):
     return builder.fneg(args[0])
 
@@ -115,13 +121,13 @@ def _load(typingctx, array, row):
     def codegen(context, builder, sig, args):
         return builder.load(_row_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
 
-    return signature(float64x4, array, row), codegen
+    return signature(float64xW, array, row), codegen
 
 
 @intrinsic
 def _store(typingctx, array, row, value):
     def codegen(context, builder, sig, args):
-        vector = context.cast(builder, args[2], sig.args[2], float64x4)
+        vector = context.cast(builder, args[2], sig.args[2], float64xW)
         builder.store(vector, _row_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
         return context.get_dummy_value()
 
@@ -138,37 +144,34 @@ def lane(typingctx, vector, i):
 
 
 @intrinsic
-def pack4(typingctx, a, b, c, d):
-    """The vector of four floats."""
+def _with_lane(typingctx, vector, i, value):
+    """The vector with lane ``i`` replaced by the float ``value``."""
     def codegen(context, builder, sig, args):
-        vector = ir.Constant(_VECTOR, ir.Undefined)
-        for i, value in enumerate(args):
-            vector = builder.insert_element(vector, context.cast(builder, value, sig.args[i], types.float64),
-                                            ir.Constant(_I32, i))
-        return vector
+        scalar = context.cast(builder, args[2], sig.args[2], types.float64)
+        return builder.insert_element(args[0], scalar, builder.trunc(args[1], _I32))
 
-    return signature(float64x4, a, b, c, d), codegen
+    return signature(float64xW, vector, i, value), codegen
 
 
 @intrinsic
 def _sqrt(typingctx, vector):
     def codegen(context, builder, sig, args):
         function = cgutils.get_or_insert_function(builder.module, ir.FunctionType(_VECTOR, [_VECTOR]),
-                                                  "llvm.sqrt.v4f64")
+                                                  f"llvm.sqrt.v{WIDTH}f64")
         return builder.call(function, [args[0]])
 
-    return signature(float64x4, vector), codegen
+    return signature(float64xW, vector), codegen
 
 
 @intrinsic
 def _select_positive(typingctx, s, value, otherwise):
     """Per lane: ``value`` where s > 0, else ``otherwise`` (a float, in every such lane)."""
     def codegen(context, builder, sig, args):
-        other = context.cast(builder, args[2], sig.args[2], float64x4)
+        other = context.cast(builder, args[2], sig.args[2], float64xW)
         mask = builder.fcmp_ordered(">", args[0], ir.Constant(_VECTOR, [0.0] * WIDTH))
         return builder.select(mask, args[1], other)
 
-    return signature(float64x4, s, value, otherwise), codegen
+    return signature(float64xW, s, value, otherwise), codegen
 
 
 def _lanes(array, scalar_ndim: int) -> bool:
@@ -184,17 +187,17 @@ def _lanes(array, scalar_ndim: int) -> bool:
 
 
 def get(a, i):
-    """``a[i]``: a float, or a vector of lane array ``a`` (rows, 4)."""
+    """``a[i]``: a float, or a vector of lane array ``a`` (rows, W)."""
     return a[i]
 
 
 def get2(a, i, j):
-    """``a[i, j]``: a float, or a vector of lane table ``a`` (rows, cols, 4)."""
+    """``a[i, j]``: a float, or a vector of lane table ``a`` (rows, cols, W)."""
     return a[i, j]
 
 
 def put(a, i, value):
-    """``a[i] = value``, or lane row i of ``a`` (rows, 4) = the vector (or float) ``value``."""
+    """``a[i] = value``, or lane row i of ``a`` (rows, W) = the vector (or float) ``value``."""
     a[i] = value
 
 
@@ -241,9 +244,14 @@ def _put(a, i, value):
 def _lane_by_lane(function):
     """An overload of ``function``'s helper: the scalar function, or it on each of a vector's lanes."""
     def overloaded(x):
-        if x == float64x4:
-            return lambda x: pack4(function(lane(x, 0)), function(lane(x, 1)), function(lane(x, 2)),
-                                   function(lane(x, 3)))
+        if x == float64xW:
+            def by_lane(x):
+                out = x
+                for i in range(WIDTH):
+                    out = _with_lane(out, i, function(lane(x, i)))
+                return out
+
+            return by_lane
         return lambda x: function(x)
 
     return overloaded
@@ -255,9 +263,9 @@ overload(sine)(_lane_by_lane(math.sin))
 
 @overload(inverse_root)
 def _inverse_root(s):
-    if s == float64x4:
+    if s == float64xW:
         return lambda s: _select_positive(s, 1.0 / _sqrt(s), math.nan)
     return lambda s: 1.0 / math.sqrt(s) if s > 0.0 else math.nan
 
 
-__all__ = ["WIDTH", "cosine", "float64x4", "get", "get2", "inverse_root", "lane", "pack4", "put", "sine"]
+__all__ = ["WIDTH", "cosine", "float64xW", "get", "get2", "inverse_root", "lane", "put", "sine"]

@@ -30,9 +30,9 @@ _U, _X, _V2, _V3, _V4, _A1, _A2, _A3, _A4, _TORQUE = range(STEP_VECTORS)
 
 def workspace(lanes: int, n: int) -> tuple:
     """The plant step's scratch for ``lanes`` lanes of n joints: (vectors (STEP_VECTORS, lanes, n),
-    groups (G, 4, n, 4): the state, velocity, drive and acceleration of each group of
-    :data:`~exosmc.simd.WIDTH` lanes for the rigid-body kernels, their scratch (G, W, 4)), with
-    G = ceil(lanes / 4)."""
+    groups (G, 4, n, W): the state, velocity, drive and acceleration of each group of W =
+    :data:`~exosmc.simd.WIDTH` lanes for the rigid-body kernels, their scratch (G, S, W)), with
+    G = ceil(lanes / W)."""
     groups = -(-lanes // WIDTH)
     return (np.zeros((STEP_VECTORS, lanes, n)), np.zeros((groups, 4, n, WIDTH)),
             np.zeros((groups, rbd_kernels.workspace_size(n), WIDTH)))
@@ -40,7 +40,7 @@ def workspace(lanes: int, n: int) -> tuple:
 
 def lane_models(models: list) -> np.ndarray:
     """The true rigid bodies of the lanes, each (n + 1, 26) packed, as the rigid-body kernels take
-    them over lanes: (G, n + 1, 26, 4), read-only; a group's unused lanes repeat the last model."""
+    them over lanes: (G, n + 1, 26, W), read-only; a group's unused lanes repeat the last model."""
     groups = -(-len(models) // WIDTH)
     padded = list(models) + [models[-1]] * (groups * WIDTH - len(models))
     stacked = np.stack([np.stack(padded[g * WIDTH:(g + 1) * WIDTH], axis=-1) for g in range(groups)])
@@ -53,12 +53,12 @@ def plant_accelerations(models, parts, used, part_params, part_states, t, x, v, 
     """Per lane l: ddq of D(q) ddq + C(q, dq) dq + G(q) = u + sum of the torque parts, at x[l], v[l],
     written into a_out[l] (rad/s^2); lanes not ``live`` are not asked of their parts.
 
-    models : (G, n + 1, 26, 4) the true rigid bodies over lanes (:func:`lane_models`); parts, the
+    models : (G, n + 1, 26, W) the true rigid bodies over lanes (:func:`lane_models`); parts, the
     first ``used`` of which are called, part_params, part_states: the torque parts' kernels (:data:`~exosmc.plant.slots.TORQUE_PART_SIGNATURE`)
     and, per part, every lane's parameters and state (:func:`~exosmc.packing.lane_rows`); t s; x, v (lanes, n) rad, rad/s; u (lanes,
     n) N m, the actuator torque plus tau_p; live (lanes,) 1.0 for a lane that goes on; work: the
     :func:`workspace`. The rigid body is one kernel (:func:`exosmc.model.rbd_kernels.forward_dynamics`)
-    over every group of four lanes, each lane's bits those of the kernel on that lane alone.
+    over every group of WIDTH lanes, each lane's bits those of the kernel on that lane alone.
     """
     vectors, groups, dynamics = work
     torque = vectors[_TORQUE]

@@ -43,7 +43,7 @@ PART_STATES = types.UniTuple(LANE_STATES, TORQUE_PARTS)
 STEP_WORK = types.Tuple([float64[:, :, ::1], float64[:, :, :, ::1], float64[:, :, ::1]])
 
 #: plant_step(models, parts, used, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, live, work),
-#: every lane at once: models (G, n + 1, 26, 4); used: the parts called (the first of the tuple); tau_p lane rows; state, q, dq (lanes, .); stage_tau
+#: every lane at once: models (G, n + 1, 26, W); used: the parts called (the first of the tuple); tau_p lane rows; state, q, dq (lanes, .); stage_tau
 #: (lanes, substeps, 3, n); live (lanes,) (see :func:`exosmc.plant.kernels.plant_step`).
 PLANT_STEP_SIGNATURE = types.void(types.Array(float64, 4, "C", readonly=True), PART_KERNELS, int64, PART_ARRAYS,
                                   PART_STATES,

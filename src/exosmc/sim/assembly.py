@@ -8,7 +8,7 @@ when every slot is a kernel, and the same body interpreted otherwise (or when as
 :class:`Lanes` lays the slots of runs that share their kernels (:func:`batch_key`) side by side: a
 lane axis on every state and record, each lane's parameters and states as rows of one array
 (:func:`exosmc.packing.lane_rows`, so every kernel gets exactly its own arrays), the true rigid
-bodies over groups of four lanes. :func:`run` calls the body a chunk of samples at a time, with a
+bodies over groups of WIDTH lanes. :func:`run` calls the body a chunk of samples at a time, with a
 safe point for Ctrl-C and the progress between chunks; :meth:`Lanes.lane` reads one run back.
 """
 

@@ -56,7 +56,7 @@ def closed_loop(slots, params, states, grid, record, buffers, dt, max_speed, fir
 
     slots : (law, sensor, feedback, safety, actuator, plant, parts, monitors) kernels
     params : (nominal model, gains, sensor, feedback, safety, actuator, true models over lanes
-        (G, n + 1, 26, 4), parts, tau_p, monitors, used): the model and gains shared, the others each
+        (G, n + 1, 26, W), parts, tau_p, monitors, used): the model and gains shared, the others each
         lane's, as :func:`~exosmc.packing.lane_rows` (parts and monitors: tuples of them); used
         (2,) int64: the torque parts and the monitors in use (the first places of their tuples)
     states : (law state (lanes, S), law signals (lanes, R, n), previous torque (lanes, n), law work

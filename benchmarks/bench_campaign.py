@@ -87,7 +87,20 @@ def main() -> int:
               f"{core:.4f} core-s a row = {core / bare_s:.3f}x the bare loop ({bare_s:.3f} s, median of 6)")
     if len(ratios) > 1:
         print(f"  ratios: {', '.join(f'{r:.3f}' for r in ratios)} (median {statistics.median(ratios):.3f})")
+    target = target_of(args.scenario, args.controllers)
+    if target is not None:
+        met = sum(r <= target for r in ratios)
+        print(f"  target {target}x: met in {met} of {len(ratios)} ({'met' if 2 * met > len(ratios) else 'not met'})")
     return 0
+
+
+def target_of(scenario: str, controllers: str) -> float | None:
+    """The lanes issue's target for this benchmark (None: it sets none)."""
+    if controllers == "all" and scenario == "paper":
+        return 0.15
+    if controllers == "ppf-ftsmc":
+        return {"paper": 0.12, "device": 0.2}.get(scenario)
+    return None
 
 
 if __name__ == "__main__":

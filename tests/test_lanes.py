@@ -172,6 +172,32 @@ def test_lanes_that_stop_early_are_masked_while_the_others_go_on(robot, task):
             _same(a, b)
 
 
+def test_a_lean_record_keeps_q_and_tau_of_the_full_one_and_nothing_else(robot, task):
+    """lean_record=True (a campaign's rows): q and tau equal, bit for bit, to the full record's,
+    whatever stops the runs; the other records have no samples; no Result is made without them."""
+    plant = exosmc.make_plant(robot, "paper", rng=4)
+    controller = exosmc.make_controller("ppf-ftsmc", robot)
+    spike = [Fault("actuator-spike", 7, 0.3, 1.0, 500.0)]
+    per_run = [{}, {"faults": spike}, {}]
+    options = exosmc.SimOptions(duration=0.6, on_divergence="return")
+
+    def keep(i, prepared_run, lane):
+        return lane.end, tuple(np.array(r) for r in lane.record)
+
+    full, lean = (exosmc.simulate_batch([plant] * 3, controller, task, per_run=per_run, options=options, lanes=3,
+                                        workers=1, finish_run=keep, lean_record=flag) for flag in (False, True))
+    assert len({end for end, _ in full}) == 2  # one run diverged, two went on
+    for (end_f, record_f), (end_l, record_l) in zip(full, lean):
+        assert end_f == end_l
+        upto = end_f[1]  # the rows written (past a run's end a record is not)
+        for i in (0, 5):
+            assert np.array_equal(record_f[i][:upto], record_l[i][:upto])
+        assert all(record_l[i].shape[0] == 0 for i in (1, 2, 3, 4, 6))
+        assert all(record_f[i].shape[0] == record_f[0].shape[0] for i in (1, 2, 3, 4, 6))
+    with pytest.raises(ValueError, match="lean_record=True needs a finish_run"):
+        exosmc.simulate_batch([plant], controller, task, options=options, lean_record=True)
+
+
 def test_simulate_batch_checks_its_lane_width(robot, task):
     plant = exosmc.make_plant(robot, "nominal")
     controller = exosmc.make_controller("computed-torque", robot)

@@ -256,9 +256,12 @@ class Lanes:
     ----------
     assemblies : list of Assembly
         The runs, with one :func:`batch_key` (ValueError otherwise).
+    lean_record : bool
+        Record q and tau only (what a campaign's row reads): the other five records have no
+        samples, and the body does not write them.
     """
 
-    def __init__(self, assemblies: list):
+    def __init__(self, assemblies: list, lean_record: bool = False):
         if not assemblies:
             raise ValueError("Lanes: no runs")
         key = batch_key(assemblies[0])
@@ -285,7 +288,9 @@ class Lanes:
                        tuple(lane_rows(c) for c in zip(*column[10])), plant_kernels.workspace(count, n),
                        tuple(lane_rows(c) for c in zip(*column[12])), _stacked(column[13]))
         signals = first.states[1].shape[0]
-        self.record = tuple(np.empty((count, m, n)) for _ in range(6)) + (np.full((count, m, signals, n), np.nan),)
+        kept = 0 if lean_record else m  # the samples of the records other than q and tau
+        self.record = (np.empty((count, m, n)), *(np.empty((count, kept, n)) for _ in range(4)), np.empty((count, m, n)),
+                       np.full((count, kept, signals, n), np.nan))
         self.buffers = tuple(_stacked([a.buffers[i] for a in assemblies]) for i in range(7))
         for l, a in enumerate(assemblies):  # a plant that measures its interaction writes it into its lane's row
             if callable(getattr(a.plant_session, "bind_readings", None)):

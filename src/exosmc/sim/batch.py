@@ -30,7 +30,7 @@ MAX_LANES = 256
 def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None = None,
                    progress: Callable[[int, int], None] | None = None, workers: int | None = None,
                    per_run: Sequence[dict] | None = None, lanes: int | None = None,
-                   finish_run: Callable | None = None, **options) -> list:
+                   finish_run: Callable | None = None, lean_record: bool = False, **options) -> list:
     """``[simulate(p, controller, task, **options) for p in plants]``, the task's reference
     computed once; the runs on the compiled loop go ``lanes`` at a time side by side in one call,
     ``workers`` such calls at once (threads: the compiled loop releases the GIL).
@@ -64,6 +64,10 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
         its :class:`~exosmc.sim.loop.PreparedRun` and ``lane`` its
         :class:`~exosmc.sim.assembly.LaneView`; None: the Result (:func:`exosmc.sim.loop.finish`).
         Runs on the reference loop give their Result to finish_run(i, None, result).
+    lean_record : bool
+        Record only q and tau for the runs in lanes (a campaign's row reads nothing else): the
+        lane's other records have no samples, which ``finish_run`` must not read (ValueError
+        without a ``finish_run``: a Result needs them all).
     **options
         Any keyword of :func:`exosmc.simulate` (``dt``, ``options=``, ``sensor``, ...) but ``rng``
         and ``progress``.
@@ -83,6 +87,8 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
     lanes = DEFAULT_LANES if lanes is None else lanes
     if isinstance(lanes, bool) or not isinstance(lanes, int) or not 1 <= lanes <= MAX_LANES:
         raise ValueError(f"simulate_batch: lanes = {lanes!r} is out of range; allowed: integers in [1, {MAX_LANES}]")
+    if lean_record and finish_run is None:
+        raise ValueError("simulate_batch: lean_record=True needs a finish_run (a Result reads every record)")
     if not plants:
         return []
     components = {k: options.pop(k) for k in PER_RUN_KEYS[1:] if k in options}
@@ -115,7 +121,7 @@ def simulate_batch(plants: Sequence, controller, task, *, rngs: Sequence | None 
                             own_law_arrays=False, shared=shared, components=runs[i][3]) for i in indices]
         out = []
         for group in _groups(prepared):
-            batch = Lanes([prepared[j].assembly for j in group])
+            batch = Lanes([prepared[j].assembly for j in group], lean_record=lean_record)
             run_lanes(batch, on_end=on_end)
             out += [(indices[j], finish_run(indices[j], prepared[j], batch.lane(l))) for l, j in enumerate(group)]
         return out

@@ -64,7 +64,9 @@ def closed_loop(slots, params, states, grid, record, buffers, dt, max_speed, fir
         step's (lanes, S), parts (a tuple of lane rows), plant work (a tuple), monitors (a tuple of
         lane rows), loop state (lanes, :data:`LOOP_STATE`)), updated in place
     grid : (times (m,) s, q_d, dq_d, ddq_d (m, n)), shared
-    record : (q, dq, q_m, dq_m, command, tau (lanes, m, n), signals (lanes, m, R, n))
+    record : (q, dq, q_m, dq_m, command, tau (lanes, m, n), signals (lanes, m, R, n)); dq, q_m, dq_m,
+        command and signals may have no samples (a lean record: q and tau only), and are then not
+        written
     buffers : (q, dq, q_m, dq_m, command (lanes, n), stage torques (lanes, substeps, 3, n), readings
         (lanes, R): the plant's measured interaction, which the plant step writes and the safety
         monitor reads); q, dq carry the state between calls
@@ -80,6 +82,7 @@ def closed_loop(slots, params, states, grid, record, buffers, dt, max_speed, fir
     q, dq, q_m, dq_m, command, stage_tau, readings = buffers
     steps = times.shape[0] - 1
     lanes, n = q.shape
+    record_all = dq_rec.shape[1] != 0
     going = 0
     for l in range(lanes):
         if live[l] != 0.0:
@@ -119,13 +122,15 @@ def closed_loop(slots, params, states, grid, record, buffers, dt, max_speed, fir
             actuator(row(actuator_p, l), row(actuator_s, l), k, t, dt, command[l], stage_tau[l], tau)
             for i in range(n):
                 q_rec[l, k, i] = q[l, i]
-                dq_rec[l, k, i] = dq[l, i]
-                q_m_rec[l, k, i] = q_m[l, i]
-                dq_m_rec[l, k, i] = dq_m[l, i]
-                command_rec[l, k, i] = command[l, i]
-            for r in range(signals.shape[1]):
+            if record_all:
                 for i in range(n):
-                    signals_rec[l, k, r, i] = signals[l, r, i]
+                    dq_rec[l, k, i] = dq[l, i]
+                    q_m_rec[l, k, i] = q_m[l, i]
+                    dq_m_rec[l, k, i] = dq_m[l, i]
+                    command_rec[l, k, i] = command[l, i]
+                for r in range(signals.shape[1]):
+                    for i in range(n):
+                        signals_rec[l, k, r, i] = signals[l, r, i]
             feedback(row(feedback_p, l), row(feedback_s, l), k, dt, command[l], tau, applied[l])
         if k == steps:
             for l in range(lanes):

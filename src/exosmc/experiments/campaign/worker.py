@@ -146,7 +146,7 @@ def _run_all(runs: list[Run], ref: str) -> list[dict]:
     try:
         return simulate_batch([r.setup.plant for r in runs], controller, base.task, workers=1,
                               rngs=[k["rng"] for k in keywords], per_run=[k["components"] for k in keywords],
-                              options=keywords[0]["components"]["options"], finish_run=lean)
+                              options=keywords[0]["components"]["options"], finish_run=lean, lean_record=True)
     except Exception:
         pass
     rows = []

@@ -13,7 +13,8 @@ In one process, on one thread, it times:
    rigid body over lanes, the torque parts, tau_p, RK4), the law, and the rest of the loop body
    (sensor, safety, monitors, actuator, record), each timed alone over the same lanes.
 
-The lane width with the lowest cost is the one to use as ``exosmc.sim.batch.DEFAULT_LANES``.
+The lane width with the lowest cost, over repeats on a quiet machine, is the one to use as
+``exosmc.sim.batch.DEFAULT_LANES``; one run's "fastest width" on a shared machine is within its noise.
 """
 
 from __future__ import annotations

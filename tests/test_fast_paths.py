@@ -4,6 +4,7 @@ against the exact sum of sinusoids, the kernel stepper against the textbook RK4 
 against runs one by one, and the reference loop taking over (saying why) where a component has no
 kernel."""
 
+import math
 import warnings
 
 import numpy as np
@@ -250,6 +251,57 @@ def test_tau_p_by_rotation_equals_the_exact_sum_of_sinusoids(robot):
                     worst = max(worst, np.abs(stages[k * substeps + j, m] - exact).max())
                     size = max(size, np.abs(exact).max())
     assert size > 1.0 and worst <= 1e-12 * size
+
+
+def _perturbation_block_oracle(amplitude, omega, phase, step_time, step_amplitude, scale, times, first, count, h,
+                               substeps):
+    """perturbation_block's arithmetic one joint and one float at a time, in plain Python: the
+    rotation component by component, the sum over the components in their order."""
+    components, n = amplitude.shape
+    ys = [[amplitude[c, i] * math.sin(omega[c, i] * times[first] + phase[c, i]) for i in range(n)]
+          for c in range(components)]
+    yc = [[amplitude[c, i] * math.cos(omega[c, i] * times[first] + phase[c, i]) for i in range(n)]
+          for c in range(components)]
+    turn = [[(math.sin(omega[c, i] * (0.5 * h)), math.cos(omega[c, i] * (0.5 * h))) for i in range(n)]
+            for c in range(components)]
+    waves = []
+    for g in range(2 * count * substeps + 1):
+        if g > 0:
+            for c in range(components):
+                for i in range(n):
+                    s, co = turn[c][i]
+                    ys[c][i], yc[c][i] = ys[c][i] * co + yc[c][i] * s, yc[c][i] * co - ys[c][i] * s
+        sums = [0.0] * n
+        for c in range(components):
+            for i in range(n):
+                sums[i] += ys[c][i]
+        waves.append(sums)
+    out = np.zeros((count * substeps, 3, n))
+    for k in range(count):
+        for j in range(substeps):
+            start = times[first + k] + j * h
+            for m, t in enumerate((start, start + 0.5 * h, start + h)):
+                for i in range(n):
+                    steps = sum((step_amplitude[p, i] for p in range(len(step_time)) if step_time[p] <= t), 0.0)
+                    out[k * substeps + j, m, i] = scale * (waves[2 * (k * substeps + j) + m][i] + steps)
+    return out
+
+
+@pytest.mark.parametrize("n", [1, 7, 10])
+def test_tau_p_by_rotation_lane_vectors_equal_one_joint_at_a_time_bit_for_bit(n):
+    """perturbation_block rotates the joints' sinusoids in vectors of exosmc.simd.WIDTH joints: each
+    joint's bits are those of the scalar arithmetic (oracle above), for a joint count below, at and
+    above one vector, with steps and a scale."""
+    part = exosmc.plant.ExternalPerturbation(n=n, rng=np.random.default_rng(4), noise_rms=0.5, step_time=[0.004],
+                                            step_amplitude=[[1.5] * n], sine_amplitude=[[0.7] * n, [0.2] * n],
+                                            sine_frequency=[0.5, 5.0], scale=0.9)
+    tables = part.tables()
+    times = np.arange(40) * 1e-3
+    stages = np.full((10 * 2, 3, n), np.nan)
+    perturbation_block(*tables, times, 3, 10, 0.5e-3, 2, stages)
+    expected = _perturbation_block_oracle(*tables, times, 3, 10, 0.5e-3, 2)
+    assert np.abs(expected).max() > 0.1
+    assert stages.tobytes() == expected.tobytes()
 
 
 @pytest.mark.slow

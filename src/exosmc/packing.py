@@ -15,8 +15,49 @@ whatever its length.
 from __future__ import annotations
 
 import numpy as np
+from numba import types
+from numba.core.extending import intrinsic, overload
+from numba.core.imputils import impl_ret_borrowed
+from numba.np.arrayobj import make_array, populate_array
 
 from exosmc.jit import compile_kernel
+
+
+def matrix(flat, rows, cols):
+    """The first rows * cols floats of the 1-D C-contiguous ``flat`` as a (rows, cols) C-contiguous
+    view (``flat[:rows * cols].reshape((rows, cols))``; compiled, without the general reshape's
+    call into Numba's helper library, which slot kernels paid at every table of every sample)."""
+    return flat[:rows * cols].reshape((rows, cols))
+
+
+@intrinsic
+def _matrix_view(typingctx, flat, rows, cols):
+    if not (isinstance(flat, types.Array) and flat.ndim == 1 and flat.layout == "C"):
+        return None
+    result = flat.copy(ndim=2, layout="C")
+
+    def codegen(context, builder, signature, args):
+        source = make_array(signature.args[0])(context, builder, value=args[0])
+        view = make_array(result)(context, builder)
+        r = context.cast(builder, args[1], signature.args[1], types.intp)
+        c = context.cast(builder, args[2], signature.args[2], types.intp)
+        populate_array(view, data=source.data, shape=[r, c], strides=[builder.mul(c, source.itemsize), source.itemsize],
+                       itemsize=source.itemsize, meminfo=source.meminfo, parent=source.parent)
+        return impl_ret_borrowed(context, builder, result, view._getvalue())
+
+    return result(flat, rows, cols), codegen
+
+
+@overload(matrix, inline="always")
+def _matrix(flat, rows, cols):
+    if isinstance(flat, types.Array) and flat.ndim == 1 and flat.layout == "C":
+        def view(flat, rows, cols):
+            if rows < 0 or cols < 0 or rows * cols > flat.shape[0]:
+                raise ValueError("matrix: more cells than the array holds")
+            return _matrix_view(flat, rows, cols)
+
+        return view
+    return lambda flat, rows, cols: flat[:rows * cols].reshape((rows, cols))
 
 
 def pack(*tables) -> np.ndarray:
@@ -40,7 +81,7 @@ def table(params, i):
     for j in range(i):
         start += int(params[1 + 2 * j]) * int(params[2 + 2 * j])
     rows, cols = int(params[1 + 2 * i]), int(params[2 + 2 * i])
-    return params[start:start + rows * cols].reshape((rows, cols))
+    return matrix(params[start:], rows, cols)
 
 
 table = compile_kernel(table, inline="always")
@@ -70,4 +111,4 @@ def row(rows, l):
 
 row = compile_kernel(row, inline="always")
 
-__all__ = ["lane_rows", "pack", "row", "table", "unpack"]
+__all__ = ["lane_rows", "matrix", "pack", "row", "table", "unpack"]

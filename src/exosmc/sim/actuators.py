@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from exosmc.jit import compile_kernel, ready
-from exosmc.packing import pack, table
+from exosmc.packing import matrix, pack, table
 from exosmc.schema import OptionError, option, validate_options
 from exosmc.sim.faults import drive_fault
 from exosmc.sim.slots import ACTUATOR_SIGNATURE
@@ -108,7 +108,7 @@ def drive_slot_kernel(params, state, k, t, dt, command, stage_out, applied_out):
     ((d + 3) n floats) followed by the n clip counts."""
     n = command.shape[0]
     ring = state.shape[0] // n - 1
-    actuate_kernel(table(params, 0), table(params, 1)[0], table(params, 2), k, t, state[:ring * n].reshape((ring, n)),
+    actuate_kernel(table(params, 0), table(params, 1)[0], table(params, 2), k, t, matrix(state, ring, n),
                    command, table(params, 3)[0], state[ring * n:], dt, stage_out, applied_out)
 
 

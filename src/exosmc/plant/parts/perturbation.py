@@ -19,6 +19,7 @@ from exosmc.checks import check_range, per_joint
 from exosmc.jit import compile_kernel
 from exosmc.plant.contract import PAPER_PLANT, paper_sized, register_part
 from exosmc.schema import option
+from exosmc.simd import WIDTH, get, put
 
 NOISE_COMPONENTS = 32
 #: Samples whose Runge-Kutta stage torques :func:`perturbation_block` forms from one exact anchor.
@@ -61,31 +62,42 @@ def perturbation_block(amplitude, omega, phase, step_time, step_amplitude, scale
     are evaluated at each stage's own time.
     """
     components, n = amplitude.shape
-    size = components * n
-    y_sin = np.empty(size)  # A sin(theta), component-major: index c * n + i
-    y_cos = np.empty(size)
-    turn_sin = np.empty(size)
-    turn_cos = np.empty(size)
+    # The sinusoids as lane rows (exosmc.simd): row c * groups + i // WIDTH, lane i % WIDTH holds
+    # component c of joint i, so that one rotation is a few vector instructions; the padding lanes
+    # stay 0. Each lane performs the scalar operations in the scalar order, so the bits are those
+    # of one joint at a time.
+    groups = -(-n // WIDTH)
+    rows = components * groups
+    y_sin = np.zeros((rows, WIDTH))  # A sin(theta)
+    y_cos = np.zeros((rows, WIDTH))
+    turn_sin = np.zeros((rows, WIDTH))
+    turn_cos = np.zeros((rows, WIDTH))
     t0 = times[first]
     for c in range(components):
         for i in range(n):
+            r, j = c * groups + i // WIDTH, i % WIDTH
             angle = omega[c, i] * t0 + phase[c, i]
-            y_sin[c * n + i] = amplitude[c, i] * math.sin(angle)
-            y_cos[c * n + i] = amplitude[c, i] * math.cos(angle)
-            turn_sin[c * n + i] = math.sin(omega[c, i] * (0.5 * h))
-            turn_cos[c * n + i] = math.cos(omega[c, i] * (0.5 * h))
-    # the sum of the sinusoids at every point of the half-step grid, g = 2 (k substeps + j) + m
+            y_sin[r, j] = amplitude[c, i] * math.sin(angle)
+            y_cos[r, j] = amplitude[c, i] * math.cos(angle)
+            turn_sin[r, j] = math.sin(omega[c, i] * (0.5 * h))
+            turn_cos[r, j] = math.cos(omega[c, i] * (0.5 * h))
+    # the sum of the sinusoids at every point of the half-step grid, g = 2 (k substeps + j) + m,
+    # summed over the components in their order: row g * groups + i // WIDTH, lane i % WIDTH
     points = 2 * count * substeps + 1
-    waves = np.zeros((points, n))
+    waves = np.empty((points * groups, WIDTH))
     for g in range(points):
-        if g > 0:
-            for x in range(size):  # on by half a step
-                ys, yc = y_sin[x], y_cos[x]
-                y_sin[x] = ys * turn_cos[x] + yc * turn_sin[x]
-                y_cos[x] = yc * turn_cos[x] - ys * turn_sin[x]
-        for c in range(components):
-            for i in range(n):
-                waves[g, i] += y_sin[c * n + i]
+        for group in range(groups):
+            total = 0.0
+            for c in range(components):
+                r = c * groups + group
+                ys = get(y_sin, r)
+                if g > 0:  # on by half a step
+                    yc, ts, tc = get(y_cos, r), get(turn_sin, r), get(turn_cos, r)
+                    ys, yc = ys * tc + yc * ts, yc * tc - ys * ts
+                    put(y_sin, r, ys)
+                    put(y_cos, r, yc)
+                total = total + ys
+            put(waves, g * groups + group, total)
     stepped = step_time.shape[0] > 0
     for k in range(count):
         for j in range(substeps):
@@ -95,11 +107,12 @@ def perturbation_block(amplitude, omega, phase, step_time, step_amplitude, scale
                 g = 2 * row + m
                 if not stepped:
                     for i in range(n):
-                        out[row, m, i] = scale * (waves[g, i] + 0.0)
+                        out[row, m, i] = scale * (waves[g * groups + i // WIDTH, i % WIDTH] + 0.0)
                     continue
                 t = start if m == 0 else (start + 0.5 * h if m == 1 else start + h)
                 for i in range(n):
-                    out[row, m, i] = scale * (waves[g, i] + _steps(step_time, step_amplitude, t, i))
+                    out[row, m, i] = scale * (waves[g * groups + i // WIDTH, i % WIDTH]
+                                              + _steps(step_time, step_amplitude, t, i))
 
 
 perturbation_at = compile_kernel(perturbation_at)

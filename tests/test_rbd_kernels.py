@@ -21,6 +21,7 @@ from hypothesis.extra.numpy import arrays
 import exosmc
 from exosmc.jit import AVAILABLE
 from exosmc.model import rbd_kernels as K
+from exosmc.simd import WIDTH
 
 # Agreement is judged on the largest error against the largest reference entry (an infinity-norm
 # relative error, floored at 1): rounding in a recursion scales with its largest terms (gravity
@@ -276,6 +277,21 @@ def test_ee_positions_row_by_row(rng):
     for q, x in zip(Q, X):
         assert_close(x, c.reference_ee(q), what="ee_positions")
     K.ee_positions(c.packed, Q[:0], X[:0], c.work)  # no rows: nothing to do
+
+
+@pytest.mark.parametrize("rows", [1, WIDTH - 1, WIDTH, 2 * WIDTH + 3])
+def test_ee_positions_in_lanes_equal_ee_position_row_by_row_bit_for_bit(rng, rows):
+    """ee_positions takes WIDTH rows at a time as lanes, the rest one by one: every row's bits are
+    ee_position's on it alone, large and tiny angles among them."""
+    c = case("reparametrised")
+    Q = rng.uniform(-np.pi, np.pi, (rows, c.n))
+    Q[0, :3] = 1e6, -1e-300, 40.0
+    X = np.full((rows, 3), np.nan)
+    K.ee_positions(c.packed, Q, X, c.work)
+    alone = np.empty((rows, 3))
+    for r in range(rows):
+        K.ee_position(c.packed, np.ascontiguousarray(Q[r]), alone[r], c.work)
+    assert X.tobytes() == alone.tobytes()
 
 
 # -- the plain Python forms ----------------------------------------------------------------------

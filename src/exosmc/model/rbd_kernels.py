@@ -56,7 +56,7 @@ import math
 import numpy as np
 
 from exosmc.jit import AVAILABLE, compile_kernel
-from exosmc.simd import cosine, get, get2, inverse_root, put, sine
+from exosmc.simd import WIDTH, cosine, get, get2, inverse_root, put, sine
 
 #: Columns of a packed model row.
 PACKED_COLUMNS = 26
@@ -470,9 +470,9 @@ def ee_position(model, q, x_out, work):
     model : (n + 1, 26) ndarray
         From :func:`pack_model`.
     q : (n,) ndarray
-        Joint angles, rad.
+        Joint angles, rad; or a lane array (n, W) of W configurations (:mod:`exosmc.simd`).
     x_out : (3,) ndarray
-        Written with the position, m.
+        Written with the position, m; (3, W) for lanes.
     work : (workspace_size(n),) ndarray
         Scratch space (unused: kept for a uniform signature).
     """
@@ -487,8 +487,9 @@ def ee_position(model, q, x_out, work):
         ox += o00 * px + o01 * py + o02 * pz
         oy += o10 * px + o11 * py + o12 * pz
         oz += o20 * px + o21 * py + o22 * pz
-        c = math.cos(q[i])
-        s = math.sin(q[i])
+        qi = get(q, i)
+        c = cosine(qi)
+        s = sine(qi)
         # R = R_placement Rz(q): only its first two columns depend on q
         r00 = model[i, 0] * c + model[i, 1] * s
         r01 = model[i, 1] * c - model[i, 0] * s
@@ -510,13 +511,16 @@ def ee_position(model, q, x_out, work):
         n22 = o20 * r02 + o21 * r12 + o22 * r22
         o00, o01, o02, o10, o11, o12, o20, o21, o22 = n00, n01, n02, n10, n11, n12, n20, n21, n22
     ex, ey, ez = model[n, _EE_POS], model[n, _EE_POS + 1], model[n, _EE_POS + 2]
-    x_out[0] = ox + o00 * ex + o01 * ey + o02 * ez
-    x_out[1] = oy + o10 * ex + o11 * ey + o12 * ez
-    x_out[2] = oz + o20 * ex + o21 * ey + o22 * ez
+    put(x_out, 0, ox + o00 * ex + o01 * ey + o02 * ez)
+    put(x_out, 1, oy + o10 * ex + o11 * ey + o12 * ez)
+    put(x_out, 2, oz + o20 * ex + o21 * ey + o22 * ez)
 
 
 def ee_positions(model, Q, X_out, work):
     """End-effector positions for many joint vectors, row by row.
+
+    Rows go through :func:`ee_position` :data:`~exosmc.simd.WIDTH` at a time as lanes (the rows
+    left over one by one): each row's bits are those of :func:`ee_position` on it alone.
 
     Parameters
     ----------
@@ -529,7 +533,19 @@ def ee_positions(model, Q, X_out, work):
     work : (workspace_size(n),) ndarray
         Scratch space.
     """
-    for r in range(Q.shape[0]):
+    m, n = Q.shape
+    whole = m - m % WIDTH
+    q_lanes = np.empty((n, WIDTH))
+    x_lanes = np.empty((3, WIDTH))
+    for first in range(0, whole, WIDTH):
+        for i in range(n):
+            for j in range(WIDTH):
+                q_lanes[i, j] = Q[first + j, i]
+        ee_position(model, q_lanes, x_lanes, work)
+        for j in range(WIDTH):
+            for k in range(3):
+                X_out[first + j, k] = x_lanes[k, j]
+    for r in range(whole, m):
         ee_position(model, Q[r], X_out[r], work)
 
 

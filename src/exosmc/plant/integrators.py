@@ -14,25 +14,27 @@ from typing import Callable
 import numpy as np
 
 from exosmc.jit import compile_kernel
+from exosmc.simd import get, put
 
 Acceleration = Callable[[float, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
 def rk4_stage(q, dq, v_prev, a_prev, c, x_out, v_out):
-    """A stage's state: x = q + c v_prev, v = dq + c a_prev, each (n,), written in place."""
+    """A stage's state: x = q + c v_prev, v = dq + c a_prev, each (n,), written in place; or each
+    a lane array (n, W) of W runs (:mod:`exosmc.simd`), every lane the same arithmetic."""
     for i in range(q.shape[0]):
-        x_out[i] = q[i] + c * v_prev[i]
-        v_out[i] = dq[i] + c * a_prev[i]
+        put(x_out, i, get(q, i) + c * get(v_prev, i))
+        put(v_out, i, get(dq, i) + c * get(a_prev, i))
 
 
 def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h, q_out, dq_out):
     """The step's result from its stages: q + h/6 (dq + 2 (v2 + v3) + v4), dq + h/6 (a1 + 2 (a2 +
-    a3) + a4), written in place (``q_out`` may be ``q``)."""
+    a3) + a4), written in place (``q_out`` may be ``q``); (n,) arrays or lane arrays (n, W)."""
     sixth = h / 6.0
     for i in range(q.shape[0]):
-        q_next = q[i] + sixth * (dq[i] + 2.0 * (v2[i] + v3[i]) + v4[i])
-        dq_out[i] = dq[i] + sixth * (a1[i] + 2.0 * (a2[i] + a3[i]) + a4[i])
-        q_out[i] = q_next
+        q_next = get(q, i) + sixth * (get(dq, i) + 2.0 * (get(v2, i) + get(v3, i)) + get(v4, i))
+        put(dq_out, i, get(dq, i) + sixth * (get(a1, i) + 2.0 * (get(a2, i) + get(a3, i)) + get(a4, i)))
+        put(q_out, i, q_next)
 
 
 rk4_stage = compile_kernel(rk4_stage, inline="always")

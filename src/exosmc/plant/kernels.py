@@ -21,20 +21,25 @@ from exosmc.packing import pack, row, table
 from exosmc.plant.integrators import rk4_combine, rk4_stage
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_block
 from exosmc.plant.slots import PLANT_STEP_SIGNATURE
-from exosmc.simd import WIDTH
+from exosmc.simd import WIDTH, get, put
 
-#: n-vectors of scratch per lane the plant step uses: u, x, v2, v3, v4, a1 .. a4 and a part's torque.
-STEP_VECTORS = 10
-_U, _X, _V2, _V3, _V4, _A1, _A2, _A3, _A4, _TORQUE = range(STEP_VECTORS)
+#: n-vectors of scratch per lane the plant step uses: a stage's x and v, and a part's torque.
+STEP_VECTORS = 3
+_X, _V, _TORQUE = range(STEP_VECTORS)
+#: Slots of a group's (n, W) arrays in the plant step's scratch (G, GROUP_SLOTS, n, W): the
+#: substep's start q, dq; the stage state x, v2, v3, v4; the drive's torque (actuator plus tau_p)
+#: and the rigid body's (the drive plus the torque parts); the accelerations a1 .. a4; the result.
+GROUP_SLOTS = 14
+(_GQ, _GDQ, _GX, _GV2, _GV3, _GV4, _GDRIVE, _GU, _GA1, _GA2, _GA3, _GA4, _GQN, _GDQN) = range(GROUP_SLOTS)
 
 
 def workspace(lanes: int, n: int) -> tuple:
     """The plant step's scratch for ``lanes`` lanes of n joints: (vectors (STEP_VECTORS, lanes, n),
-    groups (G, 4, n, W): the state, velocity, drive and acceleration of each group of W =
-    :data:`~exosmc.simd.WIDTH` lanes for the rigid-body kernels, their scratch (G, S, W)), with
+    groups (G, GROUP_SLOTS, n, W): the Runge-Kutta step of each group of W =
+    :data:`~exosmc.simd.WIDTH` lanes, the rigid-body kernels' scratch (G, S, W)), with
     G = ceil(lanes / W)."""
     groups = -(-lanes // WIDTH)
-    return (np.zeros((STEP_VECTORS, lanes, n)), np.zeros((groups, 4, n, WIDTH)),
+    return (np.zeros((STEP_VECTORS, lanes, n)), np.zeros((groups, GROUP_SLOTS, n, WIDTH)),
             np.zeros((groups, rbd_kernels.workspace_size(n), WIDTH)))
 
 
@@ -49,62 +54,64 @@ def lane_models(models: list) -> np.ndarray:
     return stacked
 
 
-def plant_accelerations(models, parts, used, part_params, part_states, t, x, v, u, live, work, a_out):
-    """Per lane l: ddq of D(q) ddq + C(q, dq) dq + G(q) = u + sum of the torque parts, at x[l], v[l],
-    written into a_out[l] (rad/s^2); lanes not ``live`` are not asked of their parts.
+def plant_accelerations(models, parts, used, part_params, part_states, t, live, work, x, v, a):
+    """Per lane: ddq of D(q) ddq + C(q, dq) dq + G(q) = u + sum of the torque parts, at the stage
+    state in group slots ``x``, ``v`` (rad, rad/s), written into group slot ``a`` (rad/s^2); u is
+    the drive's torque in its group slot (the actuator's plus tau_p, N m). Lanes not ``live`` are
+    not asked of their parts (their accelerations are computed and not used).
 
     models : (G, n + 1, 26, W) the true rigid bodies over lanes (:func:`lane_models`); parts, the
     first ``used`` of which are called, part_params, part_states: the torque parts' kernels (:data:`~exosmc.plant.slots.TORQUE_PART_SIGNATURE`)
-    and, per part, every lane's parameters and state (:func:`~exosmc.packing.lane_rows`); t s; x, v (lanes, n) rad, rad/s; u (lanes,
-    n) N m, the actuator torque plus tau_p; live (lanes,) 1.0 for a lane that goes on; work: the
-    :func:`workspace`. The rigid body is one kernel (:func:`exosmc.model.rbd_kernels.forward_dynamics`)
-    over every group of WIDTH lanes, each lane's bits those of the kernel on that lane alone.
+    and, per part, every lane's parameters and state (:func:`~exosmc.packing.lane_rows`); t s;
+    live (lanes,) 1.0 for a lane that goes on; work: the :func:`workspace`. The rigid body is one
+    kernel (:func:`exosmc.model.rbd_kernels.forward_dynamics`) over every group of WIDTH lanes,
+    each lane's bits those of the kernel on that lane alone.
     """
     vectors, groups, dynamics = work
-    torque = vectors[_TORQUE]
-    lanes, n = x.shape
-    for l in range(lanes):
-        g, j = l // WIDTH, l % WIDTH
-        if live[l] != 0.0:
-            for i in range(n):
-                groups[g, 2, i, j] = u[l, i]
-            for p in range(used):
-                parts[p](row(part_params[p], l), row(part_states[p], l), t, x[l], v[l], torque[l])
-                for i in range(n):
-                    if torque[l, i] != 0.0:  # adding 0.0 would change nothing but a -0.0
-                        groups[g, 2, i, j] += torque[l, i]
-        for i in range(n):
-            groups[g, 0, i, j] = x[l, i]
-            groups[g, 1, i, j] = v[l, i]
+    lanes, n = vectors.shape[1], vectors.shape[2]
     for g in range(groups.shape[0]):
-        rbd_kernels.forward_dynamics(models[g], groups[g, 0], groups[g, 1], groups[g, 2], groups[g, 3], dynamics[g])
-    for l in range(lanes):
-        g, j = l // WIDTH, l % WIDTH
+        drive, u = groups[g, _GDRIVE], groups[g, _GU]
         for i in range(n):
-            a_out[l, i] = groups[g, 3, i, j]
+            put(u, i, get(drive, i))
+    if used > 0:
+        xs, vs, torque = vectors[_X], vectors[_V], vectors[_TORQUE]
+        for l in range(lanes):
+            if live[l] != 0.0:
+                g, j = l // WIDTH, l % WIDTH
+                for i in range(n):  # the lane's stage state as the parts take it, (n,) each
+                    xs[l, i] = groups[g, x, i, j]
+                    vs[l, i] = groups[g, v, i, j]
+                for p in range(used):
+                    parts[p](row(part_params[p], l), row(part_states[p], l), t, xs[l], vs[l], torque[l])
+                    for i in range(n):
+                        if torque[l, i] != 0.0:  # adding 0.0 would change nothing but a -0.0
+                            groups[g, _GU, i, j] += torque[l, i]
+    for g in range(groups.shape[0]):
+        rbd_kernels.forward_dynamics(models[g], groups[g, x], groups[g, v], groups[g, _GU], groups[g, a], dynamics[g])
 
 
 plant_accelerations = compile_kernel(plant_accelerations, inline="always")
 
 
-def _drive(stage_tau, tau_p, j, row, stage, live, u):
-    """u[l] = the actuator's torque at a stage of substep j plus tau_p's (row ``row`` of the lane's
-    block of tau_p stages), for every live lane."""
-    lanes, n = u.shape
+def _drive(stage_tau, tau_p, j, row, stage, live, groups):
+    """The drive's group slot = the actuator's torque at a stage of substep j plus tau_p's (row
+    ``row`` of the lane's block of tau_p stages), for every live lane."""
+    lanes, n = stage_tau.shape[0], stage_tau.shape[3]
     for l in range(lanes):
         if live[l] != 0.0:
+            g, k = l // WIDTH, l % WIDTH
             for i in range(n):
-                u[l, i] = stage_tau[l, j, stage, i] + tau_p[l, 1 + (row * 3 + stage) * n + i]
+                groups[g, _GDRIVE, i, k] = stage_tau[l, j, stage, i] + tau_p[l, 1 + (row * 3 + stage) * n + i]
 
 
 _drive = compile_kernel(_drive, inline="always")
 
 
-def _stages(q, dq, v_prev, a_prev, c, x_out, v_out, live):
-    """:func:`~exosmc.plant.integrators.rk4_stage` of every live lane (rows of the (lanes, n) arrays)."""
-    for l in range(q.shape[0]):
-        if live[l] != 0.0:
-            rk4_stage(q[l], dq[l], v_prev[l], a_prev[l], c, x_out[l], v_out[l])
+def _stages(groups, velocity, acceleration, c, x_out, v_out):
+    """:func:`~exosmc.plant.integrators.rk4_stage` of every group, over its lanes (group slots)."""
+    for g in range(groups.shape[0]):
+        rk4_stage(groups[g, _GQ], groups[g, _GDQ], groups[g, velocity], groups[g, acceleration], c, groups[g, x_out],
+                  groups[g, v_out])
 
 
 _stages = compile_kernel(_stages, inline="always")
@@ -116,24 +123,36 @@ def rk4_plant_step(models, parts, used, part_params, part_states, t, q, dq, stag
     stage_tau : (lanes, substeps, 3, n) N m, the actuator's torque at the start, middle and end of
     each substep (this step is substep j); tau_p : the plant step's state (lanes, S), whose row
     ``row`` of stage torques is this step's; h s; the rest as in :func:`plant_accelerations`.
+    The step runs over groups of lanes (:mod:`exosmc.simd`), each lane's arithmetic that of
+    :mod:`~exosmc.plant.integrators` on the lane alone; only live lanes' q, dq are written.
     """
-    vectors = work[0]
-    u, x, v2, v3, v4 = vectors[_U], vectors[_X], vectors[_V2], vectors[_V3], vectors[_V4]
-    a1, a2, a3, a4 = vectors[_A1], vectors[_A2], vectors[_A3], vectors[_A4]
+    groups = work[1]
+    lanes, n = q.shape
     half = 0.5 * h
-    _drive(stage_tau, tau_p, j, row, 0, live, u)
-    plant_accelerations(models, parts, used, part_params, part_states, t, q, dq, u, live, work, a1)
-    _stages(q, dq, dq, a1, half, x, v2, live)
-    _drive(stage_tau, tau_p, j, row, 1, live, u)
-    plant_accelerations(models, parts, used, part_params, part_states, t + half, x, v2, u, live, work, a2)
-    _stages(q, dq, v2, a2, half, x, v3, live)
-    plant_accelerations(models, parts, used, part_params, part_states, t + half, x, v3, u, live, work, a3)
-    _stages(q, dq, v3, a3, h, x, v4, live)
-    _drive(stage_tau, tau_p, j, row, 2, live, u)
-    plant_accelerations(models, parts, used, part_params, part_states, t + h, x, v4, u, live, work, a4)
-    for l in range(q.shape[0]):
+    for l in range(lanes):
+        g, k = l // WIDTH, l % WIDTH
+        for i in range(n):
+            groups[g, _GQ, i, k] = q[l, i]
+            groups[g, _GDQ, i, k] = dq[l, i]
+    _drive(stage_tau, tau_p, j, row, 0, live, groups)
+    plant_accelerations(models, parts, used, part_params, part_states, t, live, work, _GQ, _GDQ, _GA1)
+    _stages(groups, _GDQ, _GA1, half, _GX, _GV2)
+    _drive(stage_tau, tau_p, j, row, 1, live, groups)
+    plant_accelerations(models, parts, used, part_params, part_states, t + half, live, work, _GX, _GV2, _GA2)
+    _stages(groups, _GV2, _GA2, half, _GX, _GV3)
+    plant_accelerations(models, parts, used, part_params, part_states, t + half, live, work, _GX, _GV3, _GA3)
+    _stages(groups, _GV3, _GA3, h, _GX, _GV4)
+    _drive(stage_tau, tau_p, j, row, 2, live, groups)
+    plant_accelerations(models, parts, used, part_params, part_states, t + h, live, work, _GX, _GV4, _GA4)
+    for g in range(groups.shape[0]):
+        rk4_combine(groups[g, _GQ], groups[g, _GDQ], groups[g, _GV2], groups[g, _GV3], groups[g, _GV4], groups[g, _GA1],
+                    groups[g, _GA2], groups[g, _GA3], groups[g, _GA4], h, groups[g, _GQN], groups[g, _GDQN])
+    for l in range(lanes):
         if live[l] != 0.0:
-            rk4_combine(q[l], dq[l], v2[l], v3[l], v4[l], a1[l], a2[l], a3[l], a4[l], h, q[l], dq[l])
+            g, k = l // WIDTH, l % WIDTH
+            for i in range(n):
+                q[l, i] = groups[g, _GQN, i, k]
+                dq[l, i] = groups[g, _GDQN, i, k]
 
 
 rk4_plant_step = compile_kernel(rk4_plant_step)

@@ -1,5 +1,6 @@
-"""Runs side by side: the four-lane vector kernels equal the scalar ones bit for bit, and a run gives
-the same bits whatever its lane, the lane width, the batch it is in and the order of the batches."""
+"""Runs side by side: the vector kernels (the rigid body, the torque parts' lane forms, the
+selections) equal the scalar ones bit for bit, and a run gives the same bits whatever its lane, the
+lane width, the batch it is in and the order of the batches."""
 
 from __future__ import annotations
 
@@ -84,6 +85,114 @@ def test_lane_models_pads_a_group_with_the_last_model(robot):
     assert stacked.shape == (2, robot.n + 1, 26, WIDTH) and not stacked.flags.writeable
     for lane in range(2 * WIDTH):
         assert np.array_equal(stacked[lane // WIDTH, :, :, lane % WIDTH], models[min(lane, WIDTH)])
+
+
+#: Values that meet every branch of the parts and the selections: signed zeros, tiny and huge,
+#: infinite and NaN.
+_EDGES = np.array([0.0, -0.0, 1e-300, -1e-300, 0.5, -0.5, 2.0, -3.0, 40.0, -40.0, 1e300, -1e300, np.inf, -np.inf, np.nan])
+
+
+def _edgy(rng, shape):
+    values = rng.standard_normal(shape) * rng.choice([1e-3, 1.0, 30.0], shape)
+    spots = rng.random(shape) < 0.3
+    values[spots] = rng.choice(_EDGES, spots.sum())
+    return values
+
+
+def test_the_selections_over_lanes_equal_the_scalar_ones_bit_for_bit():
+    """where_positive and plus_nonzero on vectors: each lane the scalar branch's bits (NaN not > 0,
+    NaN != 0; a -0.0 kept where 0.0 is not added), compiled and interpreted."""
+    import numba
+
+    from exosmc.simd import get, plus_nonzero, put, where_positive
+
+    def combine(s, u, t, out):
+        for i in range(s.shape[0]):
+            put(out, i, where_positive(get(s, i), plus_nonzero(get(u, i), get(t, i)), get(t, i) - 1.0))
+
+    compiled = numba.njit(combine)
+    rng = np.random.default_rng(8)
+    s, u, t = (_edgy(rng, (40, WIDTH)) for _ in range(3))
+    t[::3] = 0.0
+    u[::5] = -0.0
+    lanes, interpreted = np.empty((40, WIDTH)), np.empty((40, WIDTH))
+    compiled(s, u, t, lanes)
+    combine(s, u, t, interpreted)
+    for j in range(WIDTH):
+        alone = np.empty(40)
+        compiled(*(np.ascontiguousarray(a[:, j]) for a in (s, u, t)), alone)
+        by_branch = [(u[i, j] + t[i, j] if t[i, j] != 0.0 else u[i, j]) if s[i, j] > 0.0 else t[i, j] - 1.0
+                     for i in range(40)]
+        assert alone.tobytes() == np.ascontiguousarray(lanes[:, j]).tobytes() == np.array(by_branch).tobytes()
+        assert alone.tobytes() == np.ascontiguousarray(interpreted[:, j]).tobytes()
+
+
+@pytest.mark.parametrize("kind", ["friction", "hard_stops"])
+def test_a_parts_lane_form_equals_its_kernel_on_each_lane_bit_for_bit(kind):
+    """The plant step runs friction and the end stops over groups of lanes from their lane tables
+    (the same source as their kernels): each lane's torque is the kernel's on that lane alone, at
+    signed zeros, inside and beyond the stops, at inf and NaN; the end stops are also the law of
+    their docstring written here with branches."""
+    from exosmc.plant.parts.friction import friction_lanes, friction_part
+    from exosmc.plant.parts.hard_stops import hard_stop_lanes, hard_stop_part
+    from exosmc.packing import pack
+
+    rng = np.random.default_rng(21)
+    n = 7
+    q, dq = _edgy(rng, (n, WIDTH)), _edgy(rng, (n, WIDTH))
+    if kind == "friction":
+        # smoothing velocities in (0, 1], as JointFriction allows
+        tables = [np.stack([rng.uniform(0, 2, n), rng.uniform(0, 3, n), rng.uniform(1e-3, 1, n)]) for _ in range(WIDTH)]
+    else:
+        tables = [np.stack([rng.uniform(-1, 0, n), rng.uniform(0, 1, n), rng.choice([0.0, 500.0], n),
+                            rng.choice([0.0, 2.0], n)]) for _ in range(WIDTH)]
+        q[:, 0] = [5.0, -5.0, 0.5, -0.5, 2.0, -2.0, 0.0]  # beyond both limits and inside, a lane of them
+    lane_table = np.zeros((4, n, WIDTH))
+    for j, table in enumerate(tables):
+        lane_table[:len(table), :, j] = table
+    out = np.full((n, WIDTH), np.nan)
+    if kind == "friction":
+        friction_lanes(lane_table, dq, out)
+    else:
+        hard_stop_lanes(lane_table, q, dq, out)
+    kernel = friction_part if kind == "friction" else hard_stop_part
+    for j, table in enumerate(tables):
+        alone = np.full(n, np.nan)
+        kernel(pack(table), np.zeros(1), 0.0, q[:, j].copy(), dq[:, j].copy(), alone)
+        assert alone.tobytes() == np.ascontiguousarray(out[:, j]).tobytes(), j
+        if kind == "hard_stops":
+            law = np.zeros(n)
+            for i in range(n):  # in Python floats
+                lower, upper, stiffness, damping = (float(v) for v in table[:, i])
+                qi, dqi = float(q[i, j]), float(dq[i, j])
+                if stiffness > 0.0:
+                    if qi - upper > 0.0:
+                        push = stiffness * (qi - upper) + damping * dqi
+                        law[i] = -push if push > 0.0 else 0.0
+                    elif lower - qi > 0.0:
+                        push = stiffness * (lower - qi) - damping * dqi
+                        law[i] = push if push > 0.0 else 0.0
+            assert law.tobytes() == alone.tobytes(), j
+
+
+def test_the_plant_steps_work_holds_the_lane_tables_of_the_parts_with_a_lane_form(robot):
+    """A device plant's friction and end stops run in their lane form, their lane tables the lanes'
+    own (a group's unused lanes repeating the last lane's); a part of your own runs lane by lane."""
+    from exosmc.packing import unpack
+    from exosmc.plant.slots import no_torque
+
+    plants = [exosmc.make_plant(robot, "device", rng=seed) for seed in range(WIDTH + 1)]
+    parts = [p.kernel().parts for p in plants]
+    kernels = [kernel for kernel, _, _ in parts[0]] + [no_torque]
+    params = [[lane[p][1] for lane in parts] for p in range(len(parts[0]))] + [[np.zeros(1)] * len(plants)]
+    _, _, _, tables, forms = plant_kernels.workspace(len(plants), robot.n, kernels, params)
+    assert list(forms[:3]) == [plant_kernels.LANE_FORMS[k][0] if k in plant_kernels.LANE_FORMS else 0 for k in kernels]
+    assert forms[2] == 0 and sorted(forms[:2]) == [1, 2]
+    for p in range(2):
+        rows = plant_kernels.LANE_FORMS[kernels[p]][1]
+        for lane in range(2 * WIDTH):
+            own = unpack(params[p][min(lane, len(plants) - 1)])[0]
+            assert np.array_equal(tables[p, lane // WIDTH, :rows, :, lane % WIDTH], own)
 
 
 def _population(scenario: str, controller: str, runs: int, seed: int = 2023):

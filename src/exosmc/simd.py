@@ -2,13 +2,14 @@
 one run and several runs side by side.
 
 A kernel written with the accessors below (:func:`get`, :func:`get2`, :func:`put`) and the math
-helpers (:func:`cosine`, :func:`sine`, :func:`inverse_root`) compiles, for plain arrays, to the
+helpers (:func:`cosine`, :func:`sine`, :func:`hyperbolic_tangent`, :func:`inverse_root`, and the
+selections :func:`where_positive`, :func:`plus_nonzero`) compiles, for plain arrays, to the
 scalar code it would be with ``a[i]``; given *lane arrays*, with one more trailing axis of
 :data:`WIDTH` (a (rows, W) array for a vector, (rows, cols, W) for a table), every value it
 computes is a :data:`float64xW`, one run per lane, and every ``+ - * /`` a vector instruction on
 W doubles. IEEE arithmetic is exact per lane, so lane i of the vector code gives the same bits
 as the scalar code on lane i's data (no fused multiply-add: Numba does not contract without
-fastmath). Sines and cosines are taken lane by lane with the scalar function.
+fastmath). Sines, cosines and hyperbolic tangents are taken lane by lane with the scalar function.
 
 The width is the CPU's: 8 where it has AVX-512 (one register of eight doubles; 10 % less time
 in the rigid body than two of four on a Zen 5), 4 elsewhere (AVX). Which lanes share a vector
@@ -16,7 +17,7 @@ changes no lane's bits.
 
 A Python float or int meets a vector as W copies of itself (``0.0`` starts a sum of vectors);
 comparisons and branches on vectors are not defined: a kernel branches on scalars only (loop
-bounds, flags) and selects per lane with a helper such as :func:`inverse_root`.
+bounds, flags) and selects per lane with :func:`where_positive` or :func:`plus_nonzero`.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from __future__ import annotations
 import math
 import operator
 
+import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
@@ -216,6 +218,28 @@ def inverse_root(s):
     return 1.0 / math.sqrt(s) if s > 0.0 else math.nan
 
 
+def hyperbolic_tangent(x):
+    """tanh(x), lane by lane for a vector."""
+    return math.tanh(x)
+
+
+def where_positive(s, value, otherwise):
+    """``value`` where s > 0, else ``otherwise`` (per lane for vectors; NaN is not > 0): a branch
+    a kernel can take on vectors. Interpreted, a lane array's row (a NumPy array) is taken
+    element by element."""
+    if np.ndim(s):
+        return np.where(s > 0.0, value, otherwise)
+    return value if s > 0.0 else otherwise
+
+
+def plus_nonzero(u, t):
+    """u + t where t != 0, else u (per lane): adding 0.0 would change nothing but a -0.0 of u.
+    Interpreted, a lane array's row is taken element by element."""
+    if np.ndim(t):
+        return np.where(t != 0.0, u + t, u)
+    return u + t if t != 0.0 else u
+
+
 @overload(get, inline="always")
 def _get(a, i):
     if _lanes(a, 1):
@@ -259,6 +283,47 @@ def _lane_by_lane(function):
 
 overload(cosine)(_lane_by_lane(math.cos))
 overload(sine)(_lane_by_lane(math.sin))
+overload(hyperbolic_tangent)(_lane_by_lane(math.tanh))
+
+
+@intrinsic
+def _select(typingctx, s, value, otherwise, nonzero):
+    """Per lane: ``value`` where s > 0 (``nonzero`` False) or s != 0 (True, NaN included), else
+    ``otherwise``; value and otherwise vectors or floats."""
+    if not isinstance(nonzero, types.BooleanLiteral):
+        return None
+
+    def codegen(context, builder, sig, args):
+        first = context.cast(builder, args[1], sig.args[1], float64xW)
+        other = context.cast(builder, args[2], sig.args[2], float64xW)
+        zero = ir.Constant(_VECTOR, [0.0] * WIDTH)
+        if nonzero.literal_value:
+            mask = builder.fcmp_unordered("!=", args[0], zero)
+        else:
+            mask = builder.fcmp_ordered(">", args[0], zero)
+        return builder.select(mask, first, other)
+
+    return signature(float64xW, s, value, otherwise, nonzero), codegen
+
+
+def _vector_or_number(*args) -> bool:
+    return float64xW in args and all(_is_operand(a) for a in args)
+
+
+@overload(where_positive)
+def _where_positive(s, value, otherwise):
+    if s == float64xW and _vector_or_number(s, value, otherwise):
+        return lambda s, value, otherwise: _select(s, value, otherwise, False)
+    if isinstance(s, (types.Float, types.Integer)):
+        return lambda s, value, otherwise: value if s > 0.0 else otherwise
+
+
+@overload(plus_nonzero)
+def _plus_nonzero(u, t):
+    if t == float64xW and _vector_or_number(u, t):
+        return lambda u, t: _select(t, u + t, u, True)
+    if isinstance(t, (types.Float, types.Integer)) and isinstance(u, (types.Float, types.Integer)):
+        return lambda u, t: u + t if t != 0.0 else u
 
 
 @overload(inverse_root)
@@ -268,4 +333,5 @@ def _inverse_root(s):
     return lambda s: 1.0 / math.sqrt(s) if s > 0.0 else math.nan
 
 
-__all__ = ["WIDTH", "cosine", "float64xW", "get", "get2", "inverse_root", "lane", "put", "sine"]
+__all__ = ["WIDTH", "cosine", "float64xW", "get", "get2", "hyperbolic_tangent", "inverse_root", "lane", "plus_nonzero",
+           "put", "sine", "where_positive"]

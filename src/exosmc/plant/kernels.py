@@ -17,30 +17,58 @@ import numpy as np
 
 from exosmc.jit import compile_kernel
 from exosmc.model import rbd_kernels
-from exosmc.packing import pack, row, table
+from exosmc.packing import pack, row, table, unpack
 from exosmc.plant.integrators import rk4_combine, rk4_stage
+from exosmc.plant.parts.friction import friction_lanes, friction_part
+from exosmc.plant.parts.hard_stops import hard_stop_lanes, hard_stop_part
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_block
-from exosmc.plant.slots import PLANT_STEP_SIGNATURE
-from exosmc.simd import WIDTH, get, put
+from exosmc.plant.slots import PLANT_STEP_SIGNATURE, TORQUE_PARTS
+from exosmc.simd import WIDTH, get, plus_nonzero, put
 
 #: n-vectors of scratch per lane the plant step uses: a stage's x and v, and a part's torque.
 STEP_VECTORS = 3
 _X, _V, _TORQUE = range(STEP_VECTORS)
 #: Slots of a group's (n, W) arrays in the plant step's scratch (G, GROUP_SLOTS, n, W): the
 #: substep's start q, dq; the stage state x, v2, v3, v4; the drive's torque (actuator plus tau_p)
-#: and the rigid body's (the drive plus the torque parts); the accelerations a1 .. a4; the result.
-GROUP_SLOTS = 14
-(_GQ, _GDQ, _GX, _GV2, _GV3, _GV4, _GDRIVE, _GU, _GA1, _GA2, _GA3, _GA4, _GQN, _GDQN) = range(GROUP_SLOTS)
+#: and the rigid body's (the drive plus the torque parts); a part's torque over lanes; the
+#: accelerations a1 .. a4; the result.
+GROUP_SLOTS = 15
+(_GQ, _GDQ, _GX, _GV2, _GV3, _GV4, _GDRIVE, _GU, _GT, _GA1, _GA2, _GA3, _GA4, _GQN, _GDQN) = range(GROUP_SLOTS)
 
 
-def workspace(lanes: int, n: int) -> tuple:
+#: The torque parts the plant step runs over groups of lanes (their lane form, from the source of
+#: their kernel), by kernel: the form's code in ``forms`` and the rows of its table.
+LANE_FORMS = {friction_part: (1, 3), hard_stop_part: (2, 4)}
+#: Rows of a part's lane table (the most a lane form takes).
+TABLE_ROWS = 4
+
+
+def workspace(lanes: int, n: int, parts=(), params=()) -> tuple:
     """The plant step's scratch for ``lanes`` lanes of n joints: (vectors (STEP_VECTORS, lanes, n),
     groups (G, GROUP_SLOTS, n, W): the Runge-Kutta step of each group of W =
-    :data:`~exosmc.simd.WIDTH` lanes, the rigid-body kernels' scratch (G, S, W)), with
-    G = ceil(lanes / W)."""
+    :data:`~exosmc.simd.WIDTH` lanes, the rigid-body kernels' scratch (G, S, W), tables
+    (TORQUE_PARTS, G, TABLE_ROWS, n, W): the lane table of each part with a lane form, forms
+    (TORQUE_PARTS,) int64: 0 for a part run lane by lane, else its lane form's code
+    (:data:`LANE_FORMS`)), with G = ceil(lanes / W).
+
+    parts : the kernels of the torque parts in use; params : per part, every lane's packed
+    parameters (the table of a part with a lane form is its first; a group's unused lanes repeat
+    the last lane's)."""
     groups = -(-lanes // WIDTH)
+    places = max(TORQUE_PARTS, len(parts))  # more parts than the compiled loop's places: interpreted
+    tables = np.zeros((places, groups, TABLE_ROWS, n, WIDTH))
+    forms = np.zeros(places, dtype=np.int64)
+    for p, (kernel, each) in enumerate(zip(parts, params)):
+        form = LANE_FORMS.get(kernel)
+        if form is None:
+            continue
+        forms[p] = form[0]
+        rows = [unpack(packed)[0] for packed in each]
+        rows += [rows[-1]] * (groups * WIDTH - len(rows))
+        for l, table_ in enumerate(rows):
+            tables[p, l // WIDTH, :form[1], :, l % WIDTH] = table_
     return (np.zeros((STEP_VECTORS, lanes, n)), np.zeros((groups, GROUP_SLOTS, n, WIDTH)),
-            np.zeros((groups, rbd_kernels.workspace_size(n), WIDTH)))
+            np.zeros((groups, rbd_kernels.workspace_size(n), WIDTH)), tables, forms)
 
 
 def lane_models(models: list) -> np.ndarray:
@@ -57,35 +85,45 @@ def lane_models(models: list) -> np.ndarray:
 def plant_accelerations(models, parts, used, part_params, part_states, t, live, work, x, v, a):
     """Per lane: ddq of D(q) ddq + C(q, dq) dq + G(q) = u + sum of the torque parts, at the stage
     state in group slots ``x``, ``v`` (rad, rad/s), written into group slot ``a`` (rad/s^2); u is
-    the drive's torque in its group slot (the actuator's plus tau_p, N m). Lanes not ``live`` are
-    not asked of their parts (their accelerations are computed and not used).
+    the drive's torque in its group slot (the actuator's plus tau_p, N m).
 
     models : (G, n + 1, 26, W) the true rigid bodies over lanes (:func:`lane_models`); parts, the
     first ``used`` of which are called, part_params, part_states: the torque parts' kernels (:data:`~exosmc.plant.slots.TORQUE_PART_SIGNATURE`)
     and, per part, every lane's parameters and state (:func:`~exosmc.packing.lane_rows`); t s;
-    live (lanes,) 1.0 for a lane that goes on; work: the :func:`workspace`. The rigid body is one
-    kernel (:func:`exosmc.model.rbd_kernels.forward_dynamics`) over every group of WIDTH lanes,
-    each lane's bits those of the kernel on that lane alone.
+    live (lanes,) 1.0 for a lane that goes on; work: the :func:`workspace`. A part with a lane
+    form (friction, the end stops) runs over every group at once from its lane table, the others
+    lane by lane, live lanes only (a lane not live gets accelerations that are not used). The
+    rigid body is one kernel (:func:`exosmc.model.rbd_kernels.forward_dynamics`) over every group
+    of WIDTH lanes; each lane's bits are those of the kernels on that lane alone.
     """
-    vectors, groups, dynamics = work
+    vectors, groups, dynamics, tables, forms = work
     lanes, n = vectors.shape[1], vectors.shape[2]
     for g in range(groups.shape[0]):
         drive, u = groups[g, _GDRIVE], groups[g, _GU]
         for i in range(n):
             put(u, i, get(drive, i))
-    if used > 0:
-        xs, vs, torque = vectors[_X], vectors[_V], vectors[_TORQUE]
+    xs, vs, torque = vectors[_X], vectors[_V], vectors[_TORQUE]
+    for p in range(used):
+        form = forms[p]
+        if form != 0:
+            for g in range(groups.shape[0]):
+                out, u = groups[g, _GT], groups[g, _GU]
+                if form == 1:
+                    friction_lanes(tables[p, g], groups[g, v], out)
+                else:
+                    hard_stop_lanes(tables[p, g], groups[g, x], groups[g, v], out)
+                for i in range(n):
+                    put(u, i, plus_nonzero(get(u, i), get(out, i)))
+            continue
         for l in range(lanes):
             if live[l] != 0.0:
                 g, j = l // WIDTH, l % WIDTH
-                for i in range(n):  # the lane's stage state as the parts take it, (n,) each
+                for i in range(n):  # the lane's stage state as the part takes it, (n,) each
                     xs[l, i] = groups[g, x, i, j]
                     vs[l, i] = groups[g, v, i, j]
-                for p in range(used):
-                    parts[p](row(part_params[p], l), row(part_states[p], l), t, xs[l], vs[l], torque[l])
-                    for i in range(n):
-                        if torque[l, i] != 0.0:  # adding 0.0 would change nothing but a -0.0
-                            groups[g, _GU, i, j] += torque[l, i]
+                parts[p](row(part_params[p], l), row(part_states[p], l), t, xs[l], vs[l], torque[l])
+                for i in range(n):
+                    groups[g, _GU, i, j] = plus_nonzero(groups[g, _GU, i, j], torque[l, i])
     for g in range(groups.shape[0]):
         rbd_kernels.forward_dynamics(models[g], groups[g, x], groups[g, v], groups[g, _GU], groups[g, a], dynamics[g])
 

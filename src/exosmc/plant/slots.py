@@ -11,9 +11,11 @@ A torque part with a kernel (friction, the end stops, one of your own) is a func
         q, dq   (n,) rad, rad/s, the stage's state
         out     (n,) N m, written: the joint torque the part adds (friction: minus its torque)
 
-The plant step (:func:`exosmc.plant.kernels.plant_step`) calls every part at every stage; a plant
-has at most :data:`TORQUE_PARTS` of them with kernels (the rest of the tuple is
-:func:`no_torque`), so one compiled loop serves every plant.
+The plant step (:func:`exosmc.plant.kernels.plant_step`) calls every part at every stage, lane
+by lane; the built-in friction and end stops run instead in their lane form, from the same source,
+over groups of lanes (:data:`exosmc.plant.kernels.LANE_FORMS`). A plant has at most
+:data:`TORQUE_PARTS` parts with kernels (the rest of the tuple is :func:`no_torque`), so one
+compiled loop serves every plant.
 """
 
 from __future__ import annotations
@@ -40,7 +42,8 @@ PART_KERNELS = types.UniTuple(TORQUE_PART, TORQUE_PARTS)
 PART_ARRAYS = types.UniTuple(LANE_INPUTS, TORQUE_PARTS)
 PART_STATES = types.UniTuple(LANE_STATES, TORQUE_PARTS)
 #: The plant step's scratch (:func:`exosmc.plant.kernels.workspace`).
-STEP_WORK = types.Tuple([float64[:, :, ::1], float64[:, :, :, ::1], float64[:, :, ::1]])
+STEP_WORK = types.Tuple([float64[:, :, ::1], float64[:, :, :, ::1], float64[:, :, ::1], float64[:, :, :, :, ::1],
+                         int64[::1]])
 
 #: plant_step(models, parts, used, part_params, part_states, tau_p, state, k, times, q, dq, stage_tau, live, work),
 #: every lane at once: models (G, n + 1, 26, W); used: the parts called (the first of the tuple); tau_p lane rows; state, q, dq (lanes, .); stage_tau

@@ -285,7 +285,8 @@ class Lanes:
         column = list(zip(*(a.states for a in assemblies)))
         self.states = (_stacked(column[0]), _stacked(column[1]), _stacked(column[2]), _stacked(column[3]),
                        *(lane_rows(c) for c in column[4:9]), _stacked(column[9]),
-                       tuple(lane_rows(c) for c in zip(*column[10])), plant_kernels.workspace(count, n),
+                       tuple(lane_rows(c) for c in zip(*column[10])),
+                       plant_kernels.workspace(count, n, first.slots[6][:self.params[10][0]], parts),
                        tuple(lane_rows(c) for c in zip(*column[12])), _stacked(column[13]))
         signals = first.states[1].shape[0]
         kept = 0 if lean_record else m  # the samples of the records other than q and tau

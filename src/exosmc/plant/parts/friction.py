@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 from typing import ClassVar
 
 import numpy as np
@@ -13,26 +12,38 @@ from exosmc.packing import pack, table
 from exosmc.plant.contract import PAPER_PLANT, paper_sized, register_part
 from exosmc.plant.slots import TORQUE_PART_SIGNATURE
 from exosmc.schema import check_length, validate_options, option
+from exosmc.simd import get, get2, hyperbolic_tangent, put
 
 
 def friction_torque(friction, dq, out):
     """tau_f = viscous dq + coulomb tanh(dq / smoothing_velocity), (n,) N m, written into ``out``.
 
     ``friction`` is the (3, n) table of :meth:`JointFriction.table`: rows viscous N m s/rad, coulomb
-    N m, smoothing_velocity rad/s; dq (n,) rad/s."""
+    N m, smoothing_velocity rad/s; dq (n,) rad/s. Or, for W runs side by side (:mod:`exosmc.simd`),
+    the lane table (3, n, W) and lane arrays (n, W): each lane the same arithmetic."""
     for i in range(dq.shape[0]):
-        out[i] = friction[0, i] * dq[i] + friction[1, i] * math.tanh(dq[i] / friction[2, i])
+        v = get(dq, i)
+        put(out, i, get2(friction, 0, i) * v + get2(friction, 1, i) * hyperbolic_tangent(v / get2(friction, 2, i)))
 
 
 friction_torque = compile_kernel(friction_torque, inline="always")
 
 
+def friction_lanes(friction, dq, out):
+    """-tau_f(dq), the torque the part adds: ``friction`` the (3, n) table or its lane table (3, n, W)
+    (:func:`friction_torque`). The body of the part's kernel, and the plant step's lane form of it."""
+    friction_torque(friction, dq, out)
+    for i in range(dq.shape[0]):
+        put(out, i, -get(out, i))
+
+
+friction_lanes = compile_kernel(friction_lanes, inline="always")
+
+
 def friction_part(params, state, t, q, dq, out):
     """The torque-part kernel (:data:`~exosmc.plant.slots.TORQUE_PART_SIGNATURE`): -tau_f(dq), with
     ``params`` the packed table of :meth:`JointFriction.table`."""
-    friction_torque(table(params, 0), dq, out)
-    for i in range(out.shape[0]):
-        out[i] = -out[i]
+    friction_lanes(table(params, 0), dq, out)
 
 
 friction_part = compile_kernel(friction_part, TORQUE_PART_SIGNATURE)

@@ -36,29 +36,39 @@ from exosmc.packing import pack, table
 from exosmc.plant.contract import register_part
 from exosmc.plant.slots import TORQUE_PART_SIGNATURE
 from exosmc.schema import check_length, option, validate_options
+from exosmc.simd import get, get2, put, where_positive
 
 
 def hard_stop_torque(stops, q, dq, out):
     """The end stops' torque at q (n,) rad, dq (n,) rad/s, written into ``out`` (n,) N m.
 
     ``stops`` is the (4, n) table of :meth:`JointHardStops.table`: rows lower rad, upper rad,
-    stiffness N m/rad, damping N m s/rad (stiffness 0: no stop)."""
+    stiffness N m/rad, damping N m s/rad (stiffness 0: no stop). Or, for W runs side by side
+    (:mod:`exosmc.simd`), the lane table (4, n, W) and lane arrays (n, W): each lane the same
+    arithmetic. Both pushes are computed and the one that applies is selected (a stop pushes only
+    when penetrated, stiffness > 0, and never pulls)."""
     for i in range(q.shape[0]):
-        stiffness, damping = stops[2, i], stops[3, i]
-        value = 0.0
-        if stiffness > 0.0:
-            above = q[i] - stops[1, i]
-            below = stops[0, i] - q[i]
-            if above > 0.0:
-                push = stiffness * above + damping * dq[i]
-                value = -push if push > 0.0 else 0.0
-            elif below > 0.0:
-                push = stiffness * below - damping * dq[i]
-                value = push if push > 0.0 else 0.0
-        out[i] = value
+        stiffness, damping = get2(stops, 2, i), get2(stops, 3, i)
+        qi, dqi = get(q, i), get(dq, i)
+        above = qi - get2(stops, 1, i)
+        below = get2(stops, 0, i) - qi
+        push_down = stiffness * above + damping * dqi  # beyond the upper limit, pushed back down
+        push_up = stiffness * below - damping * dqi
+        value = where_positive(below, where_positive(push_up, push_up, 0.0), 0.0)
+        value = where_positive(above, where_positive(push_down, -push_down, 0.0), value)
+        put(out, i, where_positive(stiffness, value, 0.0))
 
 
 hard_stop_torque = compile_kernel(hard_stop_torque, inline="always")
+
+
+def hard_stop_lanes(stops, q, dq, out):
+    """The end stops' torque (:func:`hard_stop_torque`) as the plant step's lane form of the part:
+    ``stops`` the lane table (4, n, W), q, dq, out (n, W)."""
+    hard_stop_torque(stops, q, dq, out)
+
+
+hard_stop_lanes = compile_kernel(hard_stop_lanes, inline="always")
 
 
 def hard_stop_part(params, state, t, q, dq, out):

@@ -85,19 +85,30 @@ def perturbation_block(amplitude, omega, phase, step_time, step_amplitude, scale
     # summed over the components in their order: row g * groups + i // WIDTH, lane i % WIDTH
     points = 2 * count * substeps + 1
     waves = np.empty((points * groups, WIDTH))
-    for g in range(points):
+    for group in range(groups):  # the grid's first point: the sinusoids at t_first
+        total = 0.0
+        for c in range(components):
+            total = total + get(y_sin, c * groups + group)
+        put(waves, group, total)
+    # then two points at a time, each component on by half a step twice: two sums in flight at
+    # once (each still over the components in their order), where one would wait on the last add
+    for g in range(1, points, 2):
+        pair = g + 1 < points
         for group in range(groups):
-            total = 0.0
+            one, two = 0.0, 0.0
             for c in range(components):
                 r = c * groups + group
-                ys = get(y_sin, r)
-                if g > 0:  # on by half a step
-                    yc, ts, tc = get(y_cos, r), get(turn_sin, r), get(turn_cos, r)
+                ys, yc, ts, tc = get(y_sin, r), get(y_cos, r), get(turn_sin, r), get(turn_cos, r)
+                ys, yc = ys * tc + yc * ts, yc * tc - ys * ts
+                one = one + ys
+                if pair:
                     ys, yc = ys * tc + yc * ts, yc * tc - ys * ts
-                    put(y_sin, r, ys)
-                    put(y_cos, r, yc)
-                total = total + ys
-            put(waves, g * groups + group, total)
+                    two = two + ys
+                put(y_sin, r, ys)
+                put(y_cos, r, yc)
+            put(waves, g * groups + group, one)
+            if pair:
+                put(waves, (g + 1) * groups + group, two)
     stepped = step_time.shape[0] > 0
     for k in range(count):
         for j in range(substeps):

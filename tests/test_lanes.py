@@ -186,8 +186,9 @@ def test_the_plant_steps_work_holds_the_lane_tables_of_the_parts_with_a_lane_for
     kernels = [kernel for kernel, _, _ in parts[0]] + [no_torque]
     params = [[lane[p][1] for lane in parts] for p in range(len(parts[0]))] + [[np.zeros(1)] * len(plants)]
     _, _, _, tables, forms = plant_kernels.workspace(len(plants), robot.n, kernels, params)
-    assert list(forms[:3]) == [plant_kernels.LANE_FORMS[k][0] if k in plant_kernels.LANE_FORMS else 0 for k in kernels]
-    assert forms[2] == 0 and sorted(forms[:2]) == [1, 2]
+    assert list(forms[:3]) == [plant_kernels.LANE_FORMS.get(k, (plant_kernels.BY_LANE,))[0] for k in kernels]
+    assert forms[2] == plant_kernels.BY_LANE
+    assert sorted(forms[:2]) == sorted([plant_kernels.FRICTION_FORM, plant_kernels.HARD_STOP_FORM])
     for p in range(2):
         rows = plant_kernels.LANE_FORMS[kernels[p]][1]
         for lane in range(2 * WIDTH):

@@ -36,9 +36,12 @@ GROUP_SLOTS = 15
 (_GQ, _GDQ, _GX, _GV2, _GV3, _GV4, _GDRIVE, _GU, _GT, _GA1, _GA2, _GA3, _GA4, _GQN, _GDQN) = range(GROUP_SLOTS)
 
 
-#: The torque parts the plant step runs over groups of lanes (their lane form, from the source of
-#: their kernel), by kernel: the form's code in ``forms`` and the rows of its table.
-LANE_FORMS = {friction_part: (1, 3), hard_stop_part: (2, 4)}
+#: Codes of a torque part's form in the plant step's ``forms``: lane by lane (its kernel on each live
+#: lane), or the lane form of the friction or of the end stops (from the source of their kernels).
+BY_LANE, FRICTION_FORM, HARD_STOP_FORM = 0, 1, 2
+#: The torque parts the plant step runs over groups of lanes, by kernel: their form's code and the
+#: rows of their table.
+LANE_FORMS = {friction_part: (FRICTION_FORM, 3), hard_stop_part: (HARD_STOP_FORM, 4)}
 #: Rows of a part's lane table (the most a lane form takes).
 TABLE_ROWS = 4
 
@@ -48,7 +51,7 @@ def workspace(lanes: int, n: int, parts=(), params=()) -> tuple:
     groups (G, GROUP_SLOTS, n, W): the Runge-Kutta step of each group of W =
     :data:`~exosmc.simd.WIDTH` lanes, the rigid-body kernels' scratch (G, S, W), tables
     (TORQUE_PARTS, G, TABLE_ROWS, n, W): the lane table of each part with a lane form, forms
-    (TORQUE_PARTS,) int64: 0 for a part run lane by lane, else its lane form's code
+    (TORQUE_PARTS,) int64: :data:`BY_LANE` for a part run lane by lane, else its lane form's code
     (:data:`LANE_FORMS`)), with G = ceil(lanes / W).
 
     parts : the kernels of the torque parts in use; params : per part, every lane's packed
@@ -57,7 +60,7 @@ def workspace(lanes: int, n: int, parts=(), params=()) -> tuple:
     groups = -(-lanes // WIDTH)
     places = max(TORQUE_PARTS, len(parts))  # more parts than the compiled loop's places: interpreted
     tables = np.zeros((places, groups, TABLE_ROWS, n, WIDTH))
-    forms = np.zeros(places, dtype=np.int64)
+    forms = np.full(places, BY_LANE, dtype=np.int64)
     for p, (kernel, each) in enumerate(zip(parts, params)):
         form = LANE_FORMS.get(kernel)
         if form is None:
@@ -105,10 +108,10 @@ def plant_accelerations(models, parts, used, part_params, part_states, t, live, 
     xs, vs, torque = vectors[_X], vectors[_V], vectors[_TORQUE]
     for p in range(used):
         form = forms[p]
-        if form != 0:
+        if form != BY_LANE:
             for g in range(groups.shape[0]):
                 out, u = groups[g, _GT], groups[g, _GU]
-                if form == 1:
+                if form == FRICTION_FORM:
                     friction_lanes(tables[p, g], groups[g, v], out)
                 else:
                     hard_stop_lanes(tables[p, g], groups[g, x], groups[g, v], out)

@@ -134,7 +134,7 @@ def test_a_parts_lane_form_equals_its_kernel_on_each_lane_bit_for_bit(kind):
     signed zeros, inside and beyond the stops, at inf and NaN; the end stops are also the law of
     their docstring written here with branches."""
     from exosmc.plant.parts.friction import friction_lanes, friction_part
-    from exosmc.plant.parts.hard_stops import hard_stop_lanes, hard_stop_part
+    from exosmc.plant.parts.hard_stops import hard_stop_part, hard_stop_torque
     from exosmc.packing import pack
 
     rng = np.random.default_rng(21)
@@ -154,7 +154,7 @@ def test_a_parts_lane_form_equals_its_kernel_on_each_lane_bit_for_bit(kind):
     if kind == "friction":
         friction_lanes(lane_table, dq, out)
     else:
-        hard_stop_lanes(lane_table, q, dq, out)
+        hard_stop_torque(lane_table, q, dq, out)
     kernel = friction_part if kind == "friction" else hard_stop_part
     for j, table in enumerate(tables):
         alone = np.full(n, np.nan)

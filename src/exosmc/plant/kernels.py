@@ -20,7 +20,7 @@ from exosmc.model import rbd_kernels
 from exosmc.packing import pack, row, table, unpack
 from exosmc.plant.integrators import rk4_combine, rk4_stage
 from exosmc.plant.parts.friction import friction_lanes, friction_part
-from exosmc.plant.parts.hard_stops import hard_stop_lanes, hard_stop_part
+from exosmc.plant.parts.hard_stops import hard_stop_part, hard_stop_torque
 from exosmc.plant.parts.perturbation import BLOCK, perturbation_block
 from exosmc.plant.slots import PLANT_STEP_SIGNATURE, TORQUE_PARTS
 from exosmc.simd import WIDTH, get, plus_nonzero, put
@@ -31,9 +31,10 @@ _X, _V, _TORQUE = range(STEP_VECTORS)
 #: Slots of a group's (n, W) arrays in the plant step's scratch (G, GROUP_SLOTS, n, W): the
 #: substep's start q, dq; the stage state x, v2, v3, v4; the drive's torque (actuator plus tau_p)
 #: and the rigid body's (the drive plus the torque parts); a part's torque over lanes; the
-#: accelerations a1 .. a4; the result.
-GROUP_SLOTS = 15
-(_GQ, _GDQ, _GX, _GV2, _GV3, _GV4, _GDRIVE, _GU, _GT, _GA1, _GA2, _GA3, _GA4, _GQN, _GDQN) = range(GROUP_SLOTS)
+#: accelerations a1 .. a4. q, dq are gathered from the lanes once a sample and carried through its
+#: substeps in place.
+GROUP_SLOTS = 13
+(_GQ, _GDQ, _GX, _GV2, _GV3, _GV4, _GDRIVE, _GU, _GT, _GA1, _GA2, _GA3, _GA4) = range(GROUP_SLOTS)
 
 
 #: Codes of a torque part's form in the plant step's ``forms``: lane by lane (its kernel on each live
@@ -101,10 +102,12 @@ def plant_accelerations(models, parts, used, part_params, part_states, t, live, 
     """
     vectors, groups, dynamics, tables, forms = work
     lanes, n = vectors.shape[1], vectors.shape[2]
-    for g in range(groups.shape[0]):
-        drive, u = groups[g, _GDRIVE], groups[g, _GU]
-        for i in range(n):
-            put(u, i, get(drive, i))
+    torque_in = _GDRIVE if used == 0 else _GU  # without parts the rigid body takes the drive's torque as it is
+    if used > 0:
+        for g in range(groups.shape[0]):
+            drive, u = groups[g, _GDRIVE], groups[g, _GU]
+            for i in range(n):
+                put(u, i, get(drive, i))
     xs, vs, torque = vectors[_X], vectors[_V], vectors[_TORQUE]
     for p in range(used):
         form = forms[p]
@@ -114,7 +117,7 @@ def plant_accelerations(models, parts, used, part_params, part_states, t, live, 
                 if form == FRICTION_FORM:
                     friction_lanes(tables[p, g], groups[g, v], out)
                 else:
-                    hard_stop_lanes(tables[p, g], groups[g, x], groups[g, v], out)
+                    hard_stop_torque(tables[p, g], groups[g, x], groups[g, v], out)
                 for i in range(n):
                     put(u, i, plus_nonzero(get(u, i), get(out, i)))
             continue
@@ -128,7 +131,8 @@ def plant_accelerations(models, parts, used, part_params, part_states, t, live, 
                 for i in range(n):
                     groups[g, _GU, i, j] = plus_nonzero(groups[g, _GU, i, j], torque[l, i])
     for g in range(groups.shape[0]):
-        rbd_kernels.forward_dynamics(models[g], groups[g, x], groups[g, v], groups[g, _GU], groups[g, a], dynamics[g])
+        rbd_kernels.forward_dynamics(models[g], groups[g, x], groups[g, v], groups[g, torque_in], groups[g, a],
+                                     dynamics[g])
 
 
 plant_accelerations = compile_kernel(plant_accelerations, inline="always")
@@ -158,23 +162,17 @@ def _stages(groups, velocity, acceleration, c, x_out, v_out):
 _stages = compile_kernel(_stages, inline="always")
 
 
-def rk4_plant_step(models, parts, used, part_params, part_states, t, q, dq, stage_tau, j, tau_p, row, h, live, work):
-    """One Runge-Kutta step of every live lane from t s, in place on q, dq (lanes, n).
+def rk4_plant_step(models, parts, used, part_params, part_states, t, stage_tau, j, tau_p, row, h, live, work):
+    """One Runge-Kutta step of every group of lanes from t s, in place on the groups' q, dq slots
+    (:func:`plant_step` gathers them from the lanes and writes the live lanes' back).
 
     stage_tau : (lanes, substeps, 3, n) N m, the actuator's torque at the start, middle and end of
     each substep (this step is substep j); tau_p : the plant step's state (lanes, S), whose row
     ``row`` of stage torques is this step's; h s; the rest as in :func:`plant_accelerations`.
-    The step runs over groups of lanes (:mod:`exosmc.simd`), each lane's arithmetic that of
-    :mod:`~exosmc.plant.integrators` on the lane alone; only live lanes' q, dq are written.
+    Each lane's arithmetic is that of :mod:`~exosmc.plant.integrators` on the lane alone.
     """
     groups = work[1]
-    lanes, n = q.shape
     half = 0.5 * h
-    for l in range(lanes):
-        g, k = l // WIDTH, l % WIDTH
-        for i in range(n):
-            groups[g, _GQ, i, k] = q[l, i]
-            groups[g, _GDQ, i, k] = dq[l, i]
     _drive(stage_tau, tau_p, j, row, 0, live, groups)
     plant_accelerations(models, parts, used, part_params, part_states, t, live, work, _GQ, _GDQ, _GA1)
     _stages(groups, _GDQ, _GA1, half, _GX, _GV2)
@@ -187,13 +185,7 @@ def rk4_plant_step(models, parts, used, part_params, part_states, t, q, dq, stag
     plant_accelerations(models, parts, used, part_params, part_states, t + h, live, work, _GX, _GV4, _GA4)
     for g in range(groups.shape[0]):
         rk4_combine(groups[g, _GQ], groups[g, _GDQ], groups[g, _GV2], groups[g, _GV3], groups[g, _GV4], groups[g, _GA1],
-                    groups[g, _GA2], groups[g, _GA3], groups[g, _GA4], h, groups[g, _GQN], groups[g, _GDQN])
-    for l in range(lanes):
-        if live[l] != 0.0:
-            g, k = l // WIDTH, l % WIDTH
-            for i in range(n):
-                q[l, i] = groups[g, _GQN, i, k]
-                dq[l, i] = groups[g, _GDQN, i, k]
+                    groups[g, _GA2], groups[g, _GA3], groups[g, _GA4], h, groups[g, _GQ], groups[g, _GDQ])
 
 
 rk4_plant_step = compile_kernel(rk4_plant_step)
@@ -237,9 +229,22 @@ def plant_step(models, parts, used, part_params, part_states, tau_p, state, k, t
     h = (times[1] - times[0]) / substeps
     base = perturbation_stages(tau_p, state, k, times, h, substeps, live)
     t = times[k]
+    groups = work[1]
+    lanes, n = q.shape
+    for l in range(lanes):
+        g, i_lane = l // WIDTH, l % WIDTH
+        for i in range(n):
+            groups[g, _GQ, i, i_lane] = q[l, i]
+            groups[g, _GDQ, i, i_lane] = dq[l, i]
     for j in range(substeps):
-        rk4_plant_step(models, parts, used, part_params, part_states, t + j * h, q, dq, stage_tau, j, state, base + j,
-                       h, live, work)
+        rk4_plant_step(models, parts, used, part_params, part_states, t + j * h, stage_tau, j, state, base + j, h,
+                       live, work)
+    for l in range(lanes):
+        if live[l] != 0.0:
+            g, i_lane = l // WIDTH, l % WIDTH
+            for i in range(n):
+                q[l, i] = groups[g, _GQ, i, i_lane]
+                dq[l, i] = groups[g, _GDQ, i, i_lane]
 
 
 plant_step = compile_kernel(plant_step, PLANT_STEP_SIGNATURE)

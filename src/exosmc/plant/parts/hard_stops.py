@@ -62,15 +62,6 @@ def hard_stop_torque(stops, q, dq, out):
 hard_stop_torque = compile_kernel(hard_stop_torque, inline="always")
 
 
-def hard_stop_lanes(stops, q, dq, out):
-    """The end stops' torque (:func:`hard_stop_torque`) as the plant step's lane form of the part:
-    ``stops`` the lane table (4, n, W), q, dq, out (n, W)."""
-    hard_stop_torque(stops, q, dq, out)
-
-
-hard_stop_lanes = compile_kernel(hard_stop_lanes, inline="always")
-
-
 def hard_stop_part(params, state, t, q, dq, out):
     """The torque-part kernel (:data:`~exosmc.plant.slots.TORQUE_PART_SIGNATURE`) of the end stops,
     with ``params`` the packed table of :meth:`JointHardStops.table`."""

@@ -23,7 +23,7 @@ PACKAGE_DIR = Path(exosmc.__file__).resolve().parent
 #: Layer rank of each top-level part of the package (lower number = lower layer).
 LAYERS = {
     "robots": 0,
-    "jit": 0, "simd": 0, "libm": 0, "blas": 0, "interrupts": 0, "packing": 0, "checks": 1, "plugins": 1, "schema": 1, "files": 1, "failures": 0,
+    "jit": 0, "simd": 0, "elementary": 0, "libm": 0, "blas": 0, "interrupts": 0, "packing": 0, "checks": 1, "plugins": 1, "schema": 1, "files": 1, "failures": 0,
     "cgen": 1,
     "model": 2,
     "plant": 3,

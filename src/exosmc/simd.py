@@ -2,14 +2,17 @@
 one run and several runs side by side.
 
 A kernel written with the accessors below (:func:`get`, :func:`get2`, :func:`put`) and the math
-helpers (:func:`cosine`, :func:`sine`, :func:`hyperbolic_tangent`, :func:`inverse_root`, and the
-selections :func:`where_positive`, :func:`plus_nonzero`) compiles, for plain arrays, to the
+helpers (:func:`cosine`, :func:`sine`, :func:`inverse_root`, :func:`magnitude`, :func:`truncated`,
+:func:`multiply_add`, :func:`times_power_of_two`, and the selections :func:`where_positive`,
+:func:`plus_nonzero`) compiles, for plain arrays, to the
 scalar code it would be with ``a[i]``; given *lane arrays*, with one more trailing axis of
 :data:`WIDTH` (a (rows, W) array for a vector, (rows, cols, W) for a table), every value it
 computes is a :data:`float64xW`, one run per lane, and every ``+ - * /`` a vector instruction on
 W doubles. IEEE arithmetic is exact per lane, so lane i of the vector code gives the same bits
 as the scalar code on lane i's data (no fused multiply-add: Numba does not contract without
-fastmath). Sines, cosines and hyperbolic tangents are taken lane by lane with the scalar function.
+fastmath; :func:`multiply_add` is the one fused operation, asked for by name). Sines and cosines
+are taken lane by lane with the scalar function; the hyperbolic tangent is written in these
+helpers (:mod:`exosmc.elementary`), so it is vector code too.
 
 The width is the CPU's: 8 where it has AVX-512 (one register of eight doubles; 10 % less time
 in the rigid body than two of four on a Zen 5), 4 elsewhere (AVX). Which lanes share a vector
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import math
 import operator
+from fractions import Fraction
 
 import numpy as np
 from llvmlite import ir
@@ -156,16 +160,6 @@ def _with_lane(typingctx, vector, i, value):
 
 
 @intrinsic
-def _sqrt(typingctx, vector):
-    def codegen(context, builder, sig, args):
-        function = cgutils.get_or_insert_function(builder.module, ir.FunctionType(_VECTOR, [_VECTOR]),
-                                                  f"llvm.sqrt.v{WIDTH}f64")
-        return builder.call(function, [args[0]])
-
-    return signature(float64xW, vector), codegen
-
-
-@intrinsic
 def _select_positive(typingctx, s, value, otherwise):
     """Per lane: ``value`` where s > 0, else ``otherwise`` (a float, in every such lane)."""
     def codegen(context, builder, sig, args):
@@ -218,9 +212,57 @@ def inverse_root(s):
     return 1.0 / math.sqrt(s) if s > 0.0 else math.nan
 
 
-def hyperbolic_tangent(x):
-    """tanh(x), lane by lane for a vector."""
-    return math.tanh(x)
+def magnitude(x):
+    """|x| (per lane for a vector; a NumPy array element by element)."""
+    return abs(x)
+
+
+def truncated(x):
+    """x rounded toward zero, a float (per lane): NaN and the infinities stay what they are."""
+    return np.trunc(x) if np.ndim(x) else float(np.trunc(x))
+
+
+def multiply_add(a, b, c):
+    """a b + c rounded once (IEEE 754's fusedMultiplyAdd; per lane for vectors): the FMA
+    instruction where the CPU has one, an exact emulation otherwise, the same bits either way.
+    Interpreted, through exact rationals (``math.fma`` where Python has it)."""
+    if np.ndim(a) or np.ndim(b) or np.ndim(c):
+        with np.errstate(invalid="ignore"):  # inf * 0 is NaN, as it is compiled
+            return _fma_elementwise(a, b, c).astype(float)
+    return _fma(float(a), float(b), float(c))
+
+
+def _fma_exact(a: float, b: float, c: float) -> float:
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return a * b + c  # the product is an infinity or a NaN, exactly
+    if not math.isfinite(c):
+        return c
+    exact = Fraction(a) * Fraction(b) + Fraction(c)
+    if exact == 0:  # the sign IEEE gives a*b + c (a*b is then exact: it is -c)
+        return a * b + c
+    try:
+        return float(exact)
+    except OverflowError:
+        return math.copysign(math.inf, exact)
+
+
+_fma = getattr(math, "fma", _fma_exact)
+_fma_elementwise = np.frompyfunc(_fma, 3, 1)
+
+
+def times_power_of_two(y, k):
+    """y 2^k for a float k of an integer value, by adding k to y's exponent: exact, and the C
+    library's ``ldexp``, where y and y 2^k are normal numbers (per lane; any other lane gets some
+    number, not a trap). Interpreted, by ``ldexp``."""
+    if np.ndim(y) or np.ndim(k):
+        k = np.clip(np.where(np.isnan(k), 0.0, k), -2048.0, 2048.0).astype(np.int64)
+        with np.errstate(over="ignore", under="ignore"):
+            return np.ldexp(y, k)
+    k = 0 if math.isnan(k) else int(max(-2048.0, min(2048.0, k)))  # as the compiled form clamps it
+    try:
+        return math.ldexp(y, k)
+    except OverflowError:
+        return math.copysign(math.inf, y)
 
 
 def where_positive(s, value, otherwise):
@@ -283,7 +325,6 @@ def _lane_by_lane(function):
 
 overload(cosine)(_lane_by_lane(math.cos))
 overload(sine)(_lane_by_lane(math.sin))
-overload(hyperbolic_tangent)(_lane_by_lane(math.tanh))
 
 
 @intrinsic
@@ -333,5 +374,123 @@ def _inverse_root(s):
     return lambda s: 1.0 / math.sqrt(s) if s > 0.0 else math.nan
 
 
-__all__ = ["WIDTH", "cosine", "float64xW", "get", "get2", "hyperbolic_tangent", "inverse_root", "lane", "plus_nonzero",
-           "put", "sine", "where_positive"]
+_I64 = ir.IntType(64)
+
+
+def _ir_type(t):
+    """The LLVM type of a float64 or a vector, and its integer twin (None for another type)."""
+    if t == float64xW:
+        return _VECTOR, ir.VectorType(_I64, WIDTH)
+    if isinstance(t, types.Float) and t.bitwidth == 64:
+        return ir.DoubleType(), _I64
+    return None
+
+
+def _constant(llvm_type, value):
+    if isinstance(llvm_type, ir.VectorType):
+        return ir.Constant(llvm_type, [value] * WIDTH)
+    return ir.Constant(llvm_type, value)
+
+
+def _llvm_call(name: str, sig, builder, args):
+    """A call of LLVM's ``llvm.<name>`` on the float64s or vectors of ``args``."""
+    llvm_type, _ = _ir_type(sig.args[0])
+    suffix = f"v{WIDTH}f64" if isinstance(llvm_type, ir.VectorType) else "f64"
+    function = cgutils.get_or_insert_function(builder.module, ir.FunctionType(llvm_type, [llvm_type] * len(args)),
+                                              f"llvm.{name}.{suffix}")
+    return builder.call(function, list(args))
+
+
+def _unary(name: str):
+    """An intrinsic applying ``llvm.<name>`` to a float64 or a vector."""
+    @intrinsic
+    def apply(typingctx, x):
+        if _ir_type(x) is None:
+            return None
+        return signature(x, x), lambda context, builder, sig, args: _llvm_call(name, sig, builder, args)
+
+    return apply
+
+
+@intrinsic
+def _fused(typingctx, a, b, c):
+    """``llvm.fma`` on three float64s or three vectors: one rounding (the FMA instruction, or
+    LLVM's exact emulation on a CPU without one)."""
+    if _ir_type(a) is None or not a == b == c:
+        return None
+    return signature(a, a, b, c), lambda context, builder, sig, args: _llvm_call("fma", sig, builder, args)
+
+
+_sqrt, _fabs, _trunc = (_unary(name) for name in ("sqrt", "fabs", "trunc"))
+
+
+@intrinsic
+def _scale(typingctx, y, k):
+    """y with k (a float, clamped to +-2048, NaN as 0) added to its exponent field."""
+    if _ir_type(y) is None or k != y:
+        return None
+
+    def codegen(context, builder, sig, args):
+        llvm_type, int_type = _ir_type(sig.args[0])
+        y_value, k_value = args
+        limit = _constant(llvm_type, 2048.0)
+        k_value = builder.select(builder.fcmp_ordered("ord", k_value, k_value), k_value, _constant(llvm_type, 0.0))
+        k_value = builder.select(builder.fcmp_ordered(">", k_value, limit), limit, k_value)
+        k_value = builder.select(builder.fcmp_ordered("<", k_value, builder.fneg(limit)), builder.fneg(limit), k_value)
+        shift = builder.shl(builder.fptosi(k_value, int_type), _constant(int_type, 52))
+        bits = builder.add(builder.bitcast(y_value, int_type), shift)
+        return builder.bitcast(bits, llvm_type)
+
+    return signature(y, y, k), codegen
+
+
+def _as_float(t) -> bool:
+    return isinstance(t, (types.Float, types.Integer))
+
+
+@overload(magnitude)
+def _magnitude(x):
+    if x == float64xW:
+        return lambda x: _fabs(x)
+    if _as_float(x):
+        return lambda x: _fabs(float(x))
+
+
+@overload(truncated)
+def _truncated(x):
+    if x == float64xW:
+        return lambda x: _trunc(x)
+    if _as_float(x):
+        return lambda x: _trunc(float(x))
+
+
+@overload(multiply_add)
+def _multiply_add(a, b, c):
+    if float64xW in (a, b, c) and _vector_or_number(a, b, c):
+        return lambda a, b, c: _fused(_vector(a), _vector(b), _vector(c))
+    if _as_float(a) and _as_float(b) and _as_float(c):
+        return lambda a, b, c: _fused(float(a), float(b), float(c))
+
+
+@overload(times_power_of_two)
+def _times_power_of_two(y, k):
+    if float64xW in (y, k) and _vector_or_number(y, k):
+        return lambda y, k: _scale(_vector(y), _vector(k))
+    if _as_float(y) and _as_float(k):
+        return lambda y, k: _scale(float(y), float(k))
+
+
+@intrinsic
+def _vector(typingctx, x):
+    """x as a vector (a float: W copies)."""
+    if not _is_operand(x):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return context.cast(builder, args[0], sig.args[0], float64xW)
+
+    return signature(float64xW, x), codegen
+
+
+__all__ = ["WIDTH", "cosine", "float64xW", "get", "get2", "inverse_root", "lane", "magnitude", "multiply_add", "plus_nonzero", "put",
+           "sine", "times_power_of_two", "truncated", "where_positive"]

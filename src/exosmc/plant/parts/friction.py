@@ -12,7 +12,8 @@ from exosmc.packing import pack, table
 from exosmc.plant.contract import PAPER_PLANT, paper_sized, register_part
 from exosmc.plant.slots import TORQUE_PART_SIGNATURE
 from exosmc.schema import check_length, validate_options, option
-from exosmc.simd import get, get2, hyperbolic_tangent, put
+from exosmc.elementary import hyperbolic_tangent
+from exosmc.simd import get, get2, put
 
 
 def friction_torque(friction, dq, out):

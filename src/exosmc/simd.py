@@ -3,16 +3,16 @@ one run and several runs side by side.
 
 A kernel written with the accessors below (:func:`get`, :func:`get2`, :func:`put`) and the math
 helpers (:func:`cosine`, :func:`sine`, :func:`inverse_root`, :func:`magnitude`, :func:`truncated`,
-:func:`multiply_add`, :func:`times_power_of_two`, and the selections :func:`where_positive`,
-:func:`plus_nonzero`) compiles, for plain arrays, to the
+:func:`multiply_add`, :func:`times_power_of_two`, :func:`lookup`, the selections :func:`where_positive`,
+:func:`plus_nonzero` and the test :func:`any_positive`) compiles, for plain arrays, to the
 scalar code it would be with ``a[i]``; given *lane arrays*, with one more trailing axis of
 :data:`WIDTH` (a (rows, W) array for a vector, (rows, cols, W) for a table), every value it
 computes is a :data:`float64xW`, one run per lane, and every ``+ - * /`` a vector instruction on
 W doubles. IEEE arithmetic is exact per lane, so lane i of the vector code gives the same bits
 as the scalar code on lane i's data (no fused multiply-add: Numba does not contract without
-fastmath; :func:`multiply_add` is the one fused operation, asked for by name). Sines and cosines
-are taken lane by lane with the scalar function; the hyperbolic tangent is written in these
-helpers (:mod:`exosmc.elementary`), so it is vector code too.
+fastmath; :func:`multiply_add` is the one fused operation, asked for by name). :func:`cosine` and
+:func:`sine` are the C library's, lane by lane; the sine and cosine and the hyperbolic tangent the
+kernels take are written in these helpers (:mod:`exosmc.elementary`), so they are vector code too.
 
 The width is the CPU's: 8 where it has AVX-512 (one register of eight doubles; 10 % less time
 in the rigid body than two of four on a Zen 5), 4 elsewhere (AVX). Which lanes share a vector
@@ -68,8 +68,8 @@ class _VectorModel(models.PrimitiveModel):
         super().__init__(dmm, fe_type, _VECTOR)
 
 
-def _splat(builder, value):
-    vector = ir.Constant(_VECTOR, ir.Undefined)
+def _splat(builder, value, vector_type=_VECTOR):
+    vector = ir.Constant(vector_type, ir.Undefined)
     for i in range(WIDTH):
         vector = builder.insert_element(vector, value, ir.Constant(_I32, i))
     return vector
@@ -198,13 +198,22 @@ def put(a, i, value):
 
 
 def cosine(x):
-    """cos(x), lane by lane for a vector."""
-    return math.cos(x)
+    """cos(x) by the C library, lane by lane for a vector (a NumPy array element by element).
+    :func:`exosmc.elementary.sine_cosine` is the same in vector instructions."""
+    return _c_cos(x).astype(float) if np.ndim(x) else math.cos(x)
 
 
 def sine(x):
-    """sin(x), lane by lane for a vector."""
-    return math.sin(x)
+    """sin(x) by the C library, lane by lane for a vector (a NumPy array element by element)."""
+    return _c_sin(x).astype(float) if np.ndim(x) else math.sin(x)
+
+
+def _elementwise(function):
+    """``function`` element by element, NaN where it is not defined (at inf: NaN, as compiled)."""
+    return np.frompyfunc(lambda v: function(v) if math.isfinite(v) else math.nan, 1, 1)
+
+
+_c_cos, _c_sin = _elementwise(math.cos), _elementwise(math.sin)
 
 
 def inverse_root(s):
@@ -248,6 +257,19 @@ def _fma_exact(a: float, b: float, c: float) -> float:
 
 _fma = getattr(math, "fma", _fma_exact)
 _fma_elementwise = np.frompyfunc(_fma, 3, 1)
+
+
+def lookup(table, index):
+    """``table[index]`` for a 1-D float64 array and a float of an integer value in its range (per
+    lane for a vector: a gather). Unchecked when compiled: the caller keeps every lane in range."""
+    if np.ndim(index):
+        return table[np.asarray(index).astype(np.int64)]
+    return float(table[int(index)])
+
+
+def any_positive(s) -> bool:
+    """Whether s > 0 (in any lane, for a vector): a scalar a kernel can branch on."""
+    return bool(np.any(np.asarray(s) > 0.0))
 
 
 def times_power_of_two(y, k):
@@ -472,6 +494,53 @@ def _multiply_add(a, b, c):
         return lambda a, b, c: _fused(float(a), float(b), float(c))
 
 
+@intrinsic
+def _gather(typingctx, table, index):
+    """The vector of ``table[index[i]]`` (``llvm.masked.gather``, every lane on; a float64 1-D table)."""
+    def codegen(context, builder, sig, args):
+        i64 = ir.VectorType(_I64, WIDTH)
+        data = builder.ptrtoint(context.make_array(sig.args[0])(context, builder, value=args[0]).data, _I64)
+        addresses = builder.add(_splat(builder, data, i64),
+                                builder.mul(builder.fptosi(args[1], i64), ir.Constant(i64, [8] * WIDTH)))
+        pointers = builder.inttoptr(addresses, ir.VectorType(ir.DoubleType().as_pointer(), WIDTH))
+        every = ir.Constant(ir.VectorType(ir.IntType(1), WIDTH), [1] * WIDTH)
+        function = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(_VECTOR, [pointers.type, _I32, every.type, _VECTOR]),
+            f"llvm.masked.gather.v{WIDTH}f64.v{WIDTH}p0f64")
+        return builder.call(function, [pointers, ir.Constant(_I32, 8), every, ir.Constant(_VECTOR, ir.Undefined)])
+
+    return signature(float64xW, table, index), codegen
+
+
+@overload(lookup)
+def _lookup(table, index):
+    if not (isinstance(table, types.Array) and table.ndim == 1 and table.dtype == types.float64):
+        return None
+    if index == float64xW:
+        return lambda table, index: _gather(table, index)
+    if _as_float(index):
+        return lambda table, index: table[int(index)]
+
+
+@intrinsic
+def _any_positive(typingctx, s):
+    """Whether any lane of s is > 0 (an ordered comparison: NaN is not)."""
+    def codegen(context, builder, sig, args):
+        mask = builder.fcmp_ordered(">", args[0], ir.Constant(_VECTOR, [0.0] * WIDTH))
+        bits = builder.bitcast(mask, ir.IntType(WIDTH))
+        return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(WIDTH), 0))
+
+    return signature(types.boolean, s), codegen
+
+
+@overload(any_positive)
+def _any_positive_overload(s):
+    if s == float64xW:
+        return lambda s: _any_positive(s)
+    if _as_float(s):
+        return lambda s: s > 0.0
+
+
 @overload(times_power_of_two)
 def _times_power_of_two(y, k):
     if float64xW in (y, k) and _vector_or_number(y, k):
@@ -492,5 +561,5 @@ def _vector(typingctx, x):
     return signature(float64xW, x), codegen
 
 
-__all__ = ["WIDTH", "cosine", "float64xW", "get", "get2", "inverse_root", "lane", "magnitude", "multiply_add", "plus_nonzero", "put",
+__all__ = ["WIDTH", "any_positive", "cosine", "float64xW", "get", "get2", "inverse_root", "lane", "lookup", "magnitude", "multiply_add", "plus_nonzero", "put",
            "sine", "times_power_of_two", "truncated", "where_positive"]

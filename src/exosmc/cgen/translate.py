@@ -7,7 +7,8 @@ tuple of scalars; arithmetic, comparisons, ``and``/``or``/``not``, conditional e
 ``min``, ``max``, ``float``, ``int``, ``math`` functions and constants; array indexing (``a[i]``,
 ``a[i, j]``, ``a.shape[k]``, slices ``a[i:]``, ``a[:j]``, ``a[i:j]`` as views); the lane accessors of
 :mod:`exosmc.simd` (``get``, ``get2``, ``put``, ``cosine``, ``sine``, ``inverse_root``) in their scalar
-meaning; module constants; and calls to other kernels, translated in turn, specialised by the kinds
+meaning, and :func:`exosmc.elementary.sine_cosine` as the C library's ``sin`` and ``cos`` (its bits
+where that library is the code it follows, glibc on x86-64 with FMA); module constants; and calls to other kernels, translated in turn, specialised by the kinds
 of their arguments. Anything else is refused with :class:`TranslationError`, naming the function and
 the line.
 
@@ -630,6 +631,12 @@ class _FunctionTranslator:
             return self.builtin(node, name)
         if name in SIMD and getattr(target, "__module__", "").endswith("simd"):
             return self.simd(node, name, statement)
+        if name == "sine_cosine" and getattr(target, "__module__", "").endswith("elementary"):
+            if outputs != 2 or len(node.args) != 1:
+                self.fail(node, "sine_cosine(x) but as s, c = sine_cosine(x)")
+            angle = self.temp(DOUBLE)
+            self.emit(f"{angle} = {self.cast(self.expression(node.args[0]), DOUBLE)};")
+            return [Value(f"sin({angle})", DOUBLE), Value(f"cos({angle})", DOUBLE)]
         if target is None or not callable(target):
             self.fail(node, f"call of {name!r}: not a kernel of the package")
         args = [self.expression(a) for a in node.args]

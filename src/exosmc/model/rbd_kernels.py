@@ -23,8 +23,8 @@ For n = 7, called from compiled code, rnea takes about 0.3 us, crba 0.45 us, for
 0.85 us and ee_position 0.2 us on a 2.1 GHz Xeon; seven sin/cos pairs are 0.1 us of each.
 
 The kernels do not check their arguments (shapes, dtype, finiteness): the caller must. Non-finite
-inputs give NaN outputs when compiled; the plain-Python forms raise ``ValueError`` on an infinite
-angle (``math.sin(inf)``).
+inputs give NaN outputs, compiled and in plain Python (the angles' sines and cosines are
+:func:`exosmc.elementary.sine_cosine`: NaN at inf).
 
 Packed model layout
 -------------------
@@ -56,7 +56,8 @@ import math
 import numpy as np
 
 from exosmc.jit import AVAILABLE, compile_kernel
-from exosmc.simd import WIDTH, cosine, get, get2, inverse_root, put, sine
+from exosmc.elementary import sine_cosine
+from exosmc.simd import WIDTH, get, get2, inverse_root, put
 
 #: Columns of a packed model row.
 PACKED_COLUMNS = 26
@@ -146,8 +147,7 @@ def _joint_rotations(model, q, work):
     n = model.shape[0] - 1
     for i in range(n):
         qi = get(q, i)
-        c = cosine(qi)
-        s = sine(qi)
+        s, c = sine_cosine(qi)
         k = 9 * i
         for r in range(3):
             a = get2(model, i, 3 * r)
@@ -488,8 +488,7 @@ def ee_position(model, q, x_out, work):
         oy += o10 * px + o11 * py + o12 * pz
         oz += o20 * px + o21 * py + o22 * pz
         qi = get(q, i)
-        c = cosine(qi)
-        s = sine(qi)
+        s, c = sine_cosine(qi)
         # R = R_placement Rz(q): only its first two columns depend on q
         r00 = model[i, 0] * c + model[i, 1] * s
         r01 = model[i, 1] * c - model[i, 0] * s

@@ -470,20 +470,18 @@ def _as_float(t) -> bool:
     return isinstance(t, (types.Float, types.Integer))
 
 
-@overload(magnitude)
-def _magnitude(x):
-    if x == float64xW:
-        return lambda x: _fabs(x)
-    if _as_float(x):
-        return lambda x: _fabs(float(x))
+def _compiled_as(function, apply) -> None:
+    """The compiled form of the one-argument ``function``: the intrinsic ``apply`` on a vector or a float."""
+    @overload(function)
+    def _typed(x):
+        if x == float64xW:
+            return lambda x: apply(x)
+        if _as_float(x):
+            return lambda x: apply(float(x))
 
 
-@overload(truncated)
-def _truncated(x):
-    if x == float64xW:
-        return lambda x: _trunc(x)
-    if _as_float(x):
-        return lambda x: _trunc(float(x))
+_compiled_as(magnitude, _fabs)
+_compiled_as(truncated, _trunc)
 
 
 @overload(multiply_add)

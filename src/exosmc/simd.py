@@ -159,17 +159,6 @@ def _with_lane(typingctx, vector, i, value):
     return signature(float64xW, vector, i, value), codegen
 
 
-@intrinsic
-def _select_positive(typingctx, s, value, otherwise):
-    """Per lane: ``value`` where s > 0, else ``otherwise`` (a float, in every such lane)."""
-    def codegen(context, builder, sig, args):
-        other = context.cast(builder, args[2], sig.args[2], float64xW)
-        mask = builder.fcmp_ordered(">", args[0], ir.Constant(_VECTOR, [0.0] * WIDTH))
-        return builder.select(mask, args[1], other)
-
-    return signature(float64xW, s, value, otherwise), codegen
-
-
 def _lanes(array, scalar_ndim: int) -> bool:
     """Whether a typed array argument is a lane array (one more axis than its scalar form)."""
     if not isinstance(array, types.Array):
@@ -359,7 +348,7 @@ def _select(typingctx, s, value, otherwise, nonzero):
     def codegen(context, builder, sig, args):
         first = context.cast(builder, args[1], sig.args[1], float64xW)
         other = context.cast(builder, args[2], sig.args[2], float64xW)
-        zero = ir.Constant(_VECTOR, [0.0] * WIDTH)
+        zero = _constant(_VECTOR, 0.0)
         if nonzero.literal_value:
             mask = builder.fcmp_unordered("!=", args[0], zero)
         else:
@@ -392,7 +381,7 @@ def _plus_nonzero(u, t):
 @overload(inverse_root)
 def _inverse_root(s):
     if s == float64xW:
-        return lambda s: _select_positive(s, 1.0 / _sqrt(s), math.nan)
+        return lambda s: _select(s, 1.0 / _sqrt(s), math.nan, False)
     return lambda s: 1.0 / math.sqrt(s) if s > 0.0 else math.nan
 
 
@@ -524,7 +513,7 @@ def _lookup(table, index):
 def _any_positive(typingctx, s):
     """Whether any lane of s is > 0 (an ordered comparison: NaN is not)."""
     def codegen(context, builder, sig, args):
-        mask = builder.fcmp_ordered(">", args[0], ir.Constant(_VECTOR, [0.0] * WIDTH))
+        mask = builder.fcmp_ordered(">", args[0], _constant(_VECTOR, 0.0))
         bits = builder.bitcast(mask, ir.IntType(WIDTH))
         return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(WIDTH), 0))
 
